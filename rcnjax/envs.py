@@ -1,0 +1,122 @@
+"""The environment registry: brax's MuJoCo tasks on the MJX backend, our own MJX swimmer, solver options."""
+
+from __future__ import annotations
+
+import warnings
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from brax import envs as brax_envs
+from brax.envs.base import PipelineEnv, State
+from brax.io import mjcf
+from etils import epath
+
+# brax warns on every System it builds that its pipelines are unmaintained; we only use its MJX path.
+warnings.filterwarnings("ignore", message="Brax System, piplines and environments")
+
+EPISODE_LENGTH = 1000
+"""Gym-v2 MuJoCo tasks truncate episodes at 1000 steps."""
+
+# name -> brax registry name (None: defined here).
+_BRAX_NAMES = {
+    "hopper": "hopper",
+    "halfcheetah": "halfcheetah",
+    "walker2d": "walker2d",
+    "ant": "ant",
+    "humanoid": "humanoid",
+    "swimmer": None,
+    "inverted_pendulum": "inverted_pendulum",
+    "inverted_double_pendulum": "inverted_double_pendulum",
+    "reacher": "reacher",
+}
+ENV_NAMES = tuple(_BRAX_NAMES)
+
+# Default MJX solver settings (iterations, ls_iterations) for the contact-rich tasks. A vmapped Newton loop runs
+# until the slowest member of the batch converges, so fewer iterations is 2.5-10x faster on CPU (measured on
+# hopper); brax itself uses (1, 4) for ant and humanoid. None keeps the model's own values.
+_SOLVER_DEFAULTS = {
+    "hopper": (1, 4),
+    "halfcheetah": (1, 4),
+    "walker2d": (1, 4),
+    "ant": (1, 4),
+    "humanoid": (1, 4),
+}
+
+
+class Swimmer(PipelineEnv):
+    """Swimmer-v2 on MJX: reward is forward velocity minus 1e-4 |a|^2, no termination.
+
+    brax ships the swimmer model but refuses to run it on MJX; MJX itself steps it, viscosity and density
+    (MuJoCo's inertia-based fluid model) included. Gym-v2 integrates it with RK4, so we do too.
+    """
+
+    def __init__(self, backend: str = "mjx", reset_noise_scale: float = 0.1, ctrl_cost_weight: float = 1e-4):
+        path = epath.resource_path("brax") / "envs/assets/swimmer.xml"
+        model = mujoco.MjModel.from_xml_path(str(path))
+        model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+        super().__init__(sys=mjcf.load_model(model), backend=backend, n_frames=4)
+        self._reset_noise_scale = reset_noise_scale
+        self._ctrl_cost_weight = ctrl_cost_weight
+
+    def reset(self, rng: jax.Array) -> State:
+        """Starts at the model's pose with uniform noise on positions and velocities."""
+        key_q, key_qd = jax.random.split(rng)
+        scale = self._reset_noise_scale
+        qpos = self.sys.init_q + jax.random.uniform(key_q, (self.sys.q_size(),), minval=-scale, maxval=scale)
+        qvel = jax.random.uniform(key_qd, (self.sys.qd_size(),), minval=-scale, maxval=scale)
+        pipeline_state = self.pipeline_init(qpos, qvel)
+        zero = jnp.zeros(())
+        return State(pipeline_state, self._get_obs(pipeline_state), zero, zero, {"x_velocity": zero})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """One control step of n_frames physics steps."""
+        pipeline_state = self.pipeline_step(state.pipeline_state, action)
+        x_velocity = (pipeline_state.q[0] - state.pipeline_state.q[0]) / self.dt
+        reward = x_velocity - self._ctrl_cost_weight * jnp.sum(jnp.square(action))
+        metrics = {**state.metrics, "x_velocity": x_velocity}
+        return state.replace(
+            pipeline_state=pipeline_state, obs=self._get_obs(pipeline_state), reward=reward, metrics=metrics
+        )
+
+    def _get_obs(self, pipeline_state) -> jax.Array:
+        # Gym-v2: joint positions without the two root slides, then all velocities (8 values).
+        return jnp.concatenate([pipeline_state.q[2:], pipeline_state.qd])
+
+
+def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | None = None, **options):
+    """Builds a task on the MJX backend.
+
+    Args:
+      name: one of `ENV_NAMES`.
+      iterations: MJX constraint-solver iterations; None takes this registry's default for the task.
+      ls_iterations: MJX line-search iterations; None takes this registry's default for the task.
+      **options: passed to the task's constructor (for example `reset_noise_scale`).
+
+    Returns:
+      A brax `Env` with `reset(key)`, `step(state, action)`, `observation_size`, `action_size`; episodes are
+      truncated at `EPISODE_LENGTH` steps by the rollout, not by the env.
+    """
+    if name not in _BRAX_NAMES:
+        raise ValueError(f"unknown env {name!r}; valid choices: {', '.join(ENV_NAMES)}")
+    if name == "swimmer":
+        env = Swimmer(**options)
+    else:
+        env = brax_envs.get_environment(_BRAX_NAMES[name], backend="mjx", **options)
+    default_iterations, default_ls = _SOLVER_DEFAULTS.get(name, (None, None))
+    iterations = default_iterations if iterations is None else iterations
+    ls_iterations = default_ls if ls_iterations is None else ls_iterations
+    solver = {}
+    if iterations is not None:
+        solver["opt.iterations"] = int(iterations)
+    if ls_iterations is not None:
+        solver["opt.ls_iterations"] = int(ls_iterations)
+    if solver:
+        env.sys = env.sys.tree_replace(solver)
+    return env
+
+
+def action_bounds(env) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The actuators' control range as (low, high) tuples, one value per action."""
+    ctrlrange = jax.device_get(env.sys.actuator_ctrlrange)
+    return tuple(float(x) for x in ctrlrange[:, 0]), tuple(float(x) for x in ctrlrange[:, 1])

@@ -1,0 +1,80 @@
+"""Evolution Strategies pieces: noise, fitness shaping, the gradient estimate and the optimiser.
+
+Sign convention, stated once for the whole package: fitness is episode return and the ES maximises it. The
+optimisers below minimise, so the trainer hands them the negated ascent direction.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import optax
+
+FITNESS_SHAPINGS = ("centered_rank", "zscore")
+OPTIMIZERS = ("adam", "sgd")
+
+
+def sample_noise(key: jax.Array, population: int, dim: int, antithetic: bool) -> jax.Array:
+    """Standard normal perturbations, (population, dim).
+
+    Antithetic pairs are interleaved, rows 2i and 2i + 1 being eps_i and -eps_i, so that any contiguous block of
+    an even number of rows holds whole pairs (what a sharded population needs).
+    """
+    if not antithetic:
+        return jax.random.normal(key, (population, dim))
+    half = jax.random.normal(key, (population // 2, dim))
+    return jnp.stack([half, -half], axis=1).reshape(population, dim)
+
+
+def centered_ranks(fitness: jax.Array) -> jax.Array:
+    """Ranks scaled to [-0.5, 0.5], the lowest fitness getting -0.5 (Salimans et al. 2017, section 2.2)."""
+    n = fitness.shape[0]
+    ranks = jnp.empty(n).at[jnp.argsort(fitness)].set(jnp.arange(n, dtype=jnp.float32))
+    return ranks / max(n - 1, 1) - 0.5
+
+
+def zscore(fitness: jax.Array) -> jax.Array:
+    """(f - mean) / std, the paper's original shaping; zero where every fitness is equal."""
+    std = jnp.std(fitness)
+    return jnp.where(std > 0, (fitness - jnp.mean(fitness)) / jnp.where(std > 0, std, 1.0), 0.0)
+
+
+def shape_fitness(fitness: jax.Array, method: str) -> jax.Array:
+    """Applies the named fitness shaping (one of FITNESS_SHAPINGS)."""
+    if method == "centered_rank":
+        return centered_ranks(fitness)
+    if method == "zscore":
+        return zscore(fitness)
+    raise ValueError(f"unknown fitness shaping {method!r}; valid choices: {', '.join(FITNESS_SHAPINGS)}")
+
+
+def estimate_gradient(noise: jax.Array, weights: jax.Array, sigma: float) -> jax.Array:
+    """Monte-Carlo gradient of E[F(theta + sigma eps)]: sum_i w_i eps_i / (n sigma) (Salimans et al. eq. 1).
+
+    Args:
+      noise: (n, dim) perturbations eps_i.
+      weights: (n,) shaped fitness w_i of theta + sigma eps_i.
+      sigma: perturbation scale.
+    """
+    return weights @ noise / (noise.shape[0] * sigma)
+
+
+def make_optimizer(name: str, learning_rate: float, lr_decay: float = 1.0, weight_decay: float = 0.0):
+    """The update rule as an optax transformation.
+
+    Args:
+      name: "adam" (OpenAI ES) or "sgd" (the paper's code).
+      learning_rate: step size.
+      lr_decay: learning rate multiplied by this after every update (the paper's code uses 0.999).
+      weight_decay: L2 coefficient added to the gradient before the update, as in OpenAI's ES code.
+    """
+    schedule = optax.exponential_decay(learning_rate, 1, lr_decay) if lr_decay != 1.0 else learning_rate
+    if name == "adam":
+        update = optax.adam(schedule)
+    elif name == "sgd":
+        update = optax.sgd(schedule)
+    else:
+        raise ValueError(f"unknown optimizer {name!r}; valid choices: {', '.join(OPTIMIZERS)}")
+    if weight_decay:
+        return optax.chain(optax.add_decayed_weights(weight_decay), update)
+    return update

@@ -1,0 +1,190 @@
+"""The architecture zoo (paper sections 4 and 7) behind one carry interface.
+
+Every policy is a `flax.linen.Module` with `initial_carry(batch_shape)` and `__call__(carry, obs) -> (carry,
+action)`. Feed-forward policies carry an empty tuple, so a rollout has one code path for every architecture.
+
+The recurrent cells are written here rather than taken from `flax.linen` because Flax's cells always add biases
+to some of their affine maps, and the paper removes every bias (section 4) and ablates adding them (Figure 4).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+DEFAULT_HIDDEN_SIZE = {"mlp": 64, "scn": 16, "rnn": 32, "rcn": 32, "gru": 32, "lstm": 32}
+ARCH_NAMES = tuple(DEFAULT_HIDDEN_SIZE)
+ACTION_BOUNDS = ("tanh", "clip")
+
+
+def _recurrent(features: int) -> nn.Dense:
+    """The hidden-to-hidden map; it never has a bias (the input map holds the gate's one bias)."""
+    return nn.Dense(features, use_bias=False, name="recurrent")
+
+
+class Policy(nn.Module):
+    """Shared fields and the bounding of raw outputs to the env's action range."""
+
+    action_size: int
+    hidden_size: int
+    use_bias: bool = False
+    action_low: tuple[float, ...] | None = None  # None: [-1, 1] for every action
+    action_high: tuple[float, ...] | None = None
+    action_bound: str = "tanh"  # "tanh" squashes into the range, "clip" clips to it (the paper's code)
+
+    def initial_carry(self, batch_shape: tuple[int, ...] = ()) -> Any:
+        """The carry at the start of an episode; an empty tuple for feed-forward policies."""
+        return ()
+
+    def dense(self, features: int, name: str | None = None) -> nn.Dense:
+        return nn.Dense(features, use_bias=self.use_bias, name=name)
+
+    def output(self, name: str | None = None) -> nn.Dense:
+        """A map onto the actions. It starts at zero, so the first policy is still and far from saturating
+        the action bound: with normalised inputs a randomly initialised linear module otherwise starts
+        bang-bang, where small ES perturbations change nothing (measured: 5-10x slower on inverted_pendulum).
+        """
+        return nn.Dense(self.action_size, use_bias=self.use_bias, kernel_init=nn.initializers.zeros, name=name)
+
+    def bound(self, raw: jax.Array) -> jax.Array:
+        low = -1.0 if self.action_low is None else jnp.asarray(self.action_low)
+        high = 1.0 if self.action_high is None else jnp.asarray(self.action_high)
+        if self.action_bound == "clip":
+            return jnp.clip(raw, low, high)
+        return low + 0.5 * (jnp.tanh(raw) + 1.0) * (high - low)
+
+
+class MLP(Policy):
+    """MLP-64 (OpenAI's ES baseline): two tanh hidden layers."""
+
+    @nn.compact
+    def __call__(self, carry, obs):
+        x = jnp.tanh(self.dense(self.hidden_size)(obs))
+        x = jnp.tanh(self.dense(self.hidden_size)(x))
+        return carry, self.bound(self.output()(x))
+
+
+class SCN(Policy):
+    """SCN-16 (Srouji et al. 2018): a linear module plus a tanh MLP with two hidden layers, outputs summed."""
+
+    @nn.compact
+    def __call__(self, carry, obs):
+        linear = self.output("linear")(obs)
+        x = jnp.tanh(self.dense(self.hidden_size)(obs))
+        x = jnp.tanh(self.dense(self.hidden_size)(x))
+        return carry, self.bound(linear + self.output()(x))
+
+
+class RNN(Policy):
+    """RNN-32: h' = tanh(W_h h + W_x x + b_h), action = W_o h' + b_o (paper section 7.1)."""
+
+    def initial_carry(self, batch_shape=()):
+        return jnp.zeros((*batch_shape, self.hidden_size))
+
+    def rnn_output(self, h, obs):
+        h = jnp.tanh(self.dense(self.hidden_size, name="input")(obs) + _recurrent(self.hidden_size)(h))
+        return h, self.output("readout")(h)
+
+    @nn.compact
+    def __call__(self, carry, obs):
+        carry, out = self.rnn_output(carry, obs)
+        return carry, self.bound(out)
+
+
+class RCN(RNN):
+    """RCN-32, the paper's model (section 4): a linear module plus RNN-32, outputs summed."""
+
+    @nn.compact
+    def __call__(self, carry, obs):
+        carry, out = self.rnn_output(carry, obs)
+        return carry, self.bound(self.output("linear")(obs) + out)
+
+
+class GRU(Policy):
+    """GRU-32 with the standard gates (Cho et al. 2014): update z, reset r, candidate from r * (W h)."""
+
+    def initial_carry(self, batch_shape=()):
+        return jnp.zeros((*batch_shape, self.hidden_size))
+
+    @nn.compact
+    def __call__(self, carry, obs):
+        size = self.hidden_size
+        x_z, x_r, x_n = jnp.split(self.dense(3 * size, name="input")(obs), 3, axis=-1)
+        h_z, h_r, h_n = jnp.split(_recurrent(3 * size)(carry), 3, axis=-1)
+        z = nn.sigmoid(x_z + h_z)
+        r = nn.sigmoid(x_r + h_r)
+        n = jnp.tanh(x_n + r * h_n)
+        h = z * carry + (1.0 - z) * n
+        return h, self.bound(self.output("readout")(h))
+
+
+class LSTM(Policy):
+    """LSTM-32 with the standard gates (Hochreiter and Schmidhuber 1997): h = o * tanh(c)."""
+
+    def initial_carry(self, batch_shape=()):
+        zeros = jnp.zeros((*batch_shape, self.hidden_size))
+        return (zeros, zeros)  # (cell c, hidden h)
+
+    @nn.compact
+    def __call__(self, carry, obs):
+        c, h = carry
+        gates = self.dense(4 * self.hidden_size, name="input")(obs)
+        gates = gates + _recurrent(4 * self.hidden_size)(h)
+        i, f, g, o = jnp.split(gates, 4, axis=-1)
+        c = nn.sigmoid(f) * c + nn.sigmoid(i) * jnp.tanh(g)
+        h = nn.sigmoid(o) * jnp.tanh(c)
+        return (c, h), self.bound(self.output("readout")(h))
+
+
+_ARCHS = {"mlp": MLP, "scn": SCN, "rnn": RNN, "rcn": RCN, "gru": GRU, "lstm": LSTM}
+
+
+def make_policy(
+    arch: str,
+    action_size: int,
+    *,
+    hidden_size: int | None = None,
+    use_bias: bool = False,
+    action_low: tuple[float, ...] | None = None,
+    action_high: tuple[float, ...] | None = None,
+    action_bound: str = "tanh",
+) -> Policy:
+    """Builds a policy module.
+
+    Args:
+      arch: one of `ARCH_NAMES`.
+      action_size: number of actions.
+      hidden_size: hidden units; None takes the paper's size for the arch (`DEFAULT_HIDDEN_SIZE`).
+      use_bias: add a bias to every affine map (the paper removes them; Figure 4 adds them back).
+      action_low, action_high: per-action bounds; None means [-1, 1].
+      action_bound: "tanh" squashes raw outputs into the bounds, "clip" clips them.
+
+    Returns:
+      An unbound Flax module; `init(key, carry, obs)` makes its parameters.
+    """
+    if arch not in _ARCHS:
+        raise ValueError(f"unknown arch {arch!r}; valid choices: {', '.join(ARCH_NAMES)}")
+    if action_bound not in ACTION_BOUNDS:
+        raise ValueError(f"unknown action_bound {action_bound!r}; valid choices: {', '.join(ACTION_BOUNDS)}")
+    size = DEFAULT_HIDDEN_SIZE[arch] if hidden_size is None else hidden_size
+    return _ARCHS[arch](
+        action_size=action_size,
+        hidden_size=size,
+        use_bias=use_bias,
+        action_low=None if action_low is None else tuple(action_low),
+        action_high=None if action_high is None else tuple(action_high),
+        action_bound=action_bound,
+    )
+
+
+def init_params(policy: Policy, key: jax.Array, observation_size: int):
+    """The policy's parameters for one unbatched observation."""
+    return policy.init(key, policy.initial_carry(()), jnp.zeros((observation_size,)))["params"]
+
+
+def param_count(params) -> int:
+    """Number of scalars in a parameter tree."""
+    return sum(x.size for x in jax.tree_util.tree_leaves(params))

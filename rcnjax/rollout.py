@@ -1,0 +1,107 @@
+"""The episode of a batch of policies, scanned in chunks, with the alive mask as part of the rollout."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from rcnjax import normalize
+
+
+@struct.dataclass
+class RolloutResult:
+    """What one batched episode returns; every field counts alive steps only."""
+
+    returns: jax.Array  # (batch,) summed reward
+    lengths: jax.Array  # (batch,) int32, steps taken while alive (the terminating step included)
+    moments: normalize.Moments  # observation sums over alive steps, about the stats' mean
+    steps_run: jax.Array  # () int32, steps the batch was stepped for (a multiple of chunk_length, at most T)
+
+
+@struct.dataclass
+class _Carry:
+    env_state: object
+    policy_carry: object
+    alive: jax.Array  # (batch,) bool
+    returns: jax.Array
+    lengths: jax.Array
+    moments: normalize.Moments
+
+
+def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: float) -> Callable:
+    """Builds `rollout(params, obs_stats, key, epsilon, alive) -> RolloutResult` for a batch of policies.
+
+    Args:
+      env: a brax-style env (`reset`, `step`, `observation_size`, `action_size`).
+      policy: a module from `rcnjax.make_policy`.
+      episode_length: the truncation horizon T.
+      chunk_length: steps per `lax.scan` chunk; a `lax.while_loop` over chunks stops once every episode of the
+        batch has ended, so short episodes cost less. T = chunk_length gives one plain scan.
+      obs_clip: normalised observations are clipped to [-obs_clip, obs_clip].
+
+    The returned function takes `params` with a leading batch axis, the observation statistics used to
+    normalise inputs (fixed during the episode), a PRNG key, `epsilon` (batch,): the probability of replacing
+    each member's action by a uniformly random one at each step (the paper's exploration), and `alive` (batch,):
+    members that start dead are stepped (the batch is vmapped) but accrue nothing.
+    """
+    low, high = (-1.0, 1.0) if policy.action_low is None else (jnp.asarray(policy.action_low),
+                                                                jnp.asarray(policy.action_high))
+    apply = jax.vmap(lambda p, c, o: policy.apply({"params": p}, c, o))
+
+    def step(params, obs_stats, key, epsilon, carry: _Carry, t):
+        # One control step of every member; a step key comes from the time index so that chunking, or stopping
+        # early, never changes the random numbers a step sees.
+        batch = carry.alive.shape[0]
+        alive = carry.alive & (t < episode_length)
+        obs = carry.env_state.obs
+        moments = normalize.accumulate(carry.moments, obs, alive, obs_stats.mean)
+        policy_carry, action = apply(params, carry.policy_carry, normalize.normalize(obs_stats, obs, obs_clip))
+        explore_key, action_key = jax.random.split(jax.random.fold_in(key, t))
+        explore = jax.random.uniform(explore_key, (batch,)) < epsilon
+        random_action = jax.random.uniform(action_key, action.shape, minval=low, maxval=high)
+        action = jnp.where(explore[:, None], random_action, action)
+        env_state = jax.vmap(env.step)(carry.env_state, action)
+        reward = jnp.where(alive & jnp.isfinite(env_state.reward), env_state.reward, 0.0)
+        # A non-finite observation ends the episode, as in Gym-v2's health checks.
+        ended = (env_state.done > 0) | ~jnp.all(jnp.isfinite(env_state.obs), axis=-1)
+        return _Carry(
+            env_state=env_state,
+            policy_carry=policy_carry,
+            alive=alive & ~ended,
+            returns=carry.returns + reward,
+            lengths=carry.lengths + alive.astype(jnp.int32),
+            moments=moments,
+        )
+
+    def rollout(params, obs_stats, key, epsilon, alive) -> RolloutResult:
+        batch = alive.shape[0]
+        reset_key, step_key = jax.random.split(key)
+        carry = _Carry(
+            env_state=jax.vmap(env.reset)(jax.random.split(reset_key, batch)),
+            policy_carry=policy.initial_carry((batch,)),
+            alive=alive,
+            returns=jnp.zeros((batch,)),
+            lengths=jnp.zeros((batch,), jnp.int32),
+            moments=normalize.zero_moments(env.observation_size),
+        )
+
+        def chunk(loop):
+            t0, carry = loop
+
+            def body(carry, t):
+                return step(params, obs_stats, step_key, epsilon, carry, t), None
+
+            carry, _ = jax.lax.scan(body, carry, t0 + jnp.arange(chunk_length))
+            return t0 + chunk_length, carry
+
+        def running(loop):
+            t0, carry = loop
+            return (t0 < episode_length) & jnp.any(carry.alive)
+
+        steps_run, carry = jax.lax.while_loop(running, chunk, (jnp.zeros((), jnp.int32), carry))
+        return RolloutResult(carry.returns, carry.lengths, carry.moments, jnp.minimum(steps_run, episode_length))
+
+    return rollout

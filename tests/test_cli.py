@@ -1,0 +1,109 @@
+"""Config parsing and the train CLI: overrides, bad input, and the files of a short run."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from rcnjax import config as config_lib
+from rcnjax.config import ConfigError, from_args
+from rcnjax.train import main
+from rcnjax.trainer import METRIC_COLUMNS
+
+REQUIRED_COLUMNS = ["generation", "timesteps", "fitness_mean", "fitness_max", "eval_return", "steps_per_second",
+                    "wall_seconds"]
+
+
+def test_defaults_and_dotted_overrides():
+    config = from_args(["env=walker2d", "arch=gru", "es.sigma=0.05", "seed=3", "timesteps=1e7", "use_bias=true",
+                        "population=128", "solver.iterations=2", "hidden_size=8"])
+    assert (config.env, config.arch, config.es.sigma, config.seed) == ("walker2d", "gru", 0.05, 3)
+    assert config.timesteps == 10_000_000 and config.use_bias is True and config.population == 128
+    assert config.solver.iterations == 2 and config.resolved_hidden_size == 8
+    assert from_args([]).resolved_hidden_size == 32  # rcn's default
+
+
+def test_paper_preset_then_overrides_win():
+    config = from_args(["es.sigma=0.2", "es=paper"])
+    assert config.es.name == "paper" and config.population == 20 and config.es.sigma == 0.2
+    assert config.es.fitness_shaping == "zscore" and config.action_bound == "clip"
+    assert config.es.explore_timesteps == 1_000_000 and not config.es.normalize_obs
+
+
+def test_config_file_then_overrides(tmp_path):
+    saved = config_lib.to_dict(from_args(["env=ant", "arch=lstm", "es=paper"]))
+    (tmp_path / "a.json").write_text(json.dumps(saved))
+    (tmp_path / "b.yaml").write_text("env: swimmer\nes:\n  sigma: 0.3\n")
+    assert from_args([f"config={tmp_path / 'a.json'}", "seed=9"]) == from_args(
+        ["env=ant", "arch=lstm", "es=paper", "seed=9"])
+    config = from_args([f"config={tmp_path / 'b.yaml'}", "arch=mlp"])
+    assert (config.env, config.arch, config.es.sigma) == ("swimmer", "mlp", 0.3)
+    assert config_lib.from_dict(saved) == from_args(["env=ant", "arch=lstm", "es=paper"])
+
+
+BAD = {
+    "env=nope": "env='nope' is not valid; valid choices: hopper",
+    "arch=nope": "arch='nope' is not valid; valid choices: mlp, scn, rnn, rcn, gru, lstm",
+    "es.sigma=abc": "es.sigma='abc' is not valid: expected a number",
+    "population=7": "population=7 is not valid: antithetic pairs need an even population",
+    "nonexistent=1": "unknown key 'nonexistent'; valid keys: env, arch",
+    "es=nope": "es='nope' is not a preset; valid choices: openai, paper",
+    "timesteps=-5": "timesteps=-5 is not valid: it must be positive",
+    "use_bias=maybe": "use_bias='maybe' is not valid: expected true or false",
+    "seed=1.5": "seed='1.5' is not valid: expected an integer",
+    "config=/no/such.yaml": "config='/no/such.yaml': no such file",
+    "hopper": "expected key=value, got 'hopper'",
+}
+
+
+@pytest.mark.parametrize("word", BAD)
+def test_bad_input_is_one_clear_line_and_exit_2(word, capsys):
+    with pytest.raises(ConfigError, match=None):
+        from_args([word])
+    assert main([word]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and BAD[word] in err, err
+
+
+@pytest.mark.parametrize("word", ["env=nope", "arch=nope", "es.sigma=abc", "population=7", "nonexistent=1"])
+def test_bad_input_from_the_shell(word, tmp_path):
+    done = subprocess.run([sys.executable, "-m", "rcnjax.train", word, f"run_dir={tmp_path / 'r'}"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr, done.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_help_lists_every_key_with_its_docstring(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for key in config_lib.KEYS:
+        assert f"  {key}=" in out
+    assert "Standard deviation of the parameter perturbations." in out
+
+
+def test_refuses_a_run_dir_that_holds_files(tmp_path, capsys):
+    (tmp_path / "keep.txt").write_text("precious")
+    assert main([f"run_dir={tmp_path}"]) == 2
+    assert "already holds files" in capsys.readouterr().err
+    assert (tmp_path / "keep.txt").read_text() == "precious"
+
+
+def test_short_run_writes_config_and_metrics(tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    args = ["env=inverted_pendulum", "arch=rnn", "population=8", "eval_episodes=2", "episode_length=50",
+            "timesteps=1500", "eval_every=2", f"run_dir={run_dir}"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "1472" not in out and "parameters" in out and "done:" in out and "gen     1 |" in out
+    saved = json.loads((run_dir / "config.json").read_text())
+    assert config_lib.from_dict(saved) == from_args(args)
+    with open(run_dir / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == list(METRIC_COLUMNS) and set(REQUIRED_COLUMNS) <= set(rows[0])
+    assert [r["eval_return"] == "" for r in rows[:2]] == [True, False]  # evaluated every 2nd generation
+    assert int(rows[-1]["timesteps"]) >= 1500
+    assert [int(r["generation"]) for r in rows] == list(range(1, len(rows) + 1))

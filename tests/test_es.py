@@ -1,0 +1,71 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+
+from rcnjax import es
+
+
+def test_centered_ranks_exact_values():
+    ranks = es.centered_ranks(jnp.array([3.0, -1.0, 10.0, 0.5, 2.0]))
+    np.testing.assert_allclose(ranks, [0.25, -0.5, 0.5, -0.25, 0.0])
+
+
+def test_centered_ranks_under_jit():
+    fitness = jax.random.normal(jax.random.PRNGKey(3), (64,))
+    ranks = jax.jit(es.centered_ranks)(fitness)
+    assert float(jnp.min(ranks)) == pytest.approx(-0.5) and float(jnp.max(ranks)) == pytest.approx(0.5)
+    assert float(jnp.sum(ranks)) == pytest.approx(0.0, abs=1e-5)
+    np.testing.assert_array_equal(np.argsort(ranks), np.argsort(fitness))
+
+
+def test_zscore_exact_and_constant():
+    np.testing.assert_allclose(es.zscore(jnp.array([1.0, 2.0, 3.0])), [-1.2247449, 0.0, 1.2247449], rtol=1e-6)
+    np.testing.assert_array_equal(es.zscore(jnp.full(4, 7.0)), np.zeros(4))
+
+
+def test_antithetic_noise_is_interleaved_pairs(key):
+    noise = es.sample_noise(key, 8, 5, antithetic=True)
+    assert noise.shape == (8, 5)
+    np.testing.assert_array_equal(noise[0::2], -noise[1::2])
+    assert len(np.unique(np.asarray(noise[0::2, 0]))) == 4
+
+
+def test_antithetic_gradient_points_along_true_gradient(key):
+    """On f(x) = -|x - c|^2 the ES estimate from raw fitness aligns with -2 (x - c)."""
+    dim, sigma = 20, 0.05
+    c = jax.random.normal(jax.random.PRNGKey(7), (dim,))
+    x = jnp.zeros(dim)
+    noise = es.sample_noise(key, 2000, dim, antithetic=True)
+    fitness = -jnp.sum(jnp.square(x + sigma * noise - c), axis=1)
+    estimate = es.estimate_gradient(noise, fitness - jnp.mean(fitness), sigma)
+    true = -2.0 * (x - c)
+    cosine = estimate @ true / (jnp.linalg.norm(estimate) * jnp.linalg.norm(true))
+    assert float(cosine) > 0.95
+    np.testing.assert_allclose(jnp.linalg.norm(estimate), jnp.linalg.norm(true), rtol=0.15)
+    # With centered ranks the direction still holds.
+    shaped = es.estimate_gradient(noise, es.centered_ranks(fitness), sigma)
+    assert float(shaped @ true / (jnp.linalg.norm(shaped) * jnp.linalg.norm(true))) > 0.9
+
+
+@pytest.mark.parametrize("name", es.OPTIMIZERS)
+def test_optimizer_ascends_with_negated_gradient(name):
+    optimizer = es.make_optimizer(name, 0.1, lr_decay=0.999, weight_decay=0.01)
+    params = jnp.array([1.0, -1.0])
+    state = jax.jit(optimizer.init)(params)
+    ascent = jnp.array([1.0, 1.0])
+    updates, state = jax.jit(optimizer.update)(-ascent, state, params)
+    moved = optax.apply_updates(params, updates) - params
+    assert jnp.all(moved > 0)
+
+
+def test_sgd_learning_rate_decays_per_update():
+    optimizer = es.make_optimizer("sgd", 1.0, lr_decay=0.5)
+    params = jnp.zeros(1)
+    state = optimizer.init(params)
+    steps = []
+    for _ in range(3):
+        updates, state = optimizer.update(-jnp.ones(1), state, params)
+        steps.append(float(updates[0]))
+    np.testing.assert_allclose(steps, [1.0, 0.5, 0.25])
