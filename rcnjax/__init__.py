@@ -1,5 +1,11 @@
 """rcnjax: recurrent control policies trained by Evolution Strategies on MJX locomotion tasks."""
 
+import os as _os
+
+# MuJoCo picks its OpenGL backend when it is first imported; without a display only headless EGL can work.
+if not _os.environ.get("DISPLAY"):
+    _os.environ.setdefault("MUJOCO_GL", "egl")
+
 from rcnjax import es, normalize
 from rcnjax.config import Config, ConfigError, ESConfig, SolverConfig, from_args
 from rcnjax.envs import ENV_NAMES, make_env

@@ -89,6 +89,10 @@ class Config:
     """Seed of every random number in the run."""
     run_dir: Optional[str] = None
     """Output folder; none makes runs/<env>-<arch>-s<seed>-<time>."""
+    checkpoint_every: int = 10
+    """Save the whole training state every this many generations (and at the end)."""
+    keep_checkpoints: int = 3
+    """Number of newest checkpoints kept (the best policy is kept apart)."""
     es: ESConfig = field(default_factory=ESConfig)
     """Evolution Strategies settings."""
     solver: SolverConfig = field(default_factory=SolverConfig)
@@ -128,6 +132,11 @@ _CHOICES = {
     "es.optimizer": OPTIMIZERS,
     "es.fitness_shaping": FITNESS_SHAPINGS,
 }
+
+
+SHAPE_KEYS = ("env", "arch", "hidden_size", "use_bias", "population", "eval_episodes", "es.optimizer",
+              "es.antithetic")
+"""Keys a resumed run may not change: they set the shapes of the saved state or of a generation."""
 
 
 def _fields(cls) -> dict[str, tuple[Any, Any]]:
@@ -291,7 +300,7 @@ def validate(config: Config) -> None:
     for key, choices in _CHOICES.items():
         if flat[key] not in choices:
             raise ConfigError(f"{key}={flat[key]!r} is not valid; valid choices: {', '.join(choices)}")
-    positive = ["population", "timesteps", "episode_length", "chunk_length", "eval_every", "eval_episodes",
+    positive = ["population", "timesteps", "checkpoint_every", "keep_checkpoints", "episode_length", "chunk_length", "eval_every", "eval_episodes",
                 "es.sigma", "es.learning_rate", "es.obs_clip", "es.lr_decay"]
     for key in positive:
         if not flat[key] > 0:

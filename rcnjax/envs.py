@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import warnings
 
 import jax
 import jax.numpy as jnp
 import mujoco
-from brax import envs as brax_envs
-from brax.envs.base import PipelineEnv, State
-from brax.io import mjcf
+
+# MJX prints "Failed to import warp" on stdout when its optional GPU backend is absent, as it is on CPU.
+with contextlib.redirect_stdout(io.StringIO()):
+    from brax import envs as brax_envs
+    from brax.envs.base import PipelineEnv, State
+    from brax.io import mjcf
 from etils import epath
 
 # brax warns on every System it builds that its pipelines are unmaintained; we only use its MJX path.

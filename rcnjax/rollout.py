@@ -105,3 +105,37 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
         return RolloutResult(carry.returns, carry.lengths, carry.moments, jnp.minimum(steps_run, episode_length))
 
     return rollout
+
+
+def hidden_units(carry) -> jax.Array:
+    """The hidden state a recurrent carry exposes (h of an LSTM); an empty vector for feed-forward policies."""
+    if isinstance(carry, tuple):
+        return carry[-1] if carry else jnp.zeros((0,))
+    return carry
+
+
+def make_trace(env, policy, episode_length: int, obs_clip: float) -> Callable:
+    """Builds `trace(params, obs_stats, key) -> dict` recording one unbatched episode step by step.
+
+    The returned arrays have a leading time axis of `episode_length`: `qpos` (the physics position before each
+    step, for rendering), `action`, `hidden` (hidden units after the step, empty for feed-forward archs),
+    `reward` and `alive` (whether the step belongs to the episode). It follows the rollout's rules: the policy
+    acts on normalised observations and the episode ends on `done` or a non-finite observation.
+    """
+
+    def trace(params, obs_stats, key):
+        def body(carry, _):
+            env_state, policy_carry, alive = carry
+            policy_carry, action = policy.apply(
+                {"params": params}, policy_carry, normalize.normalize(obs_stats, env_state.obs, obs_clip))
+            new_state = env.step(env_state, action)
+            ended = (new_state.done > 0) | ~jnp.all(jnp.isfinite(new_state.obs))
+            record = {"qpos": env_state.pipeline_state.q, "action": action, "hidden": hidden_units(policy_carry),
+                      "reward": jnp.where(alive, new_state.reward, 0.0), "alive": alive}
+            return (new_state, policy_carry, alive & ~ended), record
+
+        start = (env.reset(key), policy.initial_carry(()), jnp.asarray(True))
+        _, records = jax.lax.scan(body, start, None, length=episode_length)
+        return records
+
+    return trace

@@ -1,5 +1,6 @@
 """`python -m rcnjax.train env=hopper arch=rcn [key=value ...]`: trains one policy and writes its run folder.
 
+`python -m rcnjax.train resume=runs/<name> [key=value ...]` continues a run from its newest checkpoint.
 This module and the other `python -m` entry points are the only ones that parse arguments, print or write files.
 """
 
@@ -10,18 +11,26 @@ import datetime
 import json
 import os
 import pathlib
+import signal
 import sys
 
 from rcnjax import config as config_lib
 
 USAGE = """usage: python -m rcnjax.train [key=value ...]
+       python -m rcnjax.train resume=RUN_DIR [key=value ...]
 
   env=hopper arch=rcn        task and policy (see the keys below)
   es=openai|paper            ES preset; es.KEY=VALUE adjusts one of its values
   config=FILE                load a saved config (JSON or YAML) first; later key=value words adjust it
+  resume=RUN_DIR             continue RUN_DIR from its newest checkpoint (for example with a larger timesteps=)
 
-Writes RUN_DIR/config.json and RUN_DIR/metrics.csv (RUN_DIR: run_dir=, or runs/<env>-<arch>-s<seed>-<time>).
+Writes RUN_DIR/config.json, metrics.csv, TensorBoard events (tb/), checkpoints/ and best/
+(RUN_DIR: run_dir=, or runs/<env>-<arch>-s<seed>-<time>). Ctrl-C saves a checkpoint and exits with status 130.
 """
+
+
+class UsageError(Exception):
+    """Bad input that is not a config value (a missing or incompatible run folder)."""
 
 
 def _fail(message: str) -> int:
@@ -38,8 +47,9 @@ def _help() -> str:
     return "\n".join(lines)
 
 
-def _write_atomic(path: pathlib.Path, text: str) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
+def write_atomic(path: pathlib.Path, text: str) -> None:
+    """Writes a whole file or nothing: a kill mid-write leaves the previous version."""
+    tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
 
@@ -52,13 +62,44 @@ def _duration(seconds: float) -> str:
 
 def _progress_line(row: dict, total: int) -> str:
     eval_text = f"{row['eval_return']:9.1f}" if row["eval_return"] is not None else " " * 9
-    done = row["timesteps"] / max(row["wall_seconds"], 1e-9)
-    eta = (total - row["timesteps"]) / max(done, 1e-9)
+    rate = row["timesteps"] / max(row["wall_seconds"], 1e-9)
+    eta = (total - row["timesteps"]) / max(rate, 1e-9)
     return (
         f"gen {row['generation']:5d} | steps {row['timesteps']:>11,} | fitness mean {row['fitness_mean']:9.1f} "
         f"max {row['fitness_max']:9.1f} | eval {eval_text} | {row['steps_per_second']:8,.0f} steps/s "
         f"| ETA {_duration(eta)}"
     )
+
+
+def _bar(fraction: float, width: int = 24) -> str:
+    filled = int(round(min(max(fraction, 0.0), 1.0) * width))
+    return f"[{'#' * filled}{'.' * (width - filled)}] {100 * min(fraction, 1.0):3.0f}%"
+
+
+def _keep_rows(path: pathlib.Path, generation: int, columns) -> list[dict]:
+    """Complete rows of metrics.csv up to `generation`; a row cut short by a kill, or any later row, is dropped."""
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    complete = [r for r in rows if None not in r and None not in r.values() and r.get("generation", "").isdigit()]
+    return [{k: r[k] for k in columns} for r in complete if int(r["generation"]) <= generation]
+
+
+def _resume_config(run_dir: pathlib.Path, overrides: dict[str, str]) -> config_lib.Config:
+    if not (run_dir / "config.json").is_file():
+        raise UsageError(f"resume={str(run_dir)!r} holds no config.json; give the folder of an earlier run")
+    saved = config_lib.from_dict(json.loads((run_dir / "config.json").read_text()))
+    config = config_lib.apply_overrides(saved, overrides)
+    config_lib.validate(config)
+    old, new = config_lib._flatten(config_lib.to_dict(saved)), config_lib._flatten(config_lib.to_dict(config))
+    changed = [k for k in config_lib.SHAPE_KEYS if old[k] != new[k]]
+    if changed:
+        raise UsageError(
+            f"resume cannot change {', '.join(f'{k} ({old[k]!r} -> {new[k]!r})' for k in changed)}: these set the "
+            f"shapes of the saved state; start a new run instead"
+        )
+    return config
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -68,26 +109,75 @@ def main(argv: list[str] | None = None) -> int:
         print(_help())
         return 0
     try:
-        config = config_lib.from_args(args)
-    except config_lib.ConfigError as error:
+        overrides = config_lib.parse_args(args)
+        resume = overrides.pop("resume", None)
+        if resume is not None:
+            if "run_dir" in overrides or "config" in overrides:
+                raise UsageError("resume= continues the run in its own folder; drop run_dir= and config=")
+            run_dir = pathlib.Path(resume)
+            config = _resume_config(run_dir, overrides)
+            config = config_lib.apply_overrides(config, {"run_dir": str(run_dir)})
+        else:
+            config = config_lib.from_args(args)
+            stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+            run_dir = pathlib.Path(config.run_dir or f"runs/{config.env}-{config.arch}-s{config.seed}-{stamp}")
+            if run_dir.exists() and any(run_dir.iterdir()):
+                raise UsageError(f"run_dir={str(run_dir)!r} already holds files; choose another run_dir=, or "
+                                 f"continue it with resume={run_dir} (nothing was changed)")
+            config = config_lib.apply_overrides(config, {"run_dir": str(run_dir)})
+    except (config_lib.ConfigError, UsageError) as error:
         return _fail(str(error))
+    return _run(config, run_dir, resuming=resume is not None)
 
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_dir = pathlib.Path(config.run_dir or f"runs/{config.env}-{config.arch}-s{config.seed}-{stamp}")
-    if run_dir.exists() and any(run_dir.iterdir()):
-        return _fail(f"run_dir={str(run_dir)!r} already holds files; choose another run_dir= (nothing was changed)")
+
+def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> int:
+    import jax  # JAX and orbax load here, after the bad-input paths
+
+    from rcnjax.checkpoint import Checkpoints
+    from rcnjax.trainer import METRIC_COLUMNS, make_setup, train
+
     run_dir.mkdir(parents=True, exist_ok=True)
+    checkpoints = Checkpoints(run_dir, keep=config.keep_checkpoints)
+    state, rows, wall_offset = None, [], 0.0
+    if resuming:
+        if checkpoints.latest_step() is None:
+            return _fail(f"resume={str(run_dir)!r} has no complete checkpoint yet; start it again instead")
+        template = make_setup(config).init(jax.random.PRNGKey(config.seed))
+        state, meta = checkpoints.restore(template)
+        rows = _keep_rows(run_dir / "metrics.csv", int(state.generation), METRIC_COLUMNS)
+        wall_offset = float(meta.get("wall_seconds", 0.0))
+        print(f"resuming {run_dir} at generation {int(state.generation)}, {int(state.timesteps):,} timesteps",
+              flush=True)
+    best = (checkpoints.best_meta() or {}).get("eval_return", float("-inf"))
+
     resolved = config_lib.to_dict(config)
-    resolved["run_dir"] = str(run_dir)
-    _write_atomic(run_dir / "config.json", json.dumps(resolved, indent=2) + "\n")
-    print("config:", json.dumps(resolved, sort_keys=False), flush=True)
+    write_atomic(run_dir / "config.json", json.dumps(resolved, indent=2) + "\n")
+    print("config:", json.dumps(resolved), flush=True)
 
-    from rcnjax.trainer import METRIC_COLUMNS, train  # imports JAX; kept out of the bad-input path
-
-    csv_file = open(run_dir / "metrics.csv", "w", newline="")
+    # Rewrite metrics.csv whole (atomically) with the rows the checkpoint covers, then append row by row.
+    with open(run_dir / "metrics.csv.tmp", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=METRIC_COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(run_dir / "metrics.csv.tmp", run_dir / "metrics.csv")
+    csv_file = open(run_dir / "metrics.csv", "a", newline="")
     writer = csv.DictWriter(csv_file, fieldnames=METRIC_COLUMNS)
-    writer.writeheader()
-    csv_file.flush()
+
+    from tensorboardX import SummaryWriter
+
+    first = int(state.generation) + 1 if state is not None else 1
+    board = SummaryWriter(str(run_dir / "tb"), purge_step=first if resuming else None)
+    tty = sys.stdout.isatty()
+    stop = {"requested": False}
+
+    def request_stop(signum, frame):
+        if stop["requested"]:  # a second Ctrl-C: give up at once
+            raise KeyboardInterrupt
+        stop["requested"] = True
+        print("\ninterrupt: finishing this generation, then saving a checkpoint (Ctrl-C again to abort)",
+              file=sys.stderr, flush=True)
+
+    previous_handler = signal.signal(signal.SIGINT, request_stop)
 
     def on_start(setup, compile_seconds):
         print(
@@ -98,22 +188,50 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
 
-    def on_generation(row):
+    last = {"row": None}
+
+    def on_generation(row, new_state):
+        nonlocal best
+        last["row"] = row
         writer.writerow({k: ("" if row[k] is None else row[k]) for k in METRIC_COLUMNS})
         csv_file.flush()
-        print(_progress_line(row, config.timesteps), flush=True)
+        for name, value in row.items():
+            if value is not None and name != "generation":
+                board.add_scalar(name, value, row["generation"])
+        if row["eval_return"] is not None and row["eval_return"] > best:
+            best = row["eval_return"]
+            checkpoints.save_best(new_state, best)
+        if row["generation"] % config.checkpoint_every == 0:
+            checkpoints.save(new_state, {"wall_seconds": row["wall_seconds"]})
+        line = _progress_line(row, config.timesteps)
+        if tty:
+            print(f"\r{_bar(row['timesteps'] / config.timesteps)} {line}", end="", flush=True)
+        else:
+            print(line, flush=True)
 
     try:
-        result = train(config, on_start=on_start, on_generation=on_generation)
+        result = train(config, state=state, on_start=on_start, on_generation=on_generation,
+                       should_stop=lambda: stop["requested"], wall_offset=wall_offset)
+        wall = last["row"]["wall_seconds"] if last["row"] else wall_offset
+        checkpoints.save(result.state, {"wall_seconds": wall})
     finally:
+        signal.signal(signal.SIGINT, previous_handler)
         csv_file.close()
+        board.close()
+        checkpoints.close()
+    if tty:
+        print()
+    generation = int(result.state.generation)
+    if stop["requested"]:
+        print(f"stopped at generation {generation}; checkpoint saved. Resume with:\n"
+              f"  python -m rcnjax.train resume={run_dir}", flush=True)
+        return 130
     evals = [(r["eval_return"], r["generation"]) for r in result.metrics if r["eval_return"] is not None]
     final = f"{evals[-1][0]:.1f}" if evals else "n/a"
-    best = f"{max(evals)[0]:.1f} (generation {max(evals)[1]})" if evals else "n/a"
     print(
-        f"done: {len(result.metrics)} generations, {int(result.state.timesteps):,} timesteps in "
+        f"done: {generation} generations, {int(result.state.timesteps):,} timesteps in "
         f"{result.wall_seconds:.1f}s (+{result.compile_seconds:.1f}s compile) | final eval_return {final} | "
-        f"best eval_return {best} | wrote {run_dir}/metrics.csv",
+        f"best eval_return {best:.1f} | wrote {run_dir}/metrics.csv",
         flush=True,
     )
     return 0

@@ -175,33 +175,42 @@ WALL_CLOCK_COLUMNS = ("steps_per_second", "wall_seconds")
 
 def train(
     config: Config,
+    *,
+    state: TrainState | None = None,
     on_start: Callable[[Setup, float], None] | None = None,
-    on_generation: Callable[[dict[str, Any]], None] | None = None,
+    on_generation: Callable[[dict[str, Any], TrainState], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    wall_offset: float = 0.0,
 ) -> TrainResult:
     """Trains a policy with ES until `config.timesteps` alive steps have been taken.
 
     Args:
       config: the run's config.
+      state: a state to continue from (a restored checkpoint); None starts from `config.seed`.
       on_start: called once with the setup and the compile time in seconds, before the first generation.
-      on_generation: called with each generation's metrics row (see `metrics_row`).
+      on_generation: called with each generation's metrics row (see `metrics_row`) and the new state.
+      should_stop: polled after every generation; True ends the loop early (the CLI's Ctrl-C).
+      wall_offset: seconds already spent by the run before `state` (continues the wall_seconds column).
 
     Returns:
-      The final state, parameters, observation statistics and every generation's metrics.
+      The final state, parameters, observation statistics and the metrics of the generations run here.
 
     This loop is not pure: it times generations and calls the callbacks; each generation itself is one jitted
-    program, compiled once, ahead of the loop.
+    program, compiled once, ahead of the loop. Generation g draws its randomness from fold_in(state.key, g), so
+    a run continued from a checkpoint takes exactly the steps it would have taken uninterrupted.
     """
     setup = make_setup(config)
     start = time.perf_counter()
-    state = setup.init(jax.random.PRNGKey(config.seed))
+    if state is None:
+        state = setup.init(jax.random.PRNGKey(config.seed))
     step = jax.jit(setup.generation, donate_argnums=0)
     step = step.lower(state, state.key, jnp.asarray(True)).compile()
     compile_seconds = time.perf_counter() - start
     if on_start:
         on_start(setup, compile_seconds)
     rows = []
-    loop_start = time.perf_counter()
-    while int(state.timesteps) < config.timesteps:
+    loop_start = time.perf_counter() - wall_offset
+    while int(state.timesteps) < config.timesteps and not (should_stop and should_stop()):
         generation = int(state.generation)
         key = jax.random.fold_in(state.key, generation)
         evaluate = jnp.asarray((generation + 1) % config.eval_every == 0)
@@ -212,7 +221,7 @@ def train(
         row = metrics_row(metrics, generation + 1, int(state.timesteps), now - tick, now - loop_start)
         rows.append(row)
         if on_generation:
-            on_generation(row)
+            on_generation(row, state)
     return TrainResult(
         config=config,
         state=state,
@@ -223,4 +232,3 @@ def train(
         compile_seconds=compile_seconds,
         wall_seconds=time.perf_counter() - loop_start,
     )
-

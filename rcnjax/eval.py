@@ -1,0 +1,151 @@
+"""`python -m rcnjax.eval run=runs/<name> [episodes=10] [checkpoint=best|last] [video=true]`.
+
+Deterministic returns of a saved policy (no perturbation, no exploration), printed and written to
+RUN_DIR/eval.json; `video=true` also renders one episode offscreen with MuJoCo's renderer to RUN_DIR/episode.mp4
+(episode.gif where no MP4 encoder is installed); without a display, `import rcnjax` selects MUJOCO_GL=egl.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import sys
+
+from rcnjax.cli_args import ArgError, parse
+
+DEFAULTS = {"run": "", "episodes": 10, "checkpoint": "best", "video": False, "seed": 0, "width": 480,
+            "height": 360}
+CHOICES = {"checkpoint": ("best", "last")}
+
+
+class RenderError(RuntimeError):
+    """No OpenGL context could be made."""
+
+
+def render_frames(mj_model, qpos, width: int, height: int) -> list:
+    """RGB frames (height, width, 3) of the model at each row of `qpos`, a camera tracking the root body."""
+    import mujoco
+
+    try:
+        renderer = mujoco.Renderer(mj_model, height, width)
+    except Exception as error:  # the GL stack's own errors vary by platform
+        raise RenderError(
+            f"no OpenGL context for rendering ({type(error).__name__}: {error}); MUJOCO_GL="
+            f"{os.environ.get('MUJOCO_GL', '')!r}. Install EGL or OSMesa (Debian: libegl1 or libosmesa6) and set "
+            f"MUJOCO_GL=egl or MUJOCO_GL=osmesa".replace("\n", " ")
+        ) from None
+    data = mujoco.MjData(mj_model)
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+    camera.trackbodyid = 1
+    camera.distance = 1.5 * float(mj_model.stat.extent)
+    camera.elevation = -15.0
+    camera.azimuth = 90.0
+    frames = []
+    try:
+        for row in qpos:
+            data.qpos[:] = row
+            mujoco.mj_forward(mj_model, data)
+            renderer.update_scene(data, camera)
+            frames.append(renderer.render().copy())
+    finally:
+        renderer.close()
+    return frames
+
+
+def write_video(frames: list, path_stem: pathlib.Path, fps: float) -> pathlib.Path:
+    """MP4 through imageio's ffmpeg where installed, else an animated GIF through Pillow."""
+    try:
+        import imageio.v2 as imageio
+        import imageio_ffmpeg  # noqa: F401  (the MP4 encoder)
+
+        path = path_stem.with_suffix(".mp4")
+        imageio.mimwrite(path, frames, fps=fps, macro_block_size=1)
+        return path
+    except ImportError:
+        from PIL import Image
+
+        path = path_stem.with_suffix(".gif")
+        images = [Image.fromarray(f) for f in frames]
+        images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+        return path
+
+
+def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int):
+    """Returns (setup, params, obs_stats, summary dict) for `episodes` deterministic episodes of a saved run."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from rcnjax.checkpoint import load_policy
+    from rcnjax.rollout import make_rollout
+
+    setup, params, obs_stats, meta = load_policy(run_dir, checkpoint)
+    config = setup.config
+    rollout = jax.jit(make_rollout(setup.env, setup.policy, config.episode_length, config.chunk_length,
+                                   config.es.obs_clip))
+    batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (episodes, *x.shape)), params)
+    result = rollout(batch, obs_stats, jax.random.PRNGKey(seed), jnp.zeros(episodes), jnp.ones(episodes, bool))
+    returns, lengths = np.asarray(result.returns), np.asarray(result.lengths)
+    summary = {
+        "run": str(run_dir), **meta, "episodes": episodes, "seed": seed,
+        "return_mean": float(returns.mean()), "return_std": float(returns.std()),
+        "return_min": float(returns.min()), "return_max": float(returns.max()),
+        "returns": returns.tolist(), "lengths": lengths.tolist(),
+    }
+    return setup, params, obs_stats, summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Runs the CLI; returns the exit status."""
+    args = sys.argv[1:] if argv is None else argv
+    try:
+        options = parse(args, DEFAULTS, CHOICES)
+        run_dir = pathlib.Path(options["run"])
+        if not options["run"] or not (run_dir / "config.json").is_file():
+            raise ArgError(f"run={options['run']!r} is not a run folder (it needs config.json); "
+                           f"for example run=runs/hopper-rcn-s0-...")
+        if options["episodes"] < 1:
+            raise ArgError(f"episodes={options['episodes']} is not valid: it must be at least 1")
+    except ArgError as error:
+        print(f"rcnjax.eval: error: {error}", file=sys.stderr)
+        return 2
+    try:
+        setup, params, obs_stats, summary = evaluate(run_dir, options["episodes"], options["checkpoint"],
+                                                     options["seed"])
+    except FileNotFoundError as error:
+        print(f"rcnjax.eval: error: {error}", file=sys.stderr)
+        return 2
+    print(f"{run_dir} ({summary['checkpoint']} policy, generation {summary.get('generation')}): return "
+          f"{summary['return_mean']:.1f} +/- {summary['return_std']:.1f} (min {summary['return_min']:.1f}, max "
+          f"{summary['return_max']:.1f}) over {summary['episodes']} episodes; lengths {summary['lengths']}")
+    status = 0
+    if options["video"]:
+        import jax
+        import numpy as np
+
+        from rcnjax.rollout import make_trace
+
+        config = setup.config
+        trace = jax.jit(make_trace(setup.env, setup.policy, config.episode_length, config.es.obs_clip))
+        records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(options["seed"])))
+        qpos = np.asarray(records["qpos"])[np.asarray(records["alive"])]
+        try:
+            frames = render_frames(setup.env.sys.mj_model, qpos, options["width"], options["height"])
+            path = write_video(frames, run_dir / "episode", fps=1.0 / float(setup.env.dt))
+            summary["video"] = {"path": str(path), "frames": len(frames), "length": int(records["alive"].sum()),
+                                "return": float(records["reward"].sum())}
+            print(f"video: {path} ({len(frames)} frames)")
+        except RenderError as error:
+            print(f"rcnjax.eval: error: video=true: {error}", file=sys.stderr)
+            status = 1
+    tmp = run_dir / "eval.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    os.replace(tmp, run_dir / "eval.json")
+    print(f"wrote {run_dir / 'eval.json'}")
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

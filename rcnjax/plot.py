@@ -1,0 +1,169 @@
+"""Plots of runs.
+
+`python -m rcnjax.plot runs/a runs/b ... [out=curves.png]`: learning curves (timesteps against the unperturbed
+policy's return), runs of the same env and arch grouped: the mean across seeds with a min-max band, one line per
+arch, one panel per env.
+
+`python -m rcnjax.plot rhythm run=runs/<name> [checkpoint=best|last] [seed=0] [out=PNG]`: one deterministic
+episode's actions and (for recurrent archs) hidden units over time, with each action's dominant period from its
+spectrum; the numbers go to a JSON file beside the PNG.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import pathlib
+import sys
+from collections import defaultdict
+
+from rcnjax.cli_args import ArgError, parse
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def read_run(run_dir: pathlib.Path) -> tuple[dict, list[tuple[int, float]]]:
+    """(config dict, [(timesteps, eval_return), ...]) of a run folder."""
+    config = json.loads((run_dir / "config.json").read_text())
+    with open(run_dir / "metrics.csv", newline="") as f:
+        points = [(int(r["timesteps"]), float(r["eval_return"])) for r in csv.DictReader(f)
+                  if r.get("eval_return") not in ("", None)]
+    return config, points
+
+
+def group_label(config: dict) -> str:
+    """The legend label of a run: arch, hidden size where not the default, bias, ES preset where not openai."""
+    label = config["arch"]
+    if config.get("hidden_size"):
+        label += f"-{config['hidden_size']}"
+    if config.get("use_bias"):
+        label += " +bias"
+    if config.get("es", {}).get("name", "openai") != "openai":
+        label += f" ({config['es']['name']} ES)"
+    return label
+
+
+def learning_curves(run_dirs: list[pathlib.Path], out: pathlib.Path) -> dict:
+    """Draws the curves PNG; returns {env: {label: number of runs}}."""
+    import numpy as np
+
+    groups: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    for run_dir in run_dirs:
+        config, points = read_run(run_dir)
+        if points:
+            groups[config["env"]][group_label(config)].append(np.asarray(points, dtype=float))
+    if not groups:
+        raise ArgError("none of the runs has an evaluated generation yet")
+    plt = _pyplot()
+    envs = sorted(groups)
+    fig, axes = plt.subplots(1, len(envs), figsize=(6 * len(envs), 4.2), squeeze=False)
+    for ax, env in zip(axes[0], envs):
+        for label, runs in sorted(groups[env].items()):
+            end = min(r[-1, 0] for r in runs)  # the span every seed covers
+            grid = np.linspace(max(r[0, 0] for r in runs), end, 200)
+            curves = np.stack([np.interp(grid, r[:, 0], r[:, 1]) for r in runs])
+            line, = ax.plot(grid, curves.mean(axis=0), label=f"{label} (n={len(runs)})")
+            if len(runs) > 1:
+                ax.fill_between(grid, curves.min(axis=0), curves.max(axis=0), color=line.get_color(), alpha=0.2)
+        ax.set_title(env)
+        ax.set_xlabel("timesteps")
+        ax.set_ylabel("eval return (unperturbed policy)")
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return {env: {label: len(runs) for label, runs in labels.items()} for env, labels in groups.items()}
+
+
+def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path) -> dict:
+    """Draws the rhythm PNG of one deterministic episode; returns the numbers written to JSON."""
+    import jax
+    import numpy as np
+
+    from rcnjax.checkpoint import load_policy
+    from rcnjax.rhythm import dominant_period
+    from rcnjax.rollout import make_trace
+
+    setup, params, obs_stats, meta = load_policy(run_dir, checkpoint)
+    config = setup.config
+    trace = jax.jit(make_trace(setup.env, setup.policy, config.episode_length, config.es.obs_clip))
+    records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(seed)))
+    alive = np.asarray(records["alive"])
+    actions, hidden = np.asarray(records["action"])[alive], np.asarray(records["hidden"])[alive]
+    dt = float(setup.env.dt)
+    time = np.arange(len(actions)) * dt
+    periods = [dominant_period(actions[:, i], dt) for i in range(actions.shape[1])]
+    hidden_periods = [dominant_period(hidden[:, i], dt) for i in range(hidden.shape[1])]
+
+    plt = _pyplot()
+    rows = 2 if hidden.shape[1] else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(11, 3.6 * rows), squeeze=False, sharex=True)
+    ax = axes[0, 0]
+    for i in range(actions.shape[1]):
+        p = periods[i]["period_seconds"]
+        ax.plot(time, actions[:, i], lw=1.2, label=f"action {i}" + (f": period {p:.3f}s" if p else ""))
+    ax.set_ylabel("action")
+    ax.set_title(f"{config.env} {config.arch}: one deterministic episode ({len(actions)} steps, return "
+                 f"{float(records['reward'].sum()):.1f}, {meta['checkpoint']} policy)")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(alpha=0.3)
+    if hidden.shape[1]:
+        ax = axes[1, 0]
+        image = ax.imshow(hidden.T, aspect="auto", cmap="coolwarm", vmin=-1, vmax=1, interpolation="nearest",
+                          extent=(0, time[-1] + dt if len(time) else dt, hidden.shape[1] - 0.5, -0.5))
+        fig.colorbar(image, ax=ax, pad=0.01, label="activation")
+        ax.set_ylabel("hidden unit")
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return {"run": str(run_dir), **meta, "seed": seed, "dt": dt, "steps": int(len(actions)),
+            "return": float(records["reward"].sum()), "actions": periods, "hidden": hidden_periods}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Runs the CLI; returns the exit status."""
+    args = sys.argv[1:] if argv is None else argv
+    try:
+        if args[:1] == ["rhythm"]:
+            options = parse(args[1:], {"run": "", "checkpoint": "best", "seed": 0, "out": ""},
+                            {"checkpoint": ("best", "last")})
+            run_dir = pathlib.Path(options["run"])
+            if not (run_dir / "config.json").is_file():
+                raise ArgError(f"run={options['run']!r} is not a run folder (it needs config.json)")
+            out = pathlib.Path(options["out"] or run_dir / "rhythm.png")
+            numbers = rhythm(run_dir, options["checkpoint"], options["seed"], out)
+            json_path = out.with_suffix(".json")
+            json_path.with_name(json_path.name + ".tmp").write_text(json.dumps(numbers, indent=2) + "\n")
+            os.replace(json_path.with_name(json_path.name + ".tmp"), json_path)
+            summary = ", ".join(f"{p['period_seconds']:.3f}s" if p["period_seconds"] else "none"
+                                for p in numbers["actions"])
+            print(f"wrote {out} and {json_path}; dominant action periods: {summary}")
+            return 0
+        runs = [pathlib.Path(a) for a in args if "=" not in a]
+        options = parse([a for a in args if "=" in a], {"out": "curves.png"})
+        if not runs:
+            raise ArgError("give one or more run folders, for example: python -m rcnjax.plot runs/a runs/b")
+        missing = [str(r) for r in runs if not (r / "metrics.csv").is_file() or not (r / "config.json").is_file()]
+        if missing:
+            raise ArgError(f"not a run folder (needs config.json and metrics.csv): {', '.join(missing)}")
+        groups = learning_curves(runs, pathlib.Path(options["out"]))
+        print(f"wrote {options['out']}: " + "; ".join(
+            f"{env}: " + ", ".join(f"{label} x{n}" for label, n in labels.items()) for env, labels in groups.items()))
+        return 0
+    except (ArgError, FileNotFoundError) as error:
+        print(f"rcnjax.plot: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

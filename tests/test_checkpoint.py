@@ -1,0 +1,138 @@
+"""Checkpoints: round trip, exact resume, SIGKILL and SIGINT, refusal of incompatible resumes."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import numpy as np
+import pytest
+
+from rcnjax import from_args, make_setup, train
+from rcnjax.checkpoint import Checkpoints
+from rcnjax.train import main
+from rcnjax.trainer import WALL_CLOCK_COLUMNS
+
+SMALL = ["env=inverted_pendulum", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]
+
+
+def assert_trees_equal(a, b):
+    leaves_a, tree_a = jax.tree_util.tree_flatten(a)
+    leaves_b, tree_b = jax.tree_util.tree_flatten(b)
+    assert tree_a == tree_b
+    for x, y in zip(leaves_a, leaves_b):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def without_wall_clock(rows):
+    return [{k: v for k, v in r.items() if k not in WALL_CLOCK_COLUMNS} for r in rows]
+
+
+def stop_after(count):
+    rows = []
+    return rows.append, lambda: len(rows) >= count
+
+
+def test_round_trip_of_the_whole_state(tmp_path):
+    setup = make_setup(from_args(SMALL))
+    state = setup.init(jax.random.PRNGKey(0))
+    state, _ = jax.jit(setup.generation)(state, jax.random.PRNGKey(1), True)
+    checkpoints = Checkpoints(tmp_path, keep=2)
+    checkpoints.save(state, {"wall_seconds": 1.5})
+    restored, meta = checkpoints.restore(setup.init(jax.random.PRNGKey(9)))
+    checkpoints.close()
+    assert meta == {"wall_seconds": 1.5}
+    assert_trees_equal(restored, state)
+
+
+def test_resume_is_exact(tmp_path):
+    config = from_args([*SMALL, "timesteps=100000"])
+    record, stop = stop_after(4)
+    straight = train(config, on_generation=lambda row, s: record(row), should_stop=stop)
+
+    record, stop = stop_after(2)
+    first = train(config, on_generation=lambda row, s: record(row), should_stop=stop)
+    checkpoints = Checkpoints(tmp_path)
+    checkpoints.save(first.state, {})
+    restored, _ = checkpoints.restore(make_setup(config).init(jax.random.PRNGKey(0)))
+    checkpoints.close()
+    record, stop = stop_after(2)
+    second = train(config, state=restored, on_generation=lambda row, s: record(row), should_stop=stop)
+
+    assert without_wall_clock(first.metrics + second.metrics) == without_wall_clock(straight.metrics)
+    assert_trees_equal(second.state, straight.state)
+
+
+def cli(args, **kwargs):
+    return subprocess.Popen([sys.executable, "-m", "rcnjax.train", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, **kwargs)
+
+
+def rows_of(run_dir):
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def wait_for_rows(run_dir, count, process, limit=300):
+    deadline = time.time() + limit
+    while time.time() < deadline:
+        if (run_dir / "metrics.csv").exists() and len(rows_of(run_dir)) >= count:
+            return
+        if process.poll() is not None:
+            pytest.fail(f"training ended before {count} rows: {process.stdout.read()}")
+        time.sleep(0.05)
+    process.kill()
+    pytest.fail("timed out waiting for metrics rows")
+
+
+RUN = [*SMALL, "timesteps=6000", "checkpoint_every=3", "keep_checkpoints=2"]
+
+
+def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path):
+    straight_dir, killed_dir = tmp_path / "straight", tmp_path / "killed"
+    straight = cli([*RUN, f"run_dir={straight_dir}"])
+    killed = cli([*RUN, f"run_dir={killed_dir}"])
+    wait_for_rows(killed_dir, 5, killed)
+    killed.send_signal(signal.SIGKILL)
+    killed.wait(timeout=60)
+    assert straight.wait(timeout=600) == 0, straight.stdout.read()
+    resumed = cli([f"resume={killed_dir}"])
+    output = resumed.communicate(timeout=600)[0]
+    assert resumed.returncode == 0, output
+    assert "resuming" in output
+    expected, got = rows_of(straight_dir), rows_of(killed_dir)
+    assert len(got) == len(expected) > 5
+    assert without_wall_clock(got) == without_wall_clock(expected)
+
+
+def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path):
+    run_dir = tmp_path / "run"
+    process = cli([*SMALL, "timesteps=1000000", f"run_dir={run_dir}"])
+    wait_for_rows(run_dir, 2, process)
+    process.send_signal(signal.SIGINT)
+    output = process.communicate(timeout=120)[0]
+    assert process.returncode == 130, output
+    assert f"resume={run_dir}" in output
+    checkpoints = Checkpoints(run_dir)
+    assert checkpoints.latest_step() == len(rows_of(run_dir))
+    checkpoints.close()
+
+
+def test_incompatible_or_missing_resume_is_refused(tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    assert main([*SMALL, "timesteps=500", f"run_dir={run_dir}"]) == 0
+    capsys.readouterr()
+    for word, message in [("arch=mlp", "resume cannot change arch ('rcn' -> 'mlp')"),
+                          ("population=16", "resume cannot change population (8 -> 16)")]:
+        assert main([f"resume={run_dir}", word]) == 2
+        assert message in capsys.readouterr().err
+    assert main([f"resume={tmp_path / 'nothing'}"]) == 2
+    assert "holds no config.json" in capsys.readouterr().err
+    # A compatible resume with a larger budget continues from the end.
+    assert main([f"resume={run_dir}", "timesteps=900"]) == 0
+    rows = rows_of(run_dir)
+    assert int(rows[-1]["timesteps"]) >= 900
+    assert [int(r["generation"]) for r in rows] == list(range(1, len(rows) + 1))

@@ -1,0 +1,99 @@
+"""rcnjax.eval and rcnjax.plot on a small saved run."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from rcnjax import eval as eval_cli
+from rcnjax import plot
+from rcnjax.rhythm import dominant_period
+from rcnjax.train import main as train_main
+
+SMALL = ["env=inverted_pendulum", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("runs") / "small"
+    assert train_main([*SMALL, "timesteps=3000", f"run_dir={run_dir}"]) == 0
+    return run_dir
+
+
+def test_eval_writes_finite_returns(run_dir, capsys):
+    assert eval_cli.main([f"run={run_dir}", "episodes=3", "checkpoint=last"]) == 0
+    summary = json.loads((run_dir / "eval.json").read_text())
+    assert summary["episodes"] == 3 and len(summary["returns"]) == 3
+    assert np.isfinite([summary["return_mean"], summary["return_std"], summary["return_min"]]).all()
+    assert all(1 <= n <= 100 for n in summary["lengths"])
+    assert "over 3 episodes" in capsys.readouterr().out
+
+
+def test_eval_is_deterministic(run_dir):
+    assert eval_cli.main([f"run={run_dir}", "episodes=2"]) == 0
+    first = json.loads((run_dir / "eval.json").read_text())["returns"]
+    assert eval_cli.main([f"run={run_dir}", "episodes=2"]) == 0
+    assert json.loads((run_dir / "eval.json").read_text())["returns"] == first
+
+
+def test_video_has_one_frame_per_step(run_dir):
+    try:
+        import mujoco
+        from etils import epath
+
+        model = mujoco.MjModel.from_xml_path(str(epath.resource_path("brax") / "envs/assets/inverted_pendulum.xml"))
+        mujoco.Renderer(model, 32, 32).close()
+    except Exception as error:
+        pytest.skip(f"no OpenGL context on this machine ({type(error).__name__}); video cannot be rendered")
+    assert eval_cli.main([f"run={run_dir}", "episodes=1", "video=true", "width=64", "height=48"]) == 0
+    summary = json.loads((run_dir / "eval.json").read_text())
+    video = summary["video"]
+    assert os.path.getsize(video["path"]) > 0
+    import imageio.v2 as imageio
+
+    frames = imageio.mimread(video["path"], memtest=False)
+    assert len(frames) == video["frames"] == video["length"] >= 1
+
+
+@pytest.mark.parametrize("words,message", [
+    (["episodes=3"], "run='' is not a run folder"),
+    (["run=/nope"], "run='/nope' is not a run folder"),
+    (["checkpoint=first", "run=x"], "checkpoint='first' is not valid; valid choices: best, last"),
+    (["bogus=1"], "unknown key 'bogus'"),
+])
+def test_eval_bad_input(words, message, capsys):
+    assert eval_cli.main(words) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_learning_curve_png(run_dir, tmp_path):
+    out = tmp_path / "curves.png"
+    assert plot.main([str(run_dir), str(run_dir), f"out={out}"]) == 0
+    assert out.stat().st_size > 10_000 and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_rhythm_png_and_json(run_dir, tmp_path):
+    out = tmp_path / "rhythm.png"
+    assert plot.main(["rhythm", f"run={run_dir}", f"out={out}"]) == 0
+    assert out.stat().st_size > 10_000
+    numbers = json.loads(out.with_suffix(".json").read_text())
+    assert len(numbers["actions"]) == 1 and len(numbers["hidden"]) == 32 and numbers["steps"] >= 1
+
+
+def test_plot_bad_input(tmp_path, capsys):
+    assert plot.main([]) == 2
+    assert plot.main([str(tmp_path)]) == 2
+    assert "not a run folder" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("period", [0.3, 1.7])
+def test_rhythm_recovers_a_known_period(period):
+    dt = 0.008
+    t = np.arange(800) * dt
+    rng = np.random.default_rng(0)
+    signal = np.tanh(2.0 * np.sin(2 * np.pi * t / period)) + 0.2 * rng.normal(size=t.size)
+    found = dominant_period(signal, dt)
+    assert found["period_seconds"] == pytest.approx(period, rel=0.03)
+    assert found["period_steps"] == pytest.approx(period / dt, rel=0.03)
+    assert dominant_period(np.ones(100), dt)["period_seconds"] is None
