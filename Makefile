@@ -2,7 +2,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test test-slow clean
+.PHONY: install test test-slow clean examples
 
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
@@ -17,3 +17,14 @@ test-slow:  ## the long learning tests
 
 clean:
 	rm -rf $(VENV) .pytest_cache *.egg-info
+
+EXAMPLE := runs/hopper-rcn-example
+
+examples:  ## the short hopper RCN run of experiments/examples: curve, rhythm, evaluation with video
+	rm -rf $(EXAMPLE)
+	$(PY) -m rcnjax.train config=experiments/hopper_rcn_example.yaml run_dir=$(EXAMPLE)
+	$(PY) -m rcnjax.plot $(EXAMPLE) out=experiments/examples/hopper_rcn_curve.png
+	$(PY) -m rcnjax.plot rhythm run=$(EXAMPLE) out=experiments/examples/hopper_rcn_rhythm.png
+	$(PY) -m rcnjax.eval run=$(EXAMPLE) video=true
+	cp $(EXAMPLE)/metrics.csv experiments/examples/hopper_rcn.metrics.csv
+	cp $(EXAMPLE)/eval.json experiments/examples/hopper_rcn_eval.json

@@ -189,11 +189,12 @@ def _coerce(key: str, value: Any, kind: Any) -> Any:
     raise ConfigError(f"{key}={value!r} is not valid: expected {expected}")
 
 
-def _flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
+def flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
+    """Nested dict -> flat dict with dotted keys."""
     out = {}
     for k, v in tree.items():
         if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
+            out.update(flatten(v, f"{prefix}{k}."))
         else:
             out[f"{prefix}{k}"] = v
     return out
@@ -257,7 +258,7 @@ def load_file(path: str) -> dict[str, Any]:
         raise ConfigError(f"config={path!r} could not be parsed: {error}".splitlines()[0]) from None
     if not isinstance(tree, dict):
         raise ConfigError(f"config={path!r} must hold a mapping of keys to values")
-    return _flatten(tree)
+    return flatten(tree)
 
 
 def parse_args(args: list[str]) -> dict[str, str]:
@@ -284,7 +285,7 @@ def from_args(args: list[str], base: Config | None = None) -> Config:
 
 def from_dict(tree: dict[str, Any]) -> Config:
     """Rebuilds a config from `to_dict`'s output (for example a run's config.json)."""
-    config = apply_overrides(Config(), _flatten(tree))
+    config = apply_overrides(Config(), flatten(tree))
     validate(config)
     return config
 
@@ -296,7 +297,7 @@ def to_dict(config: Config) -> dict[str, Any]:
 
 def validate(config: Config) -> None:
     """Raises ConfigError naming the first invalid value and what would be valid."""
-    flat = _flatten(to_dict(config))
+    flat = flatten(to_dict(config))
     for key, choices in _CHOICES.items():
         if flat[key] not in choices:
             raise ConfigError(f"{key}={flat[key]!r} is not valid; valid choices: {', '.join(choices)}")

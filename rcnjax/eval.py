@@ -39,7 +39,7 @@ def render_frames(mj_model, qpos, width: int, height: int) -> list:
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
     camera.trackbodyid = 1
-    camera.distance = 1.5 * float(mj_model.stat.extent)
+    camera.distance = 3.5  # metres; stat.extent is dominated by the floor plane
     camera.elevation = -15.0
     camera.azimuth = 90.0
     frames = []

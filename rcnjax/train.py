@@ -40,7 +40,7 @@ def _fail(message: str) -> int:
 
 def _help() -> str:
     docs = config_lib.field_docs()
-    defaults = config_lib._flatten(config_lib.to_dict(config_lib.Config()))
+    defaults = config_lib.flatten(config_lib.to_dict(config_lib.Config()))
     lines = [USAGE, "keys (default):"]
     for key in config_lib.KEYS:
         lines.append(f"  {key}={defaults[key]}".ljust(40) + f" {docs.get(key, '')}")
@@ -92,7 +92,7 @@ def _resume_config(run_dir: pathlib.Path, overrides: dict[str, str]) -> config_l
     saved = config_lib.from_dict(json.loads((run_dir / "config.json").read_text()))
     config = config_lib.apply_overrides(saved, overrides)
     config_lib.validate(config)
-    old, new = config_lib._flatten(config_lib.to_dict(saved)), config_lib._flatten(config_lib.to_dict(config))
+    old, new = config_lib.flatten(config_lib.to_dict(saved)), config_lib.flatten(config_lib.to_dict(config))
     changed = [k for k in config_lib.SHAPE_KEYS if old[k] != new[k]]
     if changed:
         raise UsageError(
@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> int:
-    import jax  # JAX and orbax load here, after the bad-input paths
+    import jax
 
     from rcnjax.checkpoint import Checkpoints
     from rcnjax.trainer import METRIC_COLUMNS, make_setup, train

@@ -1,0 +1,3 @@
+env: hopper
+arch: rcn
+timesteps: 1000000

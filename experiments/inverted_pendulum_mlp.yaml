@@ -1,0 +1,3 @@
+env: inverted_pendulum
+arch: mlp
+timesteps: 1000000

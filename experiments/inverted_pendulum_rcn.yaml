@@ -1,0 +1,3 @@
+env: inverted_pendulum
+arch: rcn
+timesteps: 1000000

@@ -1,0 +1,62 @@
+"""SIGKILL a training run at a random moment, resume it, and compare with an uninterrupted run of the same seed.
+
+usage: python experiments/kill_resume.py [key=value ...]   (train overrides; default: a short hopper RCN run)
+Writes experiments/examples/kill_resume.json.
+"""
+
+import csv
+import json
+import pathlib
+import random
+import signal
+import subprocess
+import sys
+import time
+
+WALL = {"steps_per_second", "wall_seconds"}
+
+
+def rows(run_dir):
+    path = run_dir / "metrics.csv"
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def main():
+    args = sys.argv[1:] or ["env=hopper", "arch=rcn", "timesteps=300000", "checkpoint_every=5", "seed=1"]
+    root = pathlib.Path("runs/kill-resume")
+    straight, killed = root / "straight", root / "killed"
+    for d in (straight, killed):
+        if d.exists():
+            sys.exit(f"{d} exists; remove runs/kill-resume first")
+    train = [sys.executable, "-m", "rcnjax.train", *args]
+    first = subprocess.Popen([*train, f"run_dir={straight}"], stdout=subprocess.DEVNULL)
+    second = subprocess.Popen([*train, f"run_dir={killed}"], stdout=subprocess.DEVNULL)
+    kill_at = random.Random(0).randint(8, 14)  # rows written before the kill; the kill lands mid-generation
+    while len(rows(killed)) < kill_at:
+        time.sleep(0.01)
+    time.sleep(random.Random(1).uniform(0.0, 2.0))
+    second.send_signal(signal.SIGKILL)
+    second.wait()
+    rows_at_kill = len(rows(killed))
+    tic = time.time()
+    subprocess.run([sys.executable, "-m", "rcnjax.train", f"resume={killed}"], check=True, stdout=subprocess.DEVNULL)
+    resume_seconds = time.time() - tic
+    assert first.wait() == 0
+    a = [{k: v for k, v in r.items() if k not in WALL} for r in rows(straight)]
+    b = [{k: v for k, v in r.items() if k not in WALL} for r in rows(killed)]
+    result = {
+        "args": args, "rows_when_killed": rows_at_kill, "rows_uninterrupted": len(a), "rows_resumed": len(b),
+        "identical_except_wall_clock": a == b, "final_uninterrupted": a[-1], "final_resumed": b[-1],
+        "resume_seconds": round(resume_seconds, 1),
+    }
+    out = pathlib.Path("experiments/examples/kill_resume.json")
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+    return 0 if a == b else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
