@@ -9,8 +9,8 @@ install:  ## create .venv and install rcnjax editable with its dev extras, at th
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
 
-test:  ## the default test run (learning tests marked slow are left out)
-	$(PY) -m pytest -q
+test:  ## the default test run, on 2 worker processes (learning tests marked slow are left out)
+	$(PY) -m pytest -q -n 2
 
 test-slow:  ## the long learning tests
 	$(PY) -m pytest -q -m slow

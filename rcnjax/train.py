@@ -13,8 +13,22 @@ import os
 import pathlib
 import signal
 import sys
+import types
 
 from rcnjax import config as config_lib
+
+
+class _CallableModule(types.ModuleType):
+    """`rcnjax.train` names both this CLI module and the package's training function, and importing the module
+    rebinds the package attribute to it; calling the module therefore runs `rcnjax.trainer.train`."""
+
+    def __call__(self, *args, **kwargs):
+        from rcnjax.trainer import train
+
+        return train(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
 
 USAGE = """usage: python -m rcnjax.train [key=value ...]
        python -m rcnjax.train resume=RUN_DIR [key=value ...]

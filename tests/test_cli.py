@@ -107,3 +107,13 @@ def test_short_run_writes_config_and_metrics(tmp_path, capsys):
     assert [r["eval_return"] == "" for r in rows[:2]] == [True, False]  # evaluated every 2nd generation
     assert int(rows[-1]["timesteps"]) >= 1500
     assert [int(r["generation"]) for r in rows] == list(range(1, len(rows) + 1))
+
+
+def test_rcnjax_train_stays_callable_after_the_cli_module_is_imported():
+    import rcnjax
+    import rcnjax.train as cli_module
+
+    assert rcnjax.train is cli_module and callable(rcnjax.train)
+    result = rcnjax.train(from_args(["env=inverted_pendulum", "population=4", "eval_episodes=2",
+                                     "episode_length=20", "chunk_length=20", "timesteps=50"]))
+    assert result.metrics and result.param_count == 1188
