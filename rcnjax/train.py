@@ -11,6 +11,7 @@ import datetime
 import json
 import os
 import pathlib
+import shutil
 import signal
 import sys
 import types
@@ -153,9 +154,10 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
     run_dir.mkdir(parents=True, exist_ok=True)
     checkpoints = Checkpoints(run_dir, keep=config.keep_checkpoints)
     state, rows, wall_offset = None, [], 0.0
-    if resuming:
-        if checkpoints.latest_step() is None:
-            return _fail(f"resume={str(run_dir)!r} has no complete checkpoint yet; start it again instead")
+    if resuming and checkpoints.latest_step() is None:
+        # Killed before its first checkpoint: the seed fixes every step, so starting over is the exact resume.
+        print(f"resuming {run_dir}: no complete checkpoint yet, starting from generation 0", flush=True)
+    elif resuming:
         template = make_setup(config).init(jax.random.PRNGKey(config.seed))
         state, meta = checkpoints.restore(template)
         rows = _keep_rows(run_dir / "metrics.csv", int(state.generation), METRIC_COLUMNS)
@@ -218,8 +220,10 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
         if row["generation"] % config.checkpoint_every == 0:
             checkpoints.save(new_state, {"wall_seconds": row["wall_seconds"]})
         line = _progress_line(row, config.timesteps)
-        if tty:
-            print(f"\r{_bar(row['timesteps'] / config.timesteps)} {line}", end="", flush=True)
+        if tty:  # one line redrawn in place, cut to the terminal's width so that it never wraps
+            width = shutil.get_terminal_size().columns - 1
+            print(f"\r{_bar(row['timesteps'] / config.timesteps)} {line}"[: width + 1].ljust(width + 1), end="",
+                  flush=True)
         else:
             print(line, flush=True)
 

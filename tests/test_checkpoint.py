@@ -136,3 +136,16 @@ def test_incompatible_or_missing_resume_is_refused(tmp_path, capsys):
     rows = rows_of(run_dir)
     assert int(rows[-1]["timesteps"]) >= 900
     assert [int(r["generation"]) for r in rows] == list(range(1, len(rows) + 1))
+
+
+def test_resume_before_the_first_checkpoint_starts_over(tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    assert main([*SMALL, "timesteps=500", f"run_dir={run_dir}"]) == 0
+    expected = without_wall_clock(rows_of(run_dir))
+    fresh = tmp_path / "killed-early"
+    fresh.mkdir()
+    (fresh / "config.json").write_text((run_dir / "config.json").read_text().replace(str(run_dir), str(fresh)))
+    (fresh / "metrics.csv").write_text((run_dir / "metrics.csv").read_text()[:120])  # a row cut short
+    assert main([f"resume={fresh}"]) == 0
+    assert "no complete checkpoint yet" in capsys.readouterr().out
+    assert without_wall_clock(rows_of(fresh)) == expected
