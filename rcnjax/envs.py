@@ -13,7 +13,7 @@ import mujoco
 # MJX prints "Failed to import warp" on stdout when its optional GPU backend is absent, as it is on CPU.
 with contextlib.redirect_stdout(io.StringIO()):
     from brax import envs as brax_envs
-    from brax.envs.base import PipelineEnv, State
+    from brax.envs.base import PipelineEnv, State, Wrapper
     from brax.io import mjcf
 from etils import epath
 
@@ -89,6 +89,19 @@ class Swimmer(PipelineEnv):
         return jnp.concatenate([pipeline_state.q[2:], pipeline_state.qd])
 
 
+class _SizedEnv(Wrapper):
+    """Caches `observation_size`: brax computes it by running `reset` op by op on every access, which costs
+    about 20 s for hopper on CPU; here it is found once, from the abstract shape of `reset`'s output."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self._observation_size = int(jax.eval_shape(env.reset, jax.random.PRNGKey(0)).obs.shape[-1])
+
+    @property
+    def observation_size(self) -> int:
+        return self._observation_size
+
+
 def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | None = None, **options):
     """Builds a task on the MJX backend.
 
@@ -118,7 +131,7 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
         solver["opt.ls_iterations"] = int(ls_iterations)
     if solver:
         env.sys = env.sys.tree_replace(solver)
-    return env
+    return _SizedEnv(env)
 
 
 def action_bounds(env) -> tuple[tuple[float, ...], tuple[float, ...]]:

@@ -181,8 +181,16 @@ def make_policy(
 
 
 def init_params(policy: Policy, key: jax.Array, observation_size: int):
-    """The policy's parameters for one unbatched observation."""
-    return policy.init(key, policy.initial_carry(()), jnp.zeros((observation_size,)))["params"]
+    """The policy's parameters for one unbatched observation.
+
+    Jitted: run op by op, Flax's initialisers took 35 s on CPU for RCN-32; compiled, under a second, with
+    bit-identical values.
+    """
+
+    def init(key):
+        return policy.init(key, policy.initial_carry(()), jnp.zeros((observation_size,)))["params"]
+
+    return jax.jit(init)(key)
 
 
 def param_count(params) -> int:
