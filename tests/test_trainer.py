@@ -68,3 +68,11 @@ def test_inverted_pendulum_learns(arch):
     result = train(Config(env="inverted_pendulum", arch=arch, timesteps=1_000_000))
     best = max(r["eval_return"] for r in result.metrics if r["eval_return"] is not None)
     assert best >= 950, [r["eval_return"] for r in result.metrics]
+
+
+@pytest.mark.slow
+def test_hopper_rcn_learns_to_stay_up():
+    """`make test-slow`: 1M timesteps of hopper RCN (about 5 minutes on 2 cores) get well past a falling policy."""
+    result = train(Config(env="hopper", arch="rcn", timesteps=1_000_000))
+    evals = [r["eval_return"] for r in result.metrics if r["eval_return"] is not None]
+    assert evals[0] < 300 and max(evals) >= 800, evals
