@@ -1,6 +1,16 @@
-"""Small key=value argument parsing shared by the eval and plot entry points."""
+"""What the entry points share: key=value argument parsing and whole-file writes."""
 
 from __future__ import annotations
+
+import os
+import pathlib
+
+
+def write_atomic(path: pathlib.Path, text: str) -> None:
+    """Writes a whole file or nothing: a kill mid-write leaves the previous version."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 class ArgError(ValueError):

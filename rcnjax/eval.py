@@ -12,7 +12,7 @@ import os
 import pathlib
 import sys
 
-from rcnjax.cli_args import ArgError, parse
+from rcnjax.cli_args import ArgError, parse, write_atomic
 
 DEFAULTS = {"run": "", "episodes": 10, "checkpoint": "best", "video": False, "seed": 0, "width": 480,
             "height": 360}
@@ -140,9 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         except RenderError as error:
             print(f"rcnjax.eval: error: video=true: {error}", file=sys.stderr)
             status = 1
-    tmp = run_dir / "eval.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    os.replace(tmp, run_dir / "eval.json")
+    write_atomic(run_dir / "eval.json", json.dumps(summary, indent=2) + "\n")
     print(f"wrote {run_dir / 'eval.json'}")
     return status
 

@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import pathlib
 import sys
 from collections import defaultdict
 
-from rcnjax.cli_args import ArgError, parse
+from rcnjax.cli_args import ArgError, parse, write_atomic
 
 
 def _pyplot():
@@ -143,8 +142,7 @@ def main(argv: list[str] | None = None) -> int:
             out = pathlib.Path(options["out"] or run_dir / "rhythm.png")
             numbers = rhythm(run_dir, options["checkpoint"], options["seed"], out)
             json_path = out.with_suffix(".json")
-            json_path.with_name(json_path.name + ".tmp").write_text(json.dumps(numbers, indent=2) + "\n")
-            os.replace(json_path.with_name(json_path.name + ".tmp"), json_path)
+            write_atomic(json_path, json.dumps(numbers, indent=2) + "\n")
             summary = ", ".join(f"{p['period_seconds']:.3f}s" if p["period_seconds"] else "none"
                                 for p in numbers["actions"])
             print(f"wrote {out} and {json_path}; dominant action periods: {summary}")

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import csv
 import datetime
+import io
 import json
-import os
 import pathlib
 import shutil
 import signal
@@ -17,6 +17,7 @@ import sys
 import types
 
 from rcnjax import config as config_lib
+from rcnjax.cli_args import write_atomic
 
 
 class _CallableModule(types.ModuleType):
@@ -60,13 +61,6 @@ def _help() -> str:
     for key in config_lib.KEYS:
         lines.append(f"  {key}={defaults[key]}".ljust(40) + f" {docs.get(key, '')}")
     return "\n".join(lines)
-
-
-def write_atomic(path: pathlib.Path, text: str) -> None:
-    """Writes a whole file or nothing: a kill mid-write leaves the previous version."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _duration(seconds: float) -> str:
@@ -171,11 +165,11 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
     print("config:", json.dumps(resolved), flush=True)
 
     # Rewrite metrics.csv whole (atomically) with the rows the checkpoint covers, then append row by row.
-    with open(run_dir / "metrics.csv.tmp", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=METRIC_COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(run_dir / "metrics.csv.tmp", run_dir / "metrics.csv")
+    kept = io.StringIO()
+    writer = csv.DictWriter(kept, fieldnames=METRIC_COLUMNS, lineterminator="\r\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_atomic(run_dir / "metrics.csv", kept.getvalue())
     csv_file = open(run_dir / "metrics.csv", "a", newline="")
     writer = csv.DictWriter(csv_file, fieldnames=METRIC_COLUMNS)
 
