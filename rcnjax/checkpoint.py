@@ -9,8 +9,11 @@ from __future__ import annotations
 import pathlib
 from typing import Any
 
+import jax
+import numpy as np
 import orbax.checkpoint as ocp
 
+from rcnjax.mesh import to_host
 from rcnjax.trainer import TrainState
 
 
@@ -28,28 +31,34 @@ class Checkpoints:
         self.best = _manager(run_dir / "best", 1)
 
     def save(self, state: TrainState, meta: dict[str, Any]) -> None:
-        """Saves the whole state under its generation number, with JSON metadata (config, wall time...)."""
-        step = int(state.generation)
+        """Saves the whole state (every trial) under its newest generation number, with JSON metadata."""
+        step = int(np.max(to_host(state.generation)))
         if step in self.last.all_steps():
             return
         self.last.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)))
         self.last.wait_until_finished()
 
-    def save_best(self, state: TrainState, eval_return: float) -> None:
-        """Keeps the mean policy (parameters and observation statistics) of the best evaluation so far."""
-        policy = {"params": state.params, "obs_stats": state.obs_stats}
-        meta = {"generation": int(state.generation), "eval_return": float(eval_return)}
-        step = int(state.generation)
-        self.best.save(step, args=ocp.args.Composite(policy=ocp.args.StandardSave(policy), meta=ocp.args.JsonSave(meta)),
+    def save_best(self, policy: dict[str, Any], meta: dict[str, Any]) -> None:
+        """Keeps the best policies so far: `policy` holds every trial's parameters and observation statistics
+        (leading trial axis), each trial's from its own best evaluation; `meta` lists their eval_return and
+        generation."""
+        self.best.save(max(meta["generation"]),
+                       args=ocp.args.Composite(policy=ocp.args.StandardSave(policy), meta=ocp.args.JsonSave(meta)),
                        force=True)
         self.best.wait_until_finished()
 
     def best_meta(self) -> dict[str, Any] | None:
-        """Generation and eval_return of the saved best policy, or None."""
+        """Per-trial lists of the generation and eval_return of the saved best policies, or None."""
         step = self.best.latest_step()
         if step is None:
             return None
         return self.best.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
+
+    def restore_best(self, template: dict[str, Any]) -> dict[str, Any]:
+        """The saved best policies, shaped like `template` ({"params", "obs_stats"} with a trial axis)."""
+        restored = self.best.restore(self.best.latest_step(),
+                                     args=ocp.args.Composite(policy=ocp.args.StandardRestore(template)))
+        return restored["policy"]
 
     def latest_step(self) -> int | None:
         """Generation of the newest complete checkpoint, or None."""
@@ -62,27 +71,25 @@ class Checkpoints:
             step, args=ocp.args.Composite(state=ocp.args.StandardRestore(template), meta=ocp.args.JsonRestore()))
         return restored["state"], restored["meta"]
 
-    def restore_policy(self, template: TrainState, which: str) -> tuple[Any, Any, dict[str, Any]]:
-        """(params, obs_stats, meta) of the `best` policy or of the `last` checkpoint."""
+    def restore_policy(self, template: TrainState, which: str, trial: int = 0) -> tuple[Any, Any, dict[str, Any]]:
+        """(params, obs_stats, meta) of one trial's `best` policy or of its `last` checkpoint."""
+        pick = lambda tree: jax.tree_util.tree_map(lambda x: x[trial], tree)
         if which == "best" and self.best.latest_step() is not None:
-            policy = {"params": template.params, "obs_stats": template.obs_stats}
-            restored = self.best.restore(
-                self.best.latest_step(),
-                args=ocp.args.Composite(policy=ocp.args.StandardRestore(policy), meta=ocp.args.JsonRestore()))
-            return restored["policy"]["params"], restored["policy"]["obs_stats"], restored["meta"]
+            policy = self.restore_best({"params": template.params, "obs_stats": template.obs_stats})
+            meta = {k: v[trial] for k, v in self.best_meta().items()}
+            return pick(policy["params"]), pick(policy["obs_stats"]), meta
         state, meta = self.restore(template)
-        return state.params, state.obs_stats, {"generation": int(state.generation), **meta}
+        return pick(state.params), pick(state.obs_stats), {"generation": int(state.generation[trial]), **meta}
 
     def close(self) -> None:
         self.last.close()
         self.best.close()
 
 
-def load_policy(run_dir: str | pathlib.Path, which: str = "best"):
-    """(setup, params, obs_stats, meta) of a saved run: its `best` policy (falling back to `last`) or `last`."""
+def load_policy(run_dir: str | pathlib.Path, which: str = "best", trial: int = 0):
+    """(setup, params, obs_stats, meta) of one trial of a saved run: its `best` policy (falling back to `last`)
+    or `last`."""
     import json
-
-    import jax
 
     from rcnjax.config import from_dict
     from rcnjax.trainer import make_setup
@@ -93,8 +100,9 @@ def load_policy(run_dir: str | pathlib.Path, which: str = "best"):
     try:
         if checkpoints.latest_step() is None and checkpoints.best.latest_step() is None:
             raise FileNotFoundError(f"{run_dir} has no checkpoint yet")
-        template = setup.init(jax.random.PRNGKey(setup.config.seed))
-        params, obs_stats, meta = checkpoints.restore_policy(template, which)
+        if not 0 <= trial < setup.config.trials:
+            raise ValueError(f"trial={trial} is not valid: the run has trials 0 to {setup.config.trials - 1}")
+        params, obs_stats, meta = checkpoints.restore_policy(setup.initial_state(), which, trial)
     finally:
         checkpoints.close()
-    return setup, params, obs_stats, {"checkpoint": which, **meta}
+    return setup, params, obs_stats, {"checkpoint": which, "trial": trial, **meta}

@@ -10,7 +10,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
-from rcnjax.envs import ENV_NAMES
+from rcnjax.envs import ENV_NAMES, PHYSICS
 from rcnjax.es import FITNESS_SHAPINGS, OPTIMIZERS
 from rcnjax.policies import ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE
 
@@ -60,6 +60,26 @@ class SolverConfig:
 
 
 @dataclass(frozen=True)
+class DistConfig:
+    """A run over several processes (hosts) with jax.distributed; leave unset for one process, or for a cluster
+    (such as SLURM) that `jax.distributed.initialize()` detects by itself (then set dist.auto=true)."""
+
+    coordinator: Optional[str] = None
+    """HOST:PORT of process 0, which every process connects to."""
+    num_processes: Optional[int] = None
+    """Number of processes in the run."""
+    process_id: Optional[int] = None
+    """This process's index, 0 to num_processes - 1."""
+    auto: bool = False
+    """Let jax.distributed.initialize() find the coordinator and process ids in the environment (SLURM...)."""
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the run spans several processes."""
+        return self.auto or self.coordinator is not None
+
+
+@dataclass(frozen=True)
 class Config:
     """One training run."""
 
@@ -86,7 +106,13 @@ class Config:
     eval_episodes: int = 4
     """Episodes per evaluation of the unperturbed policy."""
     seed: int = 0
-    """Seed of every random number in the run."""
+    """Seed of every random number in the run (trial i of trials=N uses seed + i)."""
+    trials: int = 1
+    """Independent runs trained side by side in one program, seeds seed, seed + 1, ..."""
+    physics: str = "mjx"
+    """Physics backend: mjx (JAX; GPUs, TPUs and CPUs) or c (MuJoCo's C engine, CPU only, through a callback)."""
+    devices: Optional[int] = None
+    """Devices the population is sharded over; none: all devices of all processes (one per process for c)."""
     run_dir: Optional[str] = None
     """Output folder; none makes runs/<env>-<arch>-s<seed>-<time>."""
     checkpoint_every: int = 10
@@ -97,6 +123,8 @@ class Config:
     """Evolution Strategies settings."""
     solver: SolverConfig = field(default_factory=SolverConfig)
     """MJX solver settings."""
+    dist: DistConfig = field(default_factory=DistConfig)
+    """Multi-process settings."""
 
     @property
     def resolved_hidden_size(self) -> int:
@@ -128,13 +156,14 @@ _CHOICES = {
     "env": ENV_NAMES,
     "arch": ARCH_NAMES,
     "action_bound": ACTION_BOUNDS,
+    "physics": PHYSICS,
     "es.name": tuple(PRESETS),
     "es.optimizer": OPTIMIZERS,
     "es.fitness_shaping": FITNESS_SHAPINGS,
 }
 
 
-SHAPE_KEYS = ("env", "arch", "hidden_size", "use_bias", "population", "eval_episodes", "es.optimizer",
+SHAPE_KEYS = ("env", "arch", "hidden_size", "use_bias", "population", "eval_episodes", "trials", "es.optimizer",
               "es.antithetic")
 """Keys a resumed run may not change: they set the shapes of the saved state or of a generation."""
 
@@ -301,12 +330,12 @@ def validate(config: Config) -> None:
     for key, choices in _CHOICES.items():
         if flat[key] not in choices:
             raise ConfigError(f"{key}={flat[key]!r} is not valid; valid choices: {', '.join(choices)}")
-    positive = ["population", "timesteps", "checkpoint_every", "keep_checkpoints", "episode_length", "chunk_length", "eval_every", "eval_episodes",
+    positive = ["population", "trials", "timesteps", "checkpoint_every", "keep_checkpoints", "episode_length", "chunk_length", "eval_every", "eval_episodes",
                 "es.sigma", "es.learning_rate", "es.obs_clip", "es.lr_decay"]
     for key in positive:
         if not flat[key] > 0:
             raise ConfigError(f"{key}={flat[key]!r} is not valid: it must be positive")
-    for key in ("hidden_size", "solver.iterations", "solver.ls_iterations"):
+    for key in ("hidden_size", "solver.iterations", "solver.ls_iterations", "devices", "dist.num_processes"):
         if flat[key] is not None and flat[key] < 1:
             raise ConfigError(f"{key}={flat[key]!r} is not valid: it must be at least 1 (or none)")
     for key in ("es.weight_decay", "es.explore_timesteps"):
@@ -319,3 +348,13 @@ def validate(config: Config) -> None:
             f"population={config.population} is not valid: antithetic pairs need an even population "
             f"(for example {config.population + 1}), or set es.antithetic=false"
         )
+    dist = config.dist
+    if dist.coordinator is not None:
+        if dist.num_processes is None or dist.process_id is None:
+            raise ConfigError("dist.coordinator is set: give dist.num_processes=N and dist.process_id=I too "
+                              "(I from 0 to N - 1, a different one on each process)")
+        if not 0 <= dist.process_id < dist.num_processes:
+            raise ConfigError(f"dist.process_id={dist.process_id} is not valid: it must be from 0 to "
+                              f"dist.num_processes - 1 = {dist.num_processes - 1}")
+        if ":" not in dist.coordinator:
+            raise ConfigError(f"dist.coordinator={dist.coordinator!r} is not valid: give HOST:PORT of process 0")

@@ -36,6 +36,8 @@ _BRAX_NAMES = {
     "reacher": "reacher",
 }
 ENV_NAMES = tuple(_BRAX_NAMES)
+PHYSICS = ("mjx", "c")
+"""Physics backends: MJX (JAX, any accelerator) or MuJoCo's C engine through a callback (CPU)."""
 
 # Default MJX solver settings (iterations, ls_iterations) for the contact-rich tasks. A vmapped Newton loop runs
 # until the slowest member of the batch converges, so fewer iterations is 2.5-10x faster on CPU (measured on
@@ -102,13 +104,16 @@ class _SizedEnv(Wrapper):
         return self._observation_size
 
 
-def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | None = None, **options):
-    """Builds a task on the MJX backend.
+def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | None = None, physics: str = "mjx",
+             **options):
+    """Builds a task, its physics stepped by MJX or by MuJoCo's C engine.
 
     Args:
       name: one of `ENV_NAMES`.
       iterations: MJX constraint-solver iterations; None takes this registry's default for the task.
       ls_iterations: MJX line-search iterations; None takes this registry's default for the task.
+      physics: "mjx", or "c" for MuJoCo's C engine called from inside jit (`rcnjax.cphysics`), with the same
+        model, solver settings, observations, rewards, termination and resets.
       **options: passed to the task's constructor (for example `reset_noise_scale`).
 
     Returns:
@@ -117,6 +122,8 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     """
     if name not in _BRAX_NAMES:
         raise ValueError(f"unknown env {name!r}; valid choices: {', '.join(ENV_NAMES)}")
+    if physics not in PHYSICS:
+        raise ValueError(f"unknown physics {physics!r}; valid choices: {', '.join(PHYSICS)}")
     if name == "swimmer":
         env = Swimmer(**options)
     else:
@@ -131,6 +138,10 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
         solver["opt.ls_iterations"] = int(ls_iterations)
     if solver:
         env.sys = env.sys.tree_replace(solver)
+    if physics == "c":
+        from rcnjax.cphysics import CPhysics
+
+        CPhysics(env).attach(env)
     return _SizedEnv(env)
 
 

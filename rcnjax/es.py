@@ -14,16 +14,19 @@ FITNESS_SHAPINGS = ("centered_rank", "zscore")
 OPTIMIZERS = ("adam", "sgd")
 
 
-def sample_noise(key: jax.Array, population: int, dim: int, antithetic: bool) -> jax.Array:
-    """Standard normal perturbations, (population, dim).
+def sample_noise(key: jax.Array, start: int | jax.Array, count: int, dim: int, antithetic: bool) -> jax.Array:
+    """Rows `start` to `start + count - 1` of the population's standard normal perturbations, (count, dim).
 
-    Antithetic pairs are interleaved, rows 2i and 2i + 1 being eps_i and -eps_i, so that any contiguous block of
-    an even number of rows holds whole pairs (what a sharded population needs).
+    Row i is drawn from its own key, fold_in(key, i) (fold_in(key, i // 2) for antithetic pairs, interleaved so
+    that rows 2k and 2k + 1 are eps_k and -eps_k), so a device holding any block of whole pairs generates its own
+    rows, and the population's noise does not depend on how it is split over devices.
     """
-    if not antithetic:
-        return jax.random.normal(key, (population, dim))
-    half = jax.random.normal(key, (population // 2, dim))
-    return jnp.stack([half, -half], axis=1).reshape(population, dim)
+    rows = start + jnp.arange(count)
+    if antithetic:
+        draw = lambda row: jax.random.normal(jax.random.fold_in(key, row // 2), (dim,)) * (1 - 2 * (row % 2))
+    else:
+        draw = lambda row: jax.random.normal(jax.random.fold_in(key, row), (dim,))
+    return jax.vmap(draw)(rows)
 
 
 def centered_ranks(fitness: jax.Array) -> jax.Array:
@@ -48,15 +51,17 @@ def shape_fitness(fitness: jax.Array, method: str) -> jax.Array:
     raise ValueError(f"unknown fitness shaping {method!r}; valid choices: {', '.join(FITNESS_SHAPINGS)}")
 
 
-def estimate_gradient(noise: jax.Array, weights: jax.Array, sigma: float) -> jax.Array:
+def estimate_gradient(noise: jax.Array, weights: jax.Array, sigma: float, population: int | None = None) -> jax.Array:
     """Monte-Carlo gradient of E[F(theta + sigma eps)]: sum_i w_i eps_i / (n sigma) (Salimans et al. eq. 1).
 
     Args:
-      noise: (n, dim) perturbations eps_i.
-      weights: (n,) shaped fitness w_i of theta + sigma eps_i.
+      noise: (m, dim) perturbations eps_i.
+      weights: (m,) shaped fitness w_i of theta + sigma eps_i.
       sigma: perturbation scale.
+      population: n, when the m rows are one device's share of the population (the shares' estimates then sum
+        to the whole population's); None: n = m.
     """
-    return weights @ noise / (noise.shape[0] * sigma)
+    return weights @ noise / ((noise.shape[0] if population is None else population) * sigma)
 
 
 def make_optimizer(name: str, learning_rate: float, lr_decay: float = 1.0, weight_decay: float = 0.0):

@@ -1,4 +1,4 @@
-"""`python -m rcnjax.eval run=runs/<name> [episodes=10] [checkpoint=best|last] [video=true]`.
+"""`python -m rcnjax.eval run=runs/<name> [episodes=10] [checkpoint=best|last] [trial=0] [video=true]`.
 
 Deterministic returns of a saved policy (no perturbation, no exploration), printed and written to
 RUN_DIR/eval.json; `video=true` also renders one episode offscreen with MuJoCo's renderer to RUN_DIR/episode.mp4
@@ -14,7 +14,7 @@ import sys
 
 from rcnjax.cli_args import ArgError, parse, write_atomic
 
-DEFAULTS = {"run": "", "episodes": 10, "checkpoint": "best", "video": False, "seed": 0, "width": 480,
+DEFAULTS = {"run": "", "episodes": 10, "checkpoint": "best", "trial": 0, "video": False, "seed": 0, "width": 480,
             "height": 360}
 CHOICES = {"checkpoint": ("best", "last")}
 
@@ -72,7 +72,7 @@ def write_video(frames: list, path_stem: pathlib.Path, fps: float) -> pathlib.Pa
         return path
 
 
-def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int):
+def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, trial: int = 0):
     """Returns (setup, params, obs_stats, summary dict) for `episodes` deterministic episodes of a saved run."""
     import jax
     import jax.numpy as jnp
@@ -81,12 +81,13 @@ def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int):
     from rcnjax.checkpoint import load_policy
     from rcnjax.rollout import make_rollout
 
-    setup, params, obs_stats, meta = load_policy(run_dir, checkpoint)
+    setup, params, obs_stats, meta = load_policy(run_dir, checkpoint, trial)
     config = setup.config
     rollout = jax.jit(make_rollout(setup.env, setup.policy, config.episode_length, config.chunk_length,
                                    config.es.obs_clip))
     batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (episodes, *x.shape)), params)
-    result = rollout(batch, obs_stats, jax.random.PRNGKey(seed), jnp.zeros(episodes), jnp.ones(episodes, bool))
+    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
+    result = rollout(batch, obs_stats, keys, jnp.zeros(episodes), jnp.ones(episodes, bool))
     returns, lengths = np.asarray(result.returns), np.asarray(result.lengths)
     summary = {
         "run": str(run_dir), **meta, "episodes": episodes, "seed": seed,
@@ -113,11 +114,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         setup, params, obs_stats, summary = evaluate(run_dir, options["episodes"], options["checkpoint"],
-                                                     options["seed"])
-    except FileNotFoundError as error:
+                                                     options["seed"], options["trial"])
+    except (FileNotFoundError, ValueError) as error:
         print(f"rcnjax.eval: error: {error}", file=sys.stderr)
         return 2
-    print(f"{run_dir} ({summary['checkpoint']} policy, generation {summary.get('generation')}): return "
+    print(f"{run_dir} ({summary['checkpoint']} policy of trial {summary['trial']}, generation {summary.get('generation')}): return "
           f"{summary['return_mean']:.1f} +/- {summary['return_std']:.1f} (min {summary['return_min']:.1f}, max "
           f"{summary['return_max']:.1f}) over {summary['episodes']} episodes; lengths {summary['lengths']}")
     status = 0

@@ -1,10 +1,10 @@
 """Plots of runs.
 
 `python -m rcnjax.plot runs/a runs/b ... [out=curves.png]`: learning curves (timesteps against the unperturbed
-policy's return), runs of the same env and arch grouped: the mean across seeds with a min-max band, one line per
-arch, one panel per env.
+policy's return), runs and trials of the same env and arch grouped: the mean of the median trials (as the paper
+reports it) with an interquartile band (min-max below 4 trials), one line per arch, one panel per env.
 
-`python -m rcnjax.plot rhythm run=runs/<name> [checkpoint=best|last] [seed=0] [out=PNG]`: one deterministic
+`python -m rcnjax.plot rhythm run=runs/<name> [checkpoint=best|last] [trial=0] [seed=0] [out=PNG]`: one deterministic
 episode's actions and (for recurrent archs) hidden units over time, with each action's dominant period from its
 spectrum; the numbers go to a JSON file beside the PNG.
 """
@@ -29,13 +29,15 @@ def _pyplot():
     return plt
 
 
-def read_run(run_dir: pathlib.Path) -> tuple[dict, list[tuple[int, float]]]:
-    """(config dict, [(timesteps, eval_return), ...]) of a run folder."""
+def read_run(run_dir: pathlib.Path) -> tuple[dict, dict[int, list[tuple[int, float]]]]:
+    """(config dict, {trial: [(timesteps, eval_return), ...]}) of a run folder."""
     config = json.loads((run_dir / "config.json").read_text())
+    trials = defaultdict(list)
     with open(run_dir / "metrics.csv", newline="") as f:
-        points = [(int(r["timesteps"]), float(r["eval_return"])) for r in csv.DictReader(f)
-                  if r.get("eval_return") not in ("", None)]
-    return config, points
+        for r in csv.DictReader(f):
+            if r.get("eval_return") not in ("", None):
+                trials[int(r.get("trial") or 0)].append((int(r["timesteps"]), float(r["eval_return"])))
+    return config, dict(trials)
 
 
 def group_label(config: dict) -> str:
@@ -51,13 +53,16 @@ def group_label(config: dict) -> str:
 
 
 def learning_curves(run_dirs: list[pathlib.Path], out: pathlib.Path) -> dict:
-    """Draws the curves PNG; returns {env: {label: number of runs}}."""
+    """Draws the curves PNG; returns {env: {label: number of trials}}. Each line is the paper's statistic, the
+    mean of the median trials, with the interquartile band (the min-max band below 4 trials)."""
     import numpy as np
+
+    from rcnjax.trials import median_trials_mean
 
     groups: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
     for run_dir in run_dirs:
-        config, points = read_run(run_dir)
-        if points:
+        config, trials = read_run(run_dir)
+        for points in trials.values():
             groups[config["env"]][group_label(config)].append(np.asarray(points, dtype=float))
     if not groups:
         raise ArgError("none of the runs has an evaluated generation yet")
@@ -69,9 +74,11 @@ def learning_curves(run_dirs: list[pathlib.Path], out: pathlib.Path) -> dict:
             end = min(r[-1, 0] for r in runs)  # the span every seed covers
             grid = np.linspace(max(r[0, 0] for r in runs), end, 200)
             curves = np.stack([np.interp(grid, r[:, 0], r[:, 1]) for r in runs])
-            line, = ax.plot(grid, curves.mean(axis=0), label=f"{label} (n={len(runs)})")
+            centre = np.apply_along_axis(median_trials_mean, 0, curves)
+            line, = ax.plot(grid, centre, label=f"{label} (n={len(runs)})")
             if len(runs) > 1:
-                ax.fill_between(grid, curves.min(axis=0), curves.max(axis=0), color=line.get_color(), alpha=0.2)
+                low, high = np.percentile(curves, [25, 75], axis=0) if len(runs) >= 4 else (curves.min(0), curves.max(0))
+                ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
         ax.set_title(env)
         ax.set_xlabel("timesteps")
         ax.set_ylabel("eval return (unperturbed policy)")
@@ -83,7 +90,7 @@ def learning_curves(run_dirs: list[pathlib.Path], out: pathlib.Path) -> dict:
     return {env: {label: len(runs) for label, runs in labels.items()} for env, labels in groups.items()}
 
 
-def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path) -> dict:
+def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path, trial: int = 0) -> dict:
     """Draws the rhythm PNG of one deterministic episode; returns the numbers written to JSON."""
     import jax
     import numpy as np
@@ -92,7 +99,7 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path)
     from rcnjax.rhythm import dominant_period
     from rcnjax.rollout import make_trace
 
-    setup, params, obs_stats, meta = load_policy(run_dir, checkpoint)
+    setup, params, obs_stats, meta = load_policy(run_dir, checkpoint, trial)
     config = setup.config
     trace = jax.jit(make_trace(setup.env, setup.policy, config.episode_length, config.es.obs_clip))
     records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(seed)))
@@ -134,13 +141,13 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     try:
         if args[:1] == ["rhythm"]:
-            options = parse(args[1:], {"run": "", "checkpoint": "best", "seed": 0, "out": ""},
+            options = parse(args[1:], {"run": "", "checkpoint": "best", "trial": 0, "seed": 0, "out": ""},
                             {"checkpoint": ("best", "last")})
             run_dir = pathlib.Path(options["run"])
             if not (run_dir / "config.json").is_file():
                 raise ArgError(f"run={options['run']!r} is not a run folder (it needs config.json)")
             out = pathlib.Path(options["out"] or run_dir / "rhythm.png")
-            numbers = rhythm(run_dir, options["checkpoint"], options["seed"], out)
+            numbers = rhythm(run_dir, options["checkpoint"], options["seed"], out, options["trial"])
             json_path = out.with_suffix(".json")
             write_atomic(json_path, json.dumps(numbers, indent=2) + "\n")
             summary = ", ".join(f"{p['period_seconds']:.3f}s" if p["period_seconds"] else "none"
@@ -158,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {options['out']}: " + "; ".join(
             f"{env}: " + ", ".join(f"{label} x{n}" for label, n in labels.items()) for env, labels in groups.items()))
         return 0
-    except (ArgError, FileNotFoundError) as error:
+    except (ArgError, FileNotFoundError, ValueError) as error:
         print(f"rcnjax.plot: error: {error}", file=sys.stderr)
         return 2
 

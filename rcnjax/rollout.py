@@ -31,8 +31,8 @@ class _Carry:
     moments: normalize.Moments
 
 
-def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: float) -> Callable:
-    """Builds `rollout(params, obs_stats, key, epsilon, alive) -> RolloutResult` for a batch of policies.
+def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: float, explore: bool = False) -> Callable:
+    """Builds `rollout(params, obs_stats, keys, epsilon, alive) -> RolloutResult` for a batch of policies.
 
     Args:
       env: a brax-style env (`reset`, `step`, `observation_size`, `action_size`).
@@ -41,28 +41,36 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
       chunk_length: steps per `lax.scan` chunk; a `lax.while_loop` over chunks stops once every episode of the
         batch has ended, so short episodes cost less. T = chunk_length gives one plain scan.
       obs_clip: normalised observations are clipped to [-obs_clip, obs_clip].
+      explore: build the paper's epsilon-random actions in (off, the step draws no random numbers at all).
 
     The returned function takes `params` with a leading batch axis, the observation statistics used to
-    normalise inputs (fixed during the episode), a PRNG key, `epsilon` (batch,): the probability of replacing
-    each member's action by a uniformly random one at each step (the paper's exploration), and `alive` (batch,):
-    members that start dead are stepped (the batch is vmapped) but accrue nothing.
+    normalise inputs (fixed during the episode), one PRNG key per member (its reset and its exploration draw from
+    it alone, so a member's episode does not depend on the rest of the batch or on how the batch is split over
+    devices), `epsilon` (batch,): the probability of replacing each member's action by a uniformly random one
+    at each step (ignored unless `explore`), and `alive` (batch,): members that start dead are stepped (the
+    batch is vmapped) but accrue nothing.
     """
     low, high = (-1.0, 1.0) if policy.action_low is None else (jnp.asarray(policy.action_low),
                                                                 jnp.asarray(policy.action_high))
     apply = jax.vmap(lambda p, c, o: policy.apply({"params": p}, c, o))
 
-    def step(params, obs_stats, key, epsilon, carry: _Carry, t):
-        # One control step of every member; a step key comes from the time index so that chunking, or stopping
-        # early, never changes the random numbers a step sees.
-        batch = carry.alive.shape[0]
+    def random_actions(keys, epsilon, action, t):
+        # A step's draw comes from the member's key and the time index, so chunking or stopping early never
+        # changes the random numbers a step sees.
+        def one(key, epsilon, action):
+            explore_key, action_key = jax.random.split(jax.random.fold_in(key, t))
+            random_action = jax.random.uniform(action_key, action.shape, minval=low, maxval=high)
+            return jnp.where(jax.random.uniform(explore_key) < epsilon, random_action, action)
+
+        return jax.vmap(one)(keys, epsilon, action)
+
+    def step(params, obs_stats, keys, epsilon, carry: _Carry, t):
         alive = carry.alive & (t < episode_length)
         obs = carry.env_state.obs
         moments = normalize.accumulate(carry.moments, obs, alive, obs_stats.mean)
         policy_carry, action = apply(params, carry.policy_carry, normalize.normalize(obs_stats, obs, obs_clip))
-        explore_key, action_key = jax.random.split(jax.random.fold_in(key, t))
-        explore = jax.random.uniform(explore_key, (batch,)) < epsilon
-        random_action = jax.random.uniform(action_key, action.shape, minval=low, maxval=high)
-        action = jnp.where(explore[:, None], random_action, action)
+        if explore:
+            action = random_actions(keys, epsilon, action, t)
         env_state = jax.vmap(env.step)(carry.env_state, action)
         reward = jnp.where(alive & jnp.isfinite(env_state.reward), env_state.reward, 0.0)
         # A non-finite observation ends the episode, as in Gym-v2's health checks.
@@ -76,11 +84,11 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
             moments=moments,
         )
 
-    def rollout(params, obs_stats, key, epsilon, alive) -> RolloutResult:
+    def rollout(params, obs_stats, keys, epsilon, alive) -> RolloutResult:
         batch = alive.shape[0]
-        reset_key, step_key = jax.random.split(key)
+        reset_keys, explore_keys = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
         carry = _Carry(
-            env_state=jax.vmap(env.reset)(jax.random.split(reset_key, batch)),
+            env_state=jax.vmap(env.reset)(reset_keys),
             policy_carry=policy.initial_carry((batch,)),
             alive=alive,
             returns=jnp.zeros((batch,)),
@@ -92,7 +100,7 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
             t0, carry = loop
 
             def body(carry, t):
-                return step(params, obs_stats, step_key, epsilon, carry, t), None
+                return step(params, obs_stats, explore_keys, epsilon, carry, t), None
 
             carry, _ = jax.lax.scan(body, carry, t0 + jnp.arange(chunk_length))
             return t0 + chunk_length, carry

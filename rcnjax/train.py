@@ -85,14 +85,28 @@ def _bar(fraction: float, width: int = 24) -> str:
     return f"[{'#' * filled}{'.' * (width - filled)}] {100 * min(fraction, 1.0):3.0f}%"
 
 
-def _keep_rows(path: pathlib.Path, generation: int, columns) -> list[dict]:
-    """Complete rows of metrics.csv up to `generation`; a row cut short by a kill, or any later row, is dropped."""
+def _keep_rows(path: pathlib.Path, generations, columns) -> list[dict]:
+    """Complete rows of metrics.csv up to each trial's checkpointed generation (`generations[trial]`); a row cut
+    short by a kill, or any later row, is dropped."""
     if not path.exists():
         return []
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
-    complete = [r for r in rows if None not in r and None not in r.values() and r.get("generation", "").isdigit()]
-    return [{k: r[k] for k in columns} for r in complete if int(r["generation"]) <= generation]
+    complete = [r for r in rows if None not in r and None not in r.values() and r.get("generation", "").isdigit()
+                and r.get("trial", "").isdigit() and int(r["trial"]) < len(generations)]
+    return [{k: r[k] for k in columns} for r in complete if int(r["generation"]) <= generations[int(r["trial"])]]
+
+
+def _overview(rows: list[dict]) -> dict:
+    """One progress row for a generation of several trials: medians (and the largest fitness_max)."""
+    import statistics
+
+    if len(rows) == 1:
+        return rows[0]
+    median = lambda name: statistics.median(r[name] for r in rows)
+    return {**rows[0], "generation": max(r["generation"] for r in rows), "timesteps": median("timesteps"),
+            "fitness_mean": median("fitness_mean"), "fitness_max": max(r["fitness_max"] for r in rows),
+            "eval_return": None if rows[0]["eval_return"] is None else median("eval_return")}
 
 
 def _resume_config(run_dir: pathlib.Path, overrides: dict[str, str]) -> config_lib.Config:
@@ -136,48 +150,72 @@ def main(argv: list[str] | None = None) -> int:
             config = config_lib.apply_overrides(config, {"run_dir": str(run_dir)})
     except (config_lib.ConfigError, UsageError) as error:
         return _fail(str(error))
-    return _run(config, run_dir, resuming=resume is not None)
+    from rcnjax.mesh import MeshError, expose_cpu_cores
+
+    expose_cpu_cores()
+    try:
+        return _run(config, run_dir, resuming=resume is not None)
+    except MeshError as error:
+        return _fail(str(error))
 
 
 def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> int:
+    from rcnjax import mesh
+
+    mesh.initialize_distributed(config.dist)  # before JAX touches a backend
     import jax
+    import numpy as np
 
     from rcnjax.checkpoint import Checkpoints
     from rcnjax.trainer import METRIC_COLUMNS, make_setup, train
+    from rcnjax.trials import SUMMARY_COLUMNS, summarize
 
-    run_dir.mkdir(parents=True, exist_ok=True)
+    # Every process computes; only process 0 prints and writes files (orbax coordinates the checkpoints).
+    main_process = mesh.is_main_process()
+    say = print if main_process else (lambda *args, **kwargs: None)
+    if main_process:
+        run_dir.mkdir(parents=True, exist_ok=True)
     checkpoints = Checkpoints(run_dir, keep=config.keep_checkpoints)
+    setup = make_setup(config)
     state, rows, wall_offset = None, [], 0.0
     if resuming and checkpoints.latest_step() is None:
         # Killed before its first checkpoint: the seed fixes every step, so starting over is the exact resume.
-        print(f"resuming {run_dir}: no complete checkpoint yet, starting from generation 0", flush=True)
+        say(f"resuming {run_dir}: no complete checkpoint yet, starting from generation 0", flush=True)
     elif resuming:
-        template = make_setup(config).init(jax.random.PRNGKey(config.seed))
-        state, meta = checkpoints.restore(template)
-        rows = _keep_rows(run_dir / "metrics.csv", int(state.generation), METRIC_COLUMNS)
+        state, meta = checkpoints.restore(setup.initial_state())
+        generations = mesh.to_host(state.generation)
+        rows = _keep_rows(run_dir / "metrics.csv", generations, METRIC_COLUMNS)
         wall_offset = float(meta.get("wall_seconds", 0.0))
-        print(f"resuming {run_dir} at generation {int(state.generation)}, {int(state.timesteps):,} timesteps",
-              flush=True)
-    best = (checkpoints.best_meta() or {}).get("eval_return", float("-inf"))
+        say(f"resuming {run_dir} at generation {int(generations.max())}, "
+            f"{int(mesh.to_host(state.timesteps).sum()):,} timesteps", flush=True)
+    trials = config.trials
+    best, best_generation, best_policy = np.full(trials, -np.inf), [0] * trials, None
+    if checkpoints.best_meta() is not None:
+        saved = checkpoints.best_meta()
+        best, best_generation = np.asarray(saved["eval_return"], float), list(saved["generation"])
+        template = state if state is not None else setup.initial_state()
+        best_policy = mesh.to_host(checkpoints.restore_best({"params": template.params,
+                                                             "obs_stats": template.obs_stats}))
 
     resolved = config_lib.to_dict(config)
-    write_atomic(run_dir / "config.json", json.dumps(resolved, indent=2) + "\n")
-    print("config:", json.dumps(resolved), flush=True)
+    say("config:", json.dumps(resolved), flush=True)
+    csv_file = board = None
+    if main_process:
+        write_atomic(run_dir / "config.json", json.dumps(resolved, indent=2) + "\n")
+        # Rewrite metrics.csv whole (atomically) with the rows the checkpoint covers, then append row by row.
+        kept = io.StringIO()
+        writer = csv.DictWriter(kept, fieldnames=METRIC_COLUMNS, lineterminator="\r\n")
+        writer.writeheader()
+        writer.writerows(rows)
+        write_atomic(run_dir / "metrics.csv", kept.getvalue())
+        csv_file = open(run_dir / "metrics.csv", "a", newline="")
+        writer = csv.DictWriter(csv_file, fieldnames=METRIC_COLUMNS)
 
-    # Rewrite metrics.csv whole (atomically) with the rows the checkpoint covers, then append row by row.
-    kept = io.StringIO()
-    writer = csv.DictWriter(kept, fieldnames=METRIC_COLUMNS, lineterminator="\r\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    write_atomic(run_dir / "metrics.csv", kept.getvalue())
-    csv_file = open(run_dir / "metrics.csv", "a", newline="")
-    writer = csv.DictWriter(csv_file, fieldnames=METRIC_COLUMNS)
+        from tensorboardX import SummaryWriter
 
-    from tensorboardX import SummaryWriter
-
-    first = int(state.generation) + 1 if state is not None else 1
-    board = SummaryWriter(str(run_dir / "tb"), purge_step=first if resuming else None)
-    tty = sys.stdout.isatty()
+        first = int(mesh.to_host(state.generation).max()) + 1 if state is not None else 1
+        board = SummaryWriter(str(run_dir / "tb"), purge_step=first if resuming else None)
+    tty = main_process and sys.stdout.isatty()
     stop = {"requested": False}
 
     def request_stop(signum, frame):
@@ -190,29 +228,45 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
     previous_handler = signal.signal(signal.SIGINT, request_stop)
 
     def on_start(setup, compile_seconds):
-        print(
-            f"env {config.env}: {setup.env.observation_size} observations, {setup.env.action_size} actions | "
-            f"policy {config.arch}-{config.resolved_hidden_size}{' with biases' if config.use_bias else ''}: "
-            f"{setup.param_count} parameters | es {config.es.name}, population {config.population} | "
+        devices = setup.mesh.devices.ravel()
+        say(
+            f"env {config.env} ({config.physics} physics): {setup.env.observation_size} observations, "
+            f"{setup.env.action_size} actions | policy {config.arch}-{config.resolved_hidden_size}"
+            f"{' with biases' if config.use_bias else ''}: {setup.param_count} parameters | es {config.es.name}, "
+            f"population {config.population}{f', {trials} trials' if trials > 1 else ''} | sharded over "
+            f"{len(devices)} {devices[0].platform} device(s) in {jax.process_count()} process(es) | "
             f"compiled in {compile_seconds:.1f}s",
             flush=True,
         )
 
     last = {"row": None}
 
-    def on_generation(row, new_state):
-        nonlocal best
+    def on_generation(new_rows, new_state):
+        nonlocal best_policy
+        row = _overview(new_rows)
         last["row"] = row
-        writer.writerow({k: ("" if row[k] is None else row[k]) for k in METRIC_COLUMNS})
-        csv_file.flush()
-        for name, value in row.items():
-            if value is not None and name != "generation":
-                board.add_scalar(name, value, row["generation"])
-        if row["eval_return"] is not None and row["eval_return"] > best:
-            best = row["eval_return"]
-            checkpoints.save_best(new_state, best)
+        improved = [r["trial"] for r in new_rows if r["eval_return"] is not None and r["eval_return"] > best[r["trial"]]]
+        if improved:
+            current = mesh.to_host({"params": new_state.params, "obs_stats": new_state.obs_stats})
+            if best_policy is None:
+                best_policy = current
+            mask = np.isin(np.arange(trials), improved)
+            best_policy = jax.tree_util.tree_map(
+                lambda new, old: np.where(mask.reshape((-1,) + (1,) * (new.ndim - 1)), new, old), current, best_policy)
+            for r in new_rows:
+                if r["trial"] in improved:
+                    best[r["trial"]], best_generation[r["trial"]] = r["eval_return"], r["generation"]
+            checkpoints.save_best(best_policy, {"eval_return": best.tolist(), "generation": best_generation})
         if row["generation"] % config.checkpoint_every == 0:
             checkpoints.save(new_state, {"wall_seconds": row["wall_seconds"]})
+        if not main_process:
+            return
+        for r in new_rows:
+            writer.writerow({k: ("" if r[k] is None else r[k]) for k in METRIC_COLUMNS})
+            for name, value in r.items():
+                if value is not None and name not in ("generation", "trial"):
+                    board.add_scalar(name if trials == 1 else f"trial{r['trial']}/{name}", value, r["generation"])
+        csv_file.flush()
         line = _progress_line(row, config.timesteps)
         if tty:  # one line redrawn in place, cut to the terminal's width so that it never wraps
             width = shutil.get_terminal_size().columns - 1
@@ -228,22 +282,32 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
         checkpoints.save(result.state, {"wall_seconds": wall})
     finally:
         signal.signal(signal.SIGINT, previous_handler)
-        csv_file.close()
-        board.close()
+        if main_process:
+            csv_file.close()
+            board.close()
         checkpoints.close()
     if tty:
         print()
-    generation = int(result.state.generation)
+    generation = int(mesh.to_host(result.state.generation).max())
     if stop["requested"]:
-        print(f"stopped at generation {generation}; checkpoint saved. Resume with:\n"
-              f"  python -m rcnjax.train resume={run_dir}", flush=True)
+        say(f"stopped at generation {generation}; checkpoint saved. Resume with:\n"
+            f"  python -m rcnjax.train resume={run_dir}", flush=True)
         return 130
-    evals = [(r["eval_return"], r["generation"]) for r in result.metrics if r["eval_return"] is not None]
-    final = f"{evals[-1][0]:.1f}" if evals else "n/a"
-    print(
-        f"done: {generation} generations, {int(result.state.timesteps):,} timesteps in "
-        f"{result.wall_seconds:.1f}s (+{result.compile_seconds:.1f}s compile) | final eval_return {final} | "
-        f"best eval_return {best:.1f} | wrote {run_dir}/metrics.csv",
+    if main_process:
+        with open(run_dir / "metrics.csv", newline="") as f:
+            summary = summarize(list(csv.DictReader(f)))
+        text = io.StringIO()
+        summary_writer = csv.DictWriter(text, fieldnames=SUMMARY_COLUMNS)
+        summary_writer.writeheader()
+        summary_writer.writerows(summary)
+        write_atomic(run_dir / "summary.csv", text.getvalue())
+    final = summary[-1]["eval_return_median_trials"] if main_process and summary else None
+    label = "final eval_return" + (" (mean of the median trials)" if trials > 1 else "")
+    say(
+        f"done: {generation} generations, {int(mesh.to_host(result.state.timesteps).sum()):,} timesteps in "
+        f"{result.wall_seconds:.1f}s (+{result.compile_seconds:.1f}s compile) | {label} "
+        f"{'n/a' if final is None else f'{final:.1f}'} | best eval_return "
+        f"{', '.join(f'{b:.1f}' for b in best)} | wrote {run_dir}/metrics.csv",
         flush=True,
     )
     return 0

@@ -1,10 +1,13 @@
-"""Shared test set-up: a persistent XLA cache so that programs compiled by one test are reused by the next."""
+"""Shared test set-up: two CPU devices (so the default, sharded path is the one tested), and a persistent XLA
+cache so that programs compiled by one test are reused by the next."""
 
 import os
 import pathlib
 
-import jax
-import pytest
+os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")  # before JAX starts a backend
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
 
 _CACHE = pathlib.Path(__file__).resolve().parent.parent / ".pytest_cache" / "xla"
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))

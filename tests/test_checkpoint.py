@@ -37,12 +37,11 @@ def stop_after(count):
 
 
 def test_round_trip_of_the_whole_state(tmp_path):
-    setup = make_setup(from_args(SMALL))
-    state = setup.init(jax.random.PRNGKey(0))
-    state, _ = jax.jit(setup.generation)(state, jax.random.PRNGKey(1), True)
+    setup = make_setup(from_args([*SMALL, "trials=2"]))
+    state, _ = jax.jit(setup.generation)(setup.initial_state())
     checkpoints = Checkpoints(tmp_path, keep=2)
     checkpoints.save(state, {"wall_seconds": 1.5})
-    restored, meta = checkpoints.restore(setup.init(jax.random.PRNGKey(9)))
+    restored, meta = checkpoints.restore(setup.initial_state())
     checkpoints.close()
     assert meta == {"wall_seconds": 1.5}
     assert_trees_equal(restored, state)
@@ -57,7 +56,7 @@ def test_resume_is_exact(tmp_path):
     first = train(config, on_generation=lambda row, s: record(row), should_stop=stop)
     checkpoints = Checkpoints(tmp_path)
     checkpoints.save(first.state, {})
-    restored, _ = checkpoints.restore(make_setup(config).init(jax.random.PRNGKey(0)))
+    restored, _ = checkpoints.restore(make_setup(config).initial_state())
     checkpoints.close()
     record, stop = stop_after(2)
     second = train(config, state=restored, on_generation=lambda row, s: record(row), should_stop=stop)

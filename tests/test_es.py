@@ -26,10 +26,21 @@ def test_zscore_exact_and_constant():
 
 
 def test_antithetic_noise_is_interleaved_pairs(key):
-    noise = es.sample_noise(key, 8, 5, antithetic=True)
+    noise = es.sample_noise(key, 0, 8, 5, antithetic=True)
     assert noise.shape == (8, 5)
     np.testing.assert_array_equal(noise[0::2], -noise[1::2])
     assert len(np.unique(np.asarray(noise[0::2, 0]))) == 4
+
+
+@pytest.mark.parametrize("antithetic", [True, False])
+def test_noise_rows_do_not_depend_on_the_split(key, antithetic):
+    """A device generating rows 4..7 gets exactly rows 4..7 of the whole population's noise."""
+    whole = es.sample_noise(key, 0, 8, 5, antithetic)
+    np.testing.assert_array_equal(es.sample_noise(key, 4, 4, 5, antithetic), whole[4:])
+    shares = [es.sample_noise(key, 2 * i, 2, 5, antithetic) for i in range(4)]
+    np.testing.assert_allclose(sum(es.estimate_gradient(n, jnp.arange(2.0) + 2 * i, 0.1, population=8)
+                                   for i, n in enumerate(shares)),
+                               es.estimate_gradient(whole, jnp.arange(8.0), 0.1), rtol=1e-5, atol=1e-6)
 
 
 def test_antithetic_gradient_points_along_true_gradient(key):
@@ -37,7 +48,7 @@ def test_antithetic_gradient_points_along_true_gradient(key):
     dim, sigma = 20, 0.05
     c = jax.random.normal(jax.random.PRNGKey(7), (dim,))
     x = jnp.zeros(dim)
-    noise = es.sample_noise(key, 2000, dim, antithetic=True)
+    noise = es.sample_noise(key, 0, 2000, dim, antithetic=True)
     fitness = -jnp.sum(jnp.square(x + sigma * noise - c), axis=1)
     estimate = es.estimate_gradient(noise, fitness - jnp.mean(fitness), sigma)
     true = -2.0 * (x - c)

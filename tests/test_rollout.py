@@ -33,13 +33,13 @@ def setup():
 def rollouts(setup):
     """One full-length scan and one chunked early-exit rollout, compiled once for the module."""
     env, policy, _, _ = setup
-    return {chunk: jax.jit(make_rollout(env, policy, T, chunk, obs_clip=5.0)) for chunk in (T, 7)}
+    return {chunk: jax.jit(make_rollout(env, policy, T, chunk, obs_clip=5.0, explore=True)) for chunk in (T, 7)}
 
 
-def python_loop(env, policy, params, stats, key, epsilon, alive):
+def python_loop(env, policy, params, stats, keys, epsilon, alive):
     """A plain step-by-step reference with the same key schedule and the same alive rule as the rollout."""
-    reset_key, step_key = jax.random.split(key)
-    state = jax.jit(jax.vmap(env.reset))(jax.random.split(reset_key, BATCH))
+    member_keys = [jax.random.split(k) for k in keys]
+    state = jax.jit(jax.vmap(env.reset))(jnp.stack([k[0] for k in member_keys]))
     step = jax.jit(jax.vmap(env.step))
     apply = jax.jit(jax.vmap(lambda p, c, o: policy.apply({"params": p}, c, o)))
     carry = policy.initial_carry((BATCH,))
@@ -48,10 +48,12 @@ def python_loop(env, policy, params, stats, key, epsilon, alive):
     low, high = jnp.asarray(policy.action_low), jnp.asarray(policy.action_high)
     for t in range(T):
         carry, action = apply(params, carry, normalize.normalize(stats, state.obs, 5.0))
-        explore_key, action_key = jax.random.split(jax.random.fold_in(step_key, t))
-        explore = jax.random.uniform(explore_key, (BATCH,)) < epsilon
-        random_action = jax.random.uniform(action_key, action.shape, minval=low, maxval=high)
-        state = step(state, jnp.where(explore[:, None], random_action, action))
+        action = np.array(action)
+        for i, (_, explore_key) in enumerate(member_keys):
+            draw_key, action_key = jax.random.split(jax.random.fold_in(explore_key, t))
+            if jax.random.uniform(draw_key) < epsilon[i]:
+                action[i] = jax.random.uniform(action_key, action[i].shape, minval=low, maxval=high)
+        state = step(state, jnp.asarray(action))
         returns += np.where(alive, np.asarray(state.reward), 0.0)
         lengths += alive
         alive &= ~(np.asarray(state.done) > 0)
@@ -61,7 +63,7 @@ def python_loop(env, policy, params, stats, key, epsilon, alive):
 @pytest.mark.parametrize("chunk", [T, 7])
 def test_rollout_equals_python_loop(setup, rollouts, chunk):
     env, policy, params, stats = setup
-    key = jax.random.PRNGKey(11)
+    key = jax.random.split(jax.random.PRNGKey(11), BATCH)
     epsilon = jnp.linspace(0.0, 0.5, BATCH)
     alive = jnp.array([True] * (BATCH - 1) + [False])
     result = rollouts[chunk](params, stats, key, epsilon, alive)
@@ -74,7 +76,7 @@ def test_rollout_equals_python_loop(setup, rollouts, chunk):
 
 def test_nothing_accrues_after_an_episode_ends(setup, rollouts):
     env, policy, params, stats = setup
-    result = rollouts[T](params, stats, jax.random.PRNGKey(2), jnp.zeros(BATCH), jnp.ones(BATCH, bool))
+    result = rollouts[T](params, stats, jax.random.split(jax.random.PRNGKey(2), BATCH), jnp.zeros(BATCH), jnp.ones(BATCH, bool))
     lengths = np.asarray(result.lengths)
     assert lengths.min() < T, "some episodes must end early for this test to mean anything"
     # inverted_pendulum pays 1 per alive step, so the return is exactly the episode length.
@@ -86,7 +88,7 @@ def test_nothing_accrues_after_an_episode_ends(setup, rollouts):
 def test_early_exit_stops_stepping_and_matches_full_length(setup, rollouts):
     env, policy, params, stats = setup
     weak = jax.tree_util.tree_map(jnp.zeros_like, params)  # a still policy: the pole falls within T
-    args = (stats, jax.random.PRNGKey(5), jnp.zeros(BATCH), jnp.ones(BATCH, bool))
+    args = (stats, jax.random.split(jax.random.PRNGKey(5), BATCH), jnp.zeros(BATCH), jnp.ones(BATCH, bool))
     full, early = rollouts[T](weak, *args), rollouts[7](weak, *args)
     assert int(full.steps_run) == T
     assert int(early.steps_run) < T and int(early.steps_run) >= int(np.max(early.lengths))

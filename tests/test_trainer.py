@@ -12,32 +12,74 @@ SMALL = ["env=inverted_pendulum", "population=8", "eval_episodes=2", "episode_le
 
 
 def test_generation_compiles_once_over_generations():
-    setup = make_setup(from_args(SMALL))
+    setup = make_setup(from_args([*SMALL, "eval_every=2"]))
+    assert setup.mesh.size == 2  # the population is sharded over both test devices by default
     traces = []
 
-    def counted(state, key, evaluate):
+    def counted(states):
         traces.append(1)
-        return setup.generation(state, key, evaluate)
+        return setup.generation(states)
 
     step = jax.jit(counted, donate_argnums=0)
-    state = setup.init(jax.random.PRNGKey(0))
-    for generation in range(4):
-        state, metrics = step(state, jax.random.fold_in(state.key, generation), jnp.asarray(generation % 2 == 0))
+    state = setup.initial_state()
+    evaluated = []
+    for _ in range(4):
+        state, metrics = step(state)
+        evaluated.append(bool(metrics["evaluated"][0]))
     assert len(traces) == 1
-    assert int(state.generation) == 4 and int(state.timesteps) > 0
+    assert evaluated == [False, True, False, True]
+    assert int(state.generation[0]) == 4 and int(state.timesteps[0]) > 0
 
 
 def test_timesteps_count_alive_steps_of_every_episode_evaluation_included():
-    setup = make_setup(from_args(SMALL))
-    state = setup.init(jax.random.PRNGKey(0))
-    key = jax.random.PRNGKey(1)
-    evaluated, metrics = jax.jit(setup.generation)(state, key, jnp.asarray(True))
-    skipped, quiet = jax.jit(setup.generation)(state, key, jnp.asarray(False))
-    per_member = metrics["episode_length_mean"] * 8 + metrics["eval_length"] * 2
-    assert int(evaluated.timesteps) == int(metrics["generation_timesteps"]) == pytest.approx(float(per_member))
+    states, metrics, quiet = {}, {}, {}
+    for every in (1, 2):  # generation 0 is evaluated with eval_every=1, not with eval_every=2
+        setup = make_setup(from_args([*SMALL, f"eval_every={every}"]))
+        states[every], metrics[every] = jax.jit(setup.generation)(setup.initial_state())
+    evaluated, skipped, m = states[1], states[2], metrics[1]
+    per_member = m["episode_length_mean"][0] * 8 + m["eval_length"][0] * 2
+    assert int(evaluated.timesteps[0]) == int(m["generation_timesteps"][0]) == pytest.approx(float(per_member))
     # Without evaluation only the population's episodes count, and they are the same episodes.
-    assert int(skipped.timesteps) == pytest.approx(float(metrics["episode_length_mean"] * 8))
-    assert float(quiet["fitness_mean"]) == float(metrics["fitness_mean"])
+    assert int(skipped.timesteps[0]) == pytest.approx(float(m["episode_length_mean"][0] * 8))
+    assert float(metrics[2]["fitness_mean"][0]) == float(m["fitness_mean"][0])
+
+
+def comparable(rows):
+    return [{k: v for k, v in r.items() if k not in WALL_CLOCK_COLUMNS} for r in rows]
+
+
+def assert_rows_close(a, b, rtol):
+    assert len(a) == len(b) >= 2
+    for x, y in zip(comparable(a), comparable(b)):
+        assert x.keys() == y.keys()
+        for k in x:
+            if isinstance(x[k], float):
+                assert x[k] == pytest.approx(y[k], rel=rtol, abs=1e-3), (k, x, y)
+            else:
+                assert x[k] == y[k], (k, x, y)
+
+
+def test_sharded_generation_equals_single_device():
+    """The same key gives the same run on one device and split over two (the sums cross devices in another
+    order, hence a float tolerance)."""
+    args = [*SMALL, "timesteps=3000", "seed=5"]
+    one, two = train(from_args([*args, "devices=1"])), train(from_args([*args, "devices=2"]))
+    assert_rows_close(one.metrics, two.metrics, rtol=1e-4)
+    for x, y in zip(jax.tree_util.tree_leaves(one.params), jax.tree_util.tree_leaves(two.params)):
+        np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-5)
+
+
+def test_vmapped_trials_equal_separate_runs():
+    """Trial i of trials=3 is the single run with seed + i, row by row, to the end of its own budget."""
+    args = [*SMALL, "timesteps=2500", "seed=7"]
+    together = train(from_args([*args, "trials=3"]))
+    assert together.state.generation.shape == (3,)
+    for trial in range(3):
+        alone = train(from_args([*SMALL, "timesteps=2500", f"seed={7 + trial}"]))
+        rows = [{**r, "trial": 0} for r in together.metrics if r["trial"] == trial]
+        assert_rows_close(rows, alone.metrics, rtol=1e-4)
+        for x, y in zip(jax.tree_util.tree_leaves(together.params), jax.tree_util.tree_leaves(alone.params)):
+            np.testing.assert_allclose(x[trial], y[0], rtol=1e-4, atol=1e-5)
 
 
 def test_same_seed_gives_identical_metrics_and_parameters():

@@ -1,0 +1,99 @@
+"""The device mesh a population is sharded over, multi-process start-up, and reading replicated results."""
+
+from __future__ import annotations
+
+import os
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+AXIS = "population"
+"""Name of the mesh axis the population is split along."""
+
+
+def cpu_count() -> int:
+    """Cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def expose_cpu_cores() -> None:
+    """Makes XLA's CPU platform expose one device per core (XLA runs one program on about one core), unless the
+    user has set XLA_FLAGS. Call before JAX first touches a backend; entry points do, the library never does."""
+    if "XLA_FLAGS" not in os.environ:
+        os.environ["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={cpu_count()}"
+
+
+def initialize_distributed(dist) -> None:
+    """Joins a multi-process run (a `DistConfig`); CPU collectives go over gloo. A no-op for one process."""
+    if not dist.enabled:
+        return
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    if dist.auto and dist.coordinator is None:
+        jax.distributed.initialize()
+    else:
+        jax.distributed.initialize(coordinator_address=dist.coordinator, num_processes=dist.num_processes,
+                                   process_id=dist.process_id)
+
+
+class MeshError(ValueError):
+    """The population cannot be split over the devices asked for; the message says what would work."""
+
+
+def population_mesh(population: int, antithetic: bool, physics: str = "mjx", devices: int | None = None) -> Mesh:
+    """A one-axis mesh over the devices of every process that the population is split over evenly.
+
+    Each device holds whole antithetic pairs. With `devices` None: every device of every process for MJX, one
+    per process for the C backend (MuJoCo's own threads use the cores); within one process, fewer devices are
+    taken when the population does not divide evenly over all of them.
+    """
+    pool = jax.devices()
+    processes = sorted({d.process_index for d in pool})
+    if physics == "c":
+        pool = [next(d for d in pool if d.process_index == p) for p in processes]
+    per_process = {p: [d for d in pool if d.process_index == p] for p in processes}
+    unit = 2 if antithetic else 1
+    fits = lambda n: population % (n * unit) == 0
+    if devices is not None:
+        if devices % len(processes) or devices // len(processes) > min(len(v) for v in per_process.values()):
+            raise MeshError(f"devices={devices} is not valid: {len(processes)} process(es) with "
+                            f"{min(len(v) for v in per_process.values())} device(s) each can give a multiple of "
+                            f"{len(processes)} up to {len(pool)}")
+        if not fits(devices):
+            raise MeshError(f"population={population} does not split into {devices} equal shares of whole "
+                            f"{'antithetic pairs' if antithetic else 'members'}; choose a population that is a "
+                            f"multiple of {devices * unit}, or other devices=")
+        count = devices
+    elif len(processes) > 1:
+        count = len(pool)
+        if not fits(count):
+            raise MeshError(f"population={population} does not split over the {count} devices of {len(processes)} "
+                            f"processes; choose a multiple of {count * unit}, or set devices=")
+    else:
+        count = max(n for n in range(1, len(pool) + 1) if fits(n))
+    share = count // len(processes)
+    chosen = [d for p in processes for d in per_process[p][:share]]
+    return Mesh(np.asarray(chosen), (AXIS,))
+
+
+def replicated(mesh: Mesh) -> NamedSharding:
+    """The sharding of a value every device of the mesh holds whole (the training state)."""
+    return NamedSharding(mesh, PartitionSpec())
+
+
+def to_host(tree):
+    """A tree of replicated arrays as numpy, read from this process's own copy (works under several processes)."""
+    def one(x):
+        if isinstance(x, jax.Array) and not x.is_fully_addressable:
+            x = x.addressable_data(0)
+        return np.asarray(x)
+
+    return jax.tree_util.tree_map(one, tree)
+
+
+def is_main_process() -> bool:
+    """Whether this process prints and writes the run's files (process 0)."""
+    return jax.process_index() == 0
