@@ -99,6 +99,8 @@ class Config:
     """Stop once this many alive env steps have been taken, evaluation episodes included."""
     episode_length: int = 1000
     """Episodes are truncated after this many steps."""
+    terminate: bool = True
+    """End an episode when the task's health check fails (false: every episode runs episode_length steps)."""
     chunk_length: int = 50
     """A generation stops stepping at the first multiple of this after every episode has ended."""
     eval_every: int = 1

@@ -105,7 +105,7 @@ class _SizedEnv(Wrapper):
 
 
 def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | None = None, physics: str = "mjx",
-             **options):
+             terminate: bool = True, **options):
     """Builds a task, its physics stepped by MJX or by MuJoCo's C engine.
 
     Args:
@@ -114,6 +114,8 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
       ls_iterations: MJX line-search iterations; None takes this registry's default for the task.
       physics: "mjx", or "c" for MuJoCo's C engine called from inside jit (`rcnjax.cphysics`), with the same
         model, solver settings, observations, rewards, termination and resets.
+      terminate: False turns off the health-check termination of the tasks that have one (hopper, walker2d,
+        ant, humanoid), so that every episode runs its full length (benchmarks).
       **options: passed to the task's constructor (for example `reset_noise_scale`).
 
     Returns:
@@ -124,6 +126,8 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
         raise ValueError(f"unknown env {name!r}; valid choices: {', '.join(ENV_NAMES)}")
     if physics not in PHYSICS:
         raise ValueError(f"unknown physics {physics!r}; valid choices: {', '.join(PHYSICS)}")
+    if not terminate and name in ("hopper", "walker2d", "ant", "humanoid"):
+        options = {**options, "terminate_when_unhealthy": False}
     if name == "swimmer":
         env = Swimmer(**options)
     else:

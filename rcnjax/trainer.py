@@ -59,7 +59,7 @@ def make_setup(config: Config) -> Setup:
     """Builds the env, policy, optimiser, and the pure `init` and `generation` functions of a config."""
     validate(config)
     env = make_env(config.env, iterations=config.solver.iterations, ls_iterations=config.solver.ls_iterations,
-                   physics=config.physics)
+                   physics=config.physics, terminate=config.terminate)
     low, high = action_bounds(env)
     policy = make_policy(
         config.arch,

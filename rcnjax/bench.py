@@ -1,0 +1,268 @@
+"""`python -m rcnjax.bench [quick=true] [envs=hopper,...] [archs=mlp,rcn] [population=256] [episode_length=1000]
+[out=experiments/bench]`: generation speed side by side with brax's ES trainer and the MuJoCo C bound.
+
+Every measurement runs in its own process (so that its device count is set before JAX starts, and its peak RSS
+is its own), one after another, in this run: ratios between columns are measured minutes apart on the same
+machine. Episodes never terminate early (termination off), so every generation does the same work: population x
+episode_length env steps. Writes OUT/results.json and OUT/results.md and prints the table.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import resource
+import subprocess
+import sys
+import time
+
+from rcnjax.cli_args import ArgError, parse, write_atomic
+
+ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "swimmer", "humanoid")
+DEFAULTS = {"quick": False, "envs": ",".join(ENVS), "archs": "mlp,rcn", "population": 256, "episode_length": 1000,
+            "out": "experiments/bench", "brax": True, "timeout": 1800}
+QUICK = {"envs": "hopper", "archs": "rcn", "population": 64, "episode_length": 200, "out": "experiments/bench/quick"}
+
+
+def _peak_rss_gb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+
+
+def measure_rcnjax(env: str, arch: str, physics: str, population: int, episode_length: int,
+                   terminate: bool = False, zero_init: bool = False, solver: tuple | None = None) -> dict:
+    """Compile seconds and the seconds of one generation (the second run of the compiled program)."""
+    import jax
+
+    from rcnjax.config import Config, ESConfig, SolverConfig
+    from rcnjax.trainer import compile_generation, make_setup
+
+    jax.config.update("jax_enable_compilation_cache", False)
+    iterations, ls_iterations = solver or (None, None)
+    config = Config(env=env, arch=arch, physics=physics, population=population, episode_length=episode_length,
+                    chunk_length=50 if episode_length % 50 == 0 else episode_length, terminate=terminate,
+                    eval_every=10**9, eval_episodes=1, es=ESConfig(zero_init=zero_init),
+                    solver=SolverConfig(iterations, ls_iterations))
+    setup = make_setup(config)
+    state = setup.initial_state()
+    start = time.perf_counter()
+    step = compile_generation(setup, state)
+    compile_seconds = time.perf_counter() - start
+    times = []
+    for _ in range(2):
+        tick = time.perf_counter()
+        state, metrics = step(state)
+        metrics = jax.device_get(metrics)
+        times.append(time.perf_counter() - tick)
+    steps = population * int(metrics["steps_run"][0])
+    return {"compile_seconds": compile_seconds, "generation_seconds": times[-1], "steps_per_second":
+            steps / times[-1], "steps_run": int(metrics["steps_run"][0]),
+            "episode_length_mean": float(metrics["episode_length_mean"][0]), "devices": setup.mesh.size}
+
+
+def measure_c_bound(env: str, population: int, episode_length: int, solver: tuple | None = None) -> dict:
+    """MuJoCo C through `mujoco.rollout`, one thread per core: `population` trajectories of episode_length
+    control steps (n_frames physics steps each) under uniform random controls, in one call."""
+    import mujoco
+    import numpy as np
+    from mujoco import rollout
+
+    from rcnjax.cphysics import CPhysics
+    from rcnjax.envs import make_env
+    from rcnjax.mesh import cpu_count
+
+    iterations, ls_iterations = solver or (None, None)
+    brax_env = make_env(env, iterations=iterations, ls_iterations=ls_iterations).unwrapped
+    physics = CPhysics(brax_env, nthread=cpu_count())  # the model with the env's solver settings
+    model, frames = physics.model, physics.n_frames
+    rng = np.random.default_rng(0)
+    low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+    controls = np.repeat(rng.uniform(low, high, (population, episode_length, model.nu)), frames, axis=1)
+    state = np.tile(physics._template, (population, 1))
+    state[:, physics._qpos] += rng.uniform(-0.005, 0.005, (population, model.nq))
+    runner = rollout.Rollout(nthread=cpu_count())
+    datas = [mujoco.MjData(model) for _ in range(cpu_count())]
+    start = time.perf_counter()
+    out, _ = runner.rollout(model, datas, state, controls)
+    seconds = time.perf_counter() - start
+    blown = int(np.sum(~np.all(np.isfinite(out[:, -1]), axis=-1)))
+    return {"generation_seconds": seconds, "steps_per_second": population * episode_length / seconds,
+            "threads": cpu_count(), "non_finite_trajectories": blown}
+
+
+def measure_brax_es(env: str, population: int, episode_length: int, solver: tuple | None = None) -> dict:
+    """brax's ES trainer for two epochs of `population` episodes (brax counts antithetic pairs as its population);
+    the second epoch's time is its generation time, and the first's excess over it its compile time."""
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        from brax.training.agents.es import train as brax_es
+
+    from rcnjax.envs import make_env
+
+    iterations, ls_iterations = solver or (None, None)
+    task = make_env(env, iterations=iterations, ls_iterations=ls_iterations, terminate=False)
+    seen = {}
+
+    def progress(steps, metrics):
+        seen.update(metrics)
+
+    start = time.perf_counter()
+    brax_es.train(task, num_timesteps=2 * population * episode_length, episode_length=episode_length,
+                  population_size=population // 2, num_evals=2, num_eval_envs=8, normalize_observations=True,
+                  progress_fn=progress)
+    wall = time.perf_counter() - start
+    sps = float(seen["training/sps"])
+    generation = population * episode_length / sps
+    return {"generation_seconds": generation, "steps_per_second": sps,
+            "compile_seconds": float(seen["training/walltime"]) - 2 * generation, "wall_seconds": wall}
+
+
+MEASURES = {"rcnjax": measure_rcnjax, "c_bound": measure_c_bound, "brax_es": measure_brax_es}
+
+
+def _measure_main(spec: dict) -> None:
+    kind = spec.pop("kind")
+    spec.pop("devices", None)
+    spec.pop("label", None)
+    result = MEASURES[kind](**spec)
+    result["peak_rss_gb"] = _peak_rss_gb()
+    print("RESULT " + json.dumps(result), flush=True)
+
+
+def run_measure(spec: dict, timeout: float) -> dict:
+    """Runs one measurement in a fresh process with `spec["devices"]` CPU devices; its result dict, or an
+    `error` entry saying why none came back."""
+    from rcnjax.mesh import cpu_count
+
+    env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={spec.get('devices', cpu_count())}"}
+    try:
+        done = subprocess.run([sys.executable, "-m", "rcnjax.bench", "measure", json.dumps(spec)], env=env,
+                              capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {**spec, "error": f"timed out after {timeout:.0f}s"}
+    lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
+    if done.returncode or not lines:
+        tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
+        return {**spec, "error": f"exit {done.returncode}: {tail[0][:300]}"}
+    return {**spec, **json.loads(lines[-1][len("RESULT "):])}
+
+
+def plan(envs, archs, population: int, episode_length: int, brax: bool) -> list[dict]:
+    """The measurements of one bench run, in order."""
+    from rcnjax.mesh import cpu_count
+
+    cores = cpu_count()
+    common = {"population": population, "episode_length": episode_length}
+    specs = []
+    for env in envs:
+        for arch in archs:
+            for devices in sorted({1, cores}):
+                specs.append({"kind": "rcnjax", "env": env, "arch": arch, "physics": "mjx", "devices": devices,
+                              **common})
+            specs.append({"kind": "rcnjax", "env": env, "arch": arch, "physics": "c", "devices": 1, **common})
+        specs.append({"kind": "c_bound", "env": env, **common})
+        if brax:
+            specs.append({"kind": "brax_es", "env": env, "devices": cores, **common})
+            specs.append({"kind": "brax_es", "env": env, "devices": cores, "solver": [None, None], **common,
+                          "label": "brax defaults"})
+    if "hopper" in envs:
+        # Early exit: a near-zero policy falls within 100 steps, and the generation stops stepping.
+        specs.append({"kind": "rcnjax", "env": "hopper", "arch": archs[0], "physics": "mjx", "devices": cores,
+                      "terminate": True, "zero_init": True, **common, "label": "early exit"})
+    return specs
+
+
+def brax_default_solver(env: str) -> list:
+    """The solver settings of brax's own model of a task (what brax's trainer runs by default)."""
+    from rcnjax.envs import make_env
+
+    sys_ = make_env(env, iterations=None, ls_iterations=None).unwrapped.sys.mj_model
+    return [int(sys_.opt.iterations), int(sys_.opt.ls_iterations)]
+
+
+def table(results: list[dict]) -> str:
+    """The Markdown table: one row per env and arch, each column's env steps/s and its ratio to rcnjax MJX on
+    all devices, plus the C bound ratio."""
+    lines = ["| env | arch | rcnjax MJX 1 dev (s/gen, steps/s) | rcnjax MJX all dev | rcnjax C | MuJoCo C bound | "
+             "brax ES same physics | brax ES its defaults | MJX all / C bound | C / C bound | MJX all / brax same | "
+             "MJX all / brax defaults | compile MJX / C (s) | peak RSS MJX all (GB) |",
+             "|" + "---|" * 14]
+    ok = [r for r in results if "error" not in r and r.get("label") != "early exit"]
+    find = lambda **kw: next((r for r in ok if all(r.get(k) == v for k, v in kw.items())), None)
+    cell = lambda r: f"{r['generation_seconds']:.2f}, {r['steps_per_second']:,.0f}" if r else "n/a"
+    ratio = lambda a, b: f"{a['steps_per_second'] / b['steps_per_second']:.2f}x" if a and b else "n/a"
+    cores = max([r.get("devices", 1) for r in ok] or [1])
+    for env in dict.fromkeys(r["env"] for r in results):
+        bound = find(kind="c_bound", env=env)
+        brax_same = next((r for r in ok if r["kind"] == "brax_es" and r["env"] == env and "label" not in r), None)
+        brax_own = find(kind="brax_es", env=env, label="brax defaults")
+        for arch in dict.fromkeys(r["arch"] for r in results if r.get("arch")):
+            one = find(kind="rcnjax", env=env, arch=arch, physics="mjx", devices=1)
+            every = find(kind="rcnjax", env=env, arch=arch, physics="mjx", devices=cores) or one
+            c = find(kind="rcnjax", env=env, arch=arch, physics="c")
+            compile_text = (f"{every['compile_seconds']:.1f} / {c['compile_seconds']:.1f}" if every and c else "n/a")
+            lines.append(
+                f"| {env} | {arch} | {cell(one)} | {cell(every)} | {cell(c)} | {cell(bound)} | {cell(brax_same)} | "
+                f"{cell(brax_own)} | {ratio(every, bound)} | {ratio(c, bound)} | {ratio(every, brax_same)} | "
+                f"{ratio(every, brax_own)} | {compile_text} | {every['peak_rss_gb']:.2f} |" if every else
+                f"| {env} | {arch} | n/a |" + " n/a |" * 12)
+    early = next((r for r in results if r.get("label") == "early exit" and "error" not in r), None)
+    full = find(kind="rcnjax", env="hopper", arch=early["arch"], physics="mjx", devices=cores) if early else None
+    if early and full:
+        lines.append("")
+        lines.append(f"Early exit (hopper, episodes all ended by step {early['steps_run']}): "
+                     f"{early['generation_seconds']:.2f}s against {full['generation_seconds']:.2f}s for a full-length "
+                     f"generation, {early['generation_seconds'] / full['generation_seconds']:.3f}x.")
+    errors = [r for r in results if "error" in r]
+    if errors:
+        lines.append("")
+        lines.extend(f"- {r['kind']} {r.get('env')} {r.get('arch', '')} {r.get('physics', '')}: {r['error']}"
+                     for r in errors)
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Runs the CLI; returns the exit status."""
+    args = sys.argv[1:] if argv is None else argv
+    if args[:1] == ["measure"]:
+        _measure_main(json.loads(args[1]))
+        return 0
+    try:
+        options = parse(args, DEFAULTS)
+        if options["quick"]:
+            options = {**options, **{k: v for k, v in QUICK.items() if f"{k}=" not in " ".join(args)}}
+        envs = [e for e in str(options["envs"]).split(",") if e]
+        unknown = [e for e in envs if e not in ENVS]
+        if unknown:
+            raise ArgError(f"envs: unknown {', '.join(unknown)}; valid choices: {', '.join(ENVS)}")
+        archs = [a for a in str(options["archs"]).split(",") if a]
+    except ArgError as error:
+        print(f"rcnjax.bench: error: {error}", file=sys.stderr)
+        return 2
+    specs = plan(envs, archs, int(options["population"]), int(options["episode_length"]), bool(options["brax"]))
+    for spec in specs:
+        if spec.get("label") == "brax defaults":
+            spec["solver"] = brax_default_solver(spec["env"])
+    results = []
+    started = time.time()
+    for i, spec in enumerate(specs, 1):
+        result = run_measure(spec, float(options["timeout"]))
+        results.append(result)
+        shown = result.get("error") or f"{result['generation_seconds']:.2f}s/gen, {result['steps_per_second']:,.0f} steps/s"
+        print(f"[{i}/{len(specs)} {time.time() - started:5.0f}s] {spec['kind']} {spec['env']} {spec.get('arch', '')} "
+              f"{spec.get('physics', '')} devices={spec.get('devices', '')} {spec.get('label', '')}: {shown}",
+              flush=True)
+    out = pathlib.Path(options["out"])
+    out.mkdir(parents=True, exist_ok=True)
+    command = "python -m rcnjax.bench " + " ".join(args)
+    markdown = f"Command: `{command.strip()}`\n\n" + table(results) + "\n"
+    write_atomic(out / "results.json", json.dumps({"command": command.strip(), "results": results}, indent=2) + "\n")
+    write_atomic(out / "results.md", markdown)
+    print(markdown)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
