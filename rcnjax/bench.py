@@ -91,8 +91,9 @@ def measure_c_bound(env: str, population: int, episode_length: int, solver: tupl
 
 
 def measure_brax_es(env: str, population: int, episode_length: int, solver: tuple | None = None) -> dict:
-    """brax's ES trainer for two epochs of `population` episodes (brax counts antithetic pairs as its population);
-    the second epoch's time is its generation time, and the first's excess over it its compile time."""
+    """brax's ES trainer for three epochs of `population` episodes (brax counts antithetic pairs as its
+    population); the last epoch's time is its generation time (its second epoch compiles again), and the rest of
+    its training wall time, beyond three such epochs, its compile time."""
     import contextlib
     import io
 
@@ -109,14 +110,14 @@ def measure_brax_es(env: str, population: int, episode_length: int, solver: tupl
         seen.update(metrics)
 
     start = time.perf_counter()
-    brax_es.train(task, num_timesteps=2 * population * episode_length, episode_length=episode_length,
+    brax_es.train(task, num_timesteps=3 * population * episode_length, episode_length=episode_length,
                   population_size=population // 2, num_evals=2, num_eval_envs=8, normalize_observations=True,
                   progress_fn=progress)
     wall = time.perf_counter() - start
     sps = float(seen["training/sps"])
     generation = population * episode_length / sps
     return {"generation_seconds": generation, "steps_per_second": sps,
-            "compile_seconds": float(seen["training/walltime"]) - 2 * generation, "wall_seconds": wall}
+            "compile_seconds": float(seen["training/walltime"]) - 3 * generation, "wall_seconds": wall}
 
 
 MEASURES = {"rcnjax": measure_rcnjax, "c_bound": measure_c_bound, "brax_es": measure_brax_es}

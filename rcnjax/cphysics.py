@@ -2,9 +2,9 @@
 
 The env keeps its own observations, rewards, termination and resets (they read positions, velocities and body
 frames); only its physics changes. Each control step is one `jax.pure_callback`, vectorised over the batch, into
-`mujoco.rollout` (MuJoCo's threaded C stepping) for the env's n_frames physics steps; body frames and centres of
-mass are then recomputed in JAX (`mjx.kinematics`, `com_pos`, `com_vel`: no contact or constraint solve), from
-the state before the last physics step, as MJX's own step leaves them.
+`mujoco.rollout` (MuJoCo's threaded C stepping) for the env's n_frames physics steps. Body frames and their
+velocities (brax's `x` and `xd`) come back from frame sensors added to the model, sensed at the start of the last physics step, as MJX's own step leaves them.
+No MJX code runs, so the generation program compiles in seconds.
 
 Differences from MJX, by design: MuJoCo C runs in float64 (the state crosses back as float32 every control
 step), and the solver's warm start is not carried from one control step to the next (`mujoco.rollout` does not
@@ -13,7 +13,6 @@ return it), only across the n_frames physics steps of one call.
 
 from __future__ import annotations
 
-import copy
 import threading
 
 import jax
@@ -26,31 +25,35 @@ from mujoco import rollout as mj_rollout
 from rcnjax.mesh import cpu_count
 
 
-def _brax_state(sys, data):
-    """A brax MJX pipeline state from an mjx.Data whose kinematics and centres of mass are current (as brax's
-    own pipeline builds it)."""
-    from brax.base import Motion, Transform
-    from brax.mjx.base import State
-
-    x = Transform(pos=data.xpos[1:], rot=data.xquat[1:])
-    cvel = Motion(vel=data.cvel[1:, 3:], ang=data.cvel[1:, :3])
-    offset = Transform.create(pos=data.xpos[1:, :] - data.subtree_com[sys.body_rootid[1:]])
-    if isinstance(data, State):
-        return data.replace(q=data.qpos, qd=data.qvel, x=x, xd=offset.vmap().do(cvel))
-    # Contacts are the C engine's business here; the state carries none.
-    return State(q=data.qpos, qd=data.qvel, x=x, xd=offset.vmap().do(cvel), **{**data.__dict__, "contact": None})
-
-
-def _frames(sys, data):
-    return mjx.com_vel(sys, mjx.com_pos(sys, mjx.kinematics(sys, data)))
+def _with_frame_sensors(xml_path: str, source: mujoco.MjModel) -> tuple[mujoco.MjModel, int]:
+    """The task's model with, after its own sensors, position, orientation and velocity sensors on every body's
+    frame (what brax's pipeline state calls x and xd), and `source`'s options (solver settings, integrator).
+    Returns the model and the index of the first added sensor value."""
+    spec = mujoco.MjSpec.from_file(xml_path)
+    sensors = [mujoco.mjtSensor.mjSENS_FRAMEPOS, mujoco.mjtSensor.mjSENS_FRAMEQUAT,
+               mujoco.mjtSensor.mjSENS_FRAMELINVEL, mujoco.mjtSensor.mjSENS_FRAMEANGVEL]
+    start = mujoco.MjModel.from_xml_path(xml_path).nsensordata
+    for i, body in enumerate(spec.bodies[1:], 1):
+        if not body.name:
+            body.name = f"rcnjax_body_{i}"
+        for kind in sensors:
+            spec.add_sensor(type=kind, objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=body.name)
+    model = spec.compile()
+    for name in dir(source.opt):
+        if not name.startswith("_"):
+            try:
+                setattr(model.opt, name, getattr(source.opt, name))
+            except (AttributeError, TypeError):
+                pass  # read-only views
+    return model, start
 
 
 class CPhysics:
     """The C-engine physics of one brax `PipelineEnv`; `attach` makes the env use it."""
 
-    def __init__(self, env, nthread: int | None = None):
+    def __init__(self, env, xml_path: str, nthread: int | None = None):
         sys = env.sys
-        self.model = copy.copy(sys.mj_model)
+        self.model, self._sensor_start = _with_frame_sensors(xml_path, sys.mj_model)
         # The same solver settings as the MJX model (the registry may have lowered them).
         self.model.opt.iterations = int(sys.opt.iterations)
         self.model.opt.ls_iterations = int(sys.opt.ls_iterations)
@@ -68,9 +71,11 @@ class CPhysics:
         self._qpos = slice(1, 1 + m.nq)
         self._qvel = slice(1 + m.nq, 1 + m.nq + m.nv)
         self._act = slice(1 + m.nq + m.nv, 1 + m.nq + m.nv + m.na)
+        self._bodies = m.nbody - 1
 
-    def _step_host(self, qpos, qvel, act, ctrl):
-        """n_frames C physics steps of a batch (numpy arrays with any leading shape)."""
+    def _run(self, qpos, qvel, act, ctrl, nstep):
+        """`nstep` C physics steps of a batch (numpy arrays with any leading shape): the final qpos, qvel and act,
+        and the body frames (pos, quat, linear and angular velocity) sensed at the start of the last step."""
         batch_shape = qpos.shape[:-1]
         batch = int(np.prod(batch_shape, dtype=int))
         state = np.tile(self._template, (batch, 1))
@@ -79,33 +84,52 @@ class CPhysics:
         state[:, self._act] = np.asarray(act).reshape(batch, self.model.na)
         control = np.asarray(ctrl, np.float64).reshape(batch, 1, self.model.nu)
         with self._lock:
-            out, _ = self._rollout.rollout(self.model, self._datas, state, control, nstep=self.n_frames)
-        final, before = out[:, -1], (out[:, -2] if self.n_frames > 1 else state)
-        parts = [(final, self._qpos), (final, self._qvel), (final, self._act), (before, self._qpos),
-                 (before, self._qvel)]
-        return tuple(x[:, part].astype(np.float32).reshape(*batch_shape, -1) for x, part in parts)
+            out, sensed = self._rollout.rollout(self.model, self._datas, state, control, nstep=nstep)
+        final = out[:, -1]
+        frames = sensed[:, -1, self._sensor_start:].reshape(batch, self._bodies, 13)
+        parts = [final[:, self._qpos], final[:, self._qvel], final[:, self._act], frames[..., 0:3],
+                 frames[..., 3:7], frames[..., 7:10], frames[..., 10:13]]
+        return tuple(x.astype(np.float32).reshape(*batch_shape, *x.shape[1:]) for x in parts)
+
+    def _call(self, data, ctrl, nstep):
+        bodies = self._bodies
+        shapes = [data.qpos.shape, data.qvel.shape, data.act.shape, (bodies, 3), (bodies, 4), (bodies, 3),
+                  (bodies, 3)]
+        host = lambda *args: self._run(*args, nstep)
+        return jax.pure_callback(host, tuple(jax.ShapeDtypeStruct(s, jnp.float32) for s in shapes), data.qpos,
+                                 data.qvel, data.act, ctrl, vmap_method="broadcast_all")
+
+    def _state(self, sys, data, qpos, qvel, act, pos, quat, vel, ang):
+        from brax.base import Motion, Transform
+        from brax.mjx.base import State
+
+        world_pos, world_quat = data.xpos[:1], data.xquat[:1]
+        data = data.replace(qpos=qpos, qvel=qvel, act=act, xpos=jnp.concatenate([world_pos, pos]),
+                            xquat=jnp.concatenate([world_quat, quat]))
+        x, xd = Transform(pos=pos, rot=quat), Motion(vel=vel, ang=ang)
+        if isinstance(data, State):
+            return data.replace(q=qpos, qd=qvel, x=x, xd=xd)
+        # Contacts are the C engine's business here; the state carries none.
+        return State(q=qpos, qd=qvel, x=x, xd=xd, **{**data.__dict__, "contact": None})
 
     def step(self, sys, pipeline_state, action):
-        """The env's `pipeline_step`: one control step (n_frames physics steps) of one member."""
-        ps = pipeline_state
-        shapes = tuple(jax.ShapeDtypeStruct(x.shape, jnp.float32) for x in (ps.qpos, ps.qvel, ps.act, ps.qpos, ps.qvel))
-        qpos, qvel, act, qpos_before, qvel_before = jax.pure_callback(
-            self._step_host, shapes, ps.qpos, ps.qvel, ps.act, action, vmap_method="broadcast_all")
-        # As in MJX, whose frames are computed at the start of the last physics step, body frames and centre-of-
-        # mass velocities are those of the state before the last step; positions and velocities are the new ones.
-        frames = _frames(sys, ps.replace(qpos=qpos_before, qvel=qvel_before))
-        data = frames.replace(qpos=qpos, qvel=qvel, act=act, ctrl=action,
-                              time=ps.time + self.n_frames * self.model.opt.timestep)
-        return _brax_state(sys, data)
+        """The env's `pipeline_step`: one control step (n_frames physics steps) of one member. As in MJX, whose
+        frames are computed at the start of the last physics step, the body frames are those of the state
+        before the last step; positions and velocities are the new ones."""
+        outs = self._call(pipeline_state, action, self.n_frames)
+        data = pipeline_state.replace(ctrl=action, time=pipeline_state.time + self.n_frames * self.model.opt.timestep)
+        return self._state(sys, data, *outs)
 
     def init(self, sys, q, qd, act=None, ctrl=None):
-        """The env's `pipeline_init`: the state at positions q and velocities qd, frames computed in JAX."""
+        """The env's `pipeline_init`: the state at positions q and velocities qd, its frames sensed by C."""
         data = mjx.make_data(sys).replace(qpos=q, qvel=qd)
         if act is not None:
             data = data.replace(act=act)
         if ctrl is not None:
             data = data.replace(ctrl=ctrl)
-        return _brax_state(sys, _frames(sys, data))
+        # One physics step senses the frames of the state it starts from; its result is dropped.
+        _, _, _, *frames = self._call(data, data.ctrl, 1)
+        return self._state(sys, data, data.qpos, data.qvel, data.act, *frames)
 
     def attach(self, env) -> None:
         """Makes `env` (a brax PipelineEnv) step and reset its physics here."""

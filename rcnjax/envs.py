@@ -59,8 +59,7 @@ class Swimmer(PipelineEnv):
     """
 
     def __init__(self, backend: str = "mjx", reset_noise_scale: float = 0.1, ctrl_cost_weight: float = 1e-4):
-        path = epath.resource_path("brax") / "envs/assets/swimmer.xml"
-        model = mujoco.MjModel.from_xml_path(str(path))
+        model = mujoco.MjModel.from_xml_path(_asset("swimmer"))
         model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
         super().__init__(sys=mjcf.load_model(model), backend=backend, n_frames=4)
         self._reset_noise_scale = reset_noise_scale
@@ -91,6 +90,14 @@ class Swimmer(PipelineEnv):
         return jnp.concatenate([pipeline_state.q[2:], pipeline_state.qd])
 
 
+_ASSETS = {"halfcheetah": "half_cheetah.xml"}
+
+
+def _asset(name: str) -> str:
+    """Path of the MJCF file brax ships for a task."""
+    return str(epath.resource_path("brax") / "envs/assets" / _ASSETS.get(name, f"{name}.xml"))
+
+
 class _SizedEnv(Wrapper):
     """Caches `observation_size`: brax computes it by running `reset` op by op on every access, which costs
     about 20 s for hopper on CPU; here it is found once, from the abstract shape of `reset`'s output."""
@@ -102,6 +109,22 @@ class _SizedEnv(Wrapper):
     @property
     def observation_size(self) -> int:
         return self._observation_size
+
+
+@contextlib.contextmanager
+def _models_on_this_process():
+    """MJX's `put_model` (called inside brax) places a model on `jax.devices()[0]`, which under several processes
+    is process 0's device, out of reach of the others; while a task is built, this process's devices come first."""
+    if jax.process_count() == 1:
+        yield
+        return
+    devices = jax.devices
+    jax.devices = lambda *args, **kwargs: sorted(devices(*args, **kwargs),
+                                                 key=lambda d: d.process_index != jax.process_index())
+    try:
+        yield
+    finally:
+        jax.devices = devices
 
 
 def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | None = None, physics: str = "mjx",
@@ -128,10 +151,11 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
         raise ValueError(f"unknown physics {physics!r}; valid choices: {', '.join(PHYSICS)}")
     if not terminate and name in ("hopper", "walker2d", "ant", "humanoid"):
         options = {**options, "terminate_when_unhealthy": False}
-    if name == "swimmer":
-        env = Swimmer(**options)
-    else:
-        env = brax_envs.get_environment(_BRAX_NAMES[name], backend="mjx", **options)
+    with _models_on_this_process():
+        if name == "swimmer":
+            env = Swimmer(**options)
+        else:
+            env = brax_envs.get_environment(_BRAX_NAMES[name], backend="mjx", **options)
     default_iterations, default_ls = _SOLVER_DEFAULTS.get(name, (None, None))
     iterations = default_iterations if iterations is None else iterations
     ls_iterations = default_ls if ls_iterations is None else ls_iterations
@@ -145,11 +169,11 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     if physics == "c":
         from rcnjax.cphysics import CPhysics
 
-        CPhysics(env).attach(env)
+        CPhysics(env, _asset(name)).attach(env)
     return _SizedEnv(env)
 
 
 def action_bounds(env) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """The actuators' control range as (low, high) tuples, one value per action."""
-    ctrlrange = jax.device_get(env.sys.actuator_ctrlrange)
+    ctrlrange = env.sys.mj_model.actuator_ctrlrange
     return tuple(float(x) for x in ctrlrange[:, 0]), tuple(float(x) for x in ctrlrange[:, 1])

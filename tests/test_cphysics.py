@@ -1,0 +1,49 @@
+"""physics=c: MuJoCo's C engine behind the same env definitions gives MJX's returns, and trains."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from rcnjax import from_args, train
+from rcnjax.envs import make_env
+
+BATCH, STEPS = 4, 30
+
+
+def rollout(env, key):
+    """STEPS control steps of a fixed smooth open-loop action pattern, from the env's own resets."""
+    state = jax.vmap(env.reset)(jax.random.split(key, BATCH))
+    phases = jnp.arange(env.action_size)[None, None, :] + jnp.arange(BATCH)[None, :, None]
+    actions = 0.5 * jnp.sin(0.3 * jnp.arange(STEPS)[:, None, None] + phases)
+
+    def body(state, action):
+        state = jax.vmap(env.step)(state, action)
+        return state, (state.reward, state.done, state.obs)
+
+    return jax.lax.scan(body, state, actions)[1]
+
+
+@pytest.mark.parametrize("name", ["hopper", "walker2d", "halfcheetah", "swimmer"])
+def test_c_physics_gives_mjx_returns(name):
+    """Same model, same state, same actions: the returns agree to float32 tolerance. The solver is run to
+    convergence (100 iterations) so that both engines solve the same problem; at (1, 4) iterations the two
+    solvers stop at different points (MJX also carries its warm start between control steps)."""
+    key = jax.random.PRNGKey(3)
+    results = {}
+    for physics in ("mjx", "c"):
+        env = make_env(name, physics=physics, iterations=100, ls_iterations=50)
+        results[physics] = jax.device_get(jax.jit(rollout, static_argnums=0)(env, key))
+    (mjx_reward, mjx_done, mjx_obs), (c_reward, c_done, c_obs) = results["mjx"], results["c"]
+    np.testing.assert_array_equal(mjx_done, c_done)
+    np.testing.assert_allclose(c_reward.sum(axis=0), mjx_reward.sum(axis=0), rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(c_obs[:5], mjx_obs[:5], rtol=1e-4, atol=1e-4)
+    assert np.abs(mjx_reward.sum(axis=0)).max() > 0.1  # the bodies did move
+
+
+def test_c_physics_trains_with_the_same_loop():
+    result = train(from_args(["env=hopper", "physics=c", "population=8", "eval_episodes=2", "episode_length=100",
+                              "chunk_length=20", "timesteps=2000"]))
+    assert len(result.metrics) >= 2
+    assert np.isfinite([r["fitness_mean"] for r in result.metrics]).all()
+    assert result.metrics[0]["generation_timesteps"] > 0

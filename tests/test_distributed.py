@@ -1,0 +1,61 @@
+"""Two processes on localhost (jax.distributed, gloo collectives, one CPU device each) train exactly as one
+process with two devices, and only process 0 writes the run's files."""
+
+import csv
+import os
+import socket
+import subprocess
+import sys
+
+from rcnjax.trainer import WALL_CLOCK_COLUMNS
+
+RUN = ["env=inverted_pendulum", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20",
+       "timesteps=3000", "checkpoint_every=2"]
+LIMIT = 600  # seconds
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def launch(args, devices):
+    env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}"}
+    return subprocess.Popen([sys.executable, "-m", "rcnjax.train", *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def comparable(run_dir):
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k not in WALL_CLOCK_COLUMNS} for r in csv.DictReader(f)]
+
+
+def test_two_processes_equal_one_process_with_two_devices(tmp_path):
+    single_dir, dist_dir = tmp_path / "single", tmp_path / "dist"
+    single = launch([*RUN, f"run_dir={single_dir}"], devices=2)
+    assert single.wait(timeout=LIMIT) == 0, single.stderr.read()[-3000:]
+
+    coordinator = f"127.0.0.1:{free_port()}"
+    processes = [launch([*RUN, f"run_dir={dist_dir}", f"dist.coordinator={coordinator}", "dist.num_processes=2",
+                         f"dist.process_id={i}"], devices=1) for i in range(2)]
+    try:
+        outputs = [p.communicate(timeout=LIMIT) for p in processes]
+    finally:
+        for p in processes:
+            p.kill()
+    for p, (out, err) in zip(processes, outputs):
+        assert p.returncode == 0, err[-3000:]
+    assert "sharded over 2 cpu device(s) in 2 process(es)" in outputs[0][0]
+    # Process 1 prints nothing (gloo's own connection line aside).
+    assert [line for line in outputs[1][0].splitlines() if not line.startswith("[Gloo]")] == []
+
+    expected = comparable(single_dir)
+    assert len(expected) >= 3
+    assert comparable(dist_dir) == expected
+    # The same files as the single-process run, each written once.
+    assert not [p for p in dist_dir.rglob("*") if "process_1" in p.name]  # orbax: process 0 wrote the arrays
+    names = lambda d: sorted(p.name for p in d.iterdir())
+    assert names(dist_dir) == names(single_dir)
+    assert sorted(p.name for p in (dist_dir / "checkpoints").iterdir()) == sorted(
+        p.name for p in (single_dir / "checkpoints").iterdir())
