@@ -2,7 +2,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test test-slow clean examples
+.PHONY: install test test-slow clean examples bench bench-quick bench-train
 
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
@@ -14,6 +14,15 @@ test:  ## the default test run, on 2 worker processes (learning tests marked slo
 
 test-slow:  ## the long learning tests
 	$(PY) -m pytest -q -m slow
+
+bench:  ## generation speed side by side: rcnjax (MJX on 1 and all devices, C), brax's ES trainer, the MuJoCo C bound
+	$(PY) -m rcnjax.bench
+
+bench-quick:  ## a small version of bench (hopper, P=64, T=200), a few minutes
+	$(PY) -m rcnjax.bench quick=true
+
+bench-train:  ## wall time and final return of a 10M-timestep hopper run, rcnjax against brax's ES trainer
+	$(PY) -m rcnjax.bench race timesteps=10000000
 
 clean:
 	rm -rf $(VENV) .pytest_cache *.egg-info

@@ -23,6 +23,7 @@ ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "swimmer", "humanoid")
 DEFAULTS = {"quick": False, "envs": ",".join(ENVS), "archs": "mlp,rcn", "population": 256, "episode_length": 1000,
             "out": "experiments/bench", "brax": True, "timeout": 1800}
 QUICK = {"envs": "hopper", "archs": "rcn", "population": 64, "episode_length": 200, "out": "experiments/bench/quick"}
+"""quick=true: hopper only, small, and brax's trainer at the same physics only (its own defaults left out)."""
 
 
 def _peak_rss_gb() -> float:
@@ -68,12 +69,12 @@ def measure_c_bound(env: str, population: int, episode_length: int, solver: tupl
     from mujoco import rollout
 
     from rcnjax.cphysics import CPhysics
-    from rcnjax.envs import make_env
+    from rcnjax.envs import asset_path, make_env
     from rcnjax.mesh import cpu_count
 
     iterations, ls_iterations = solver or (None, None)
     brax_env = make_env(env, iterations=iterations, ls_iterations=ls_iterations).unwrapped
-    physics = CPhysics(brax_env, nthread=cpu_count())  # the model with the env's solver settings
+    physics = CPhysics(brax_env, asset_path(env), nthread=cpu_count())  # the model with the env's solver settings
     model, frames = physics.model, physics.n_frames
     rng = np.random.default_rng(0)
     low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
@@ -120,7 +121,68 @@ def measure_brax_es(env: str, population: int, episode_length: int, solver: tupl
             "compile_seconds": float(seen["training/walltime"]) - 3 * generation, "wall_seconds": wall}
 
 
-MEASURES = {"rcnjax": measure_rcnjax, "c_bound": measure_c_bound, "brax_es": measure_brax_es}
+def race_rcnjax(env: str, timesteps: int, population: int, seed: int = 0) -> dict:
+    """Wall time (compile included) of a whole rcnjax training run with OpenAI-ES defaults, MLP-64 policy (the
+    closest to brax's), and its final eval_return (mean of the last evaluation's episodes)."""
+    from rcnjax.config import Config
+    from rcnjax.trainer import train
+
+    start = time.perf_counter()
+    result = train(Config(env=env, arch="mlp", timesteps=timesteps, population=population, eval_every=10,
+                          eval_episodes=8, seed=seed))
+    evals = [r["eval_return"] for r in result.metrics if r["eval_return"] is not None]
+    return {"wall_seconds": time.perf_counter() - start, "final_eval_return": evals[-1],
+            "best_eval_return": max(evals), "generations": len(result.metrics),
+            "timesteps_done": result.metrics[-1]["timesteps"]}
+
+
+def race_brax_es(env: str, timesteps: int, population: int, seed: int = 0) -> dict:
+    """The same with brax's ES trainer: OpenAI-ES hyperparameters (sigma 0.02, Adam at 0.01, centered ranks, L2
+    0.005, observation normalisation), the same physics, its own MLP policy and its own eval (8 envs)."""
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        from brax.training.agents.es import train as brax_es
+
+    from rcnjax.envs import make_env
+
+    evals = []
+    start = time.perf_counter()
+    brax_es.train(make_env(env), num_timesteps=timesteps, episode_length=1000, population_size=population // 2,
+                  learning_rate=0.01, perturbation_std=0.02, l2coeff=0.005,
+                  fitness_shaping=brax_es.FitnessShaping.CENTERED_RANK, normalize_observations=True,
+                  num_evals=10, num_eval_envs=8, seed=seed,
+                  progress_fn=lambda steps, metrics: evals.append(float(metrics["eval/episode_reward"])))
+    return {"wall_seconds": time.perf_counter() - start, "final_eval_return": evals[-1],
+            "best_eval_return": max(evals)}
+
+
+MEASURES = {"rcnjax": measure_rcnjax, "c_bound": measure_c_bound, "brax_es": measure_brax_es,
+            "race_rcnjax": race_rcnjax, "race_brax_es": race_brax_es}
+
+
+def race(options: dict) -> int:
+    """`python -m rcnjax.bench race [timesteps=10000000] [population=256] [env=hopper]`: whole training runs of
+    rcnjax and of brax's ES trainer, one after the other, on all CPU devices; writes OUT/train.json."""
+    from rcnjax.mesh import cpu_count
+
+    results = []
+    for kind in ("race_rcnjax", "race_brax_es"):
+        spec = {"kind": kind, "env": options["env"], "timesteps": options["timesteps"],
+                "population": options["population"], "devices": cpu_count()}
+        results.append(run_measure(spec, float(options["timeout"])))
+        print(json.dumps(results[-1]), flush=True)
+    ours, theirs = results
+    if "error" not in ours and "error" not in theirs:
+        ratio = theirs["wall_seconds"] / ours["wall_seconds"]
+        print(f"{options['env']} {options['timesteps']:,} timesteps: rcnjax {ours['wall_seconds']:.0f}s, final eval "
+              f"{ours['final_eval_return']:.1f} | brax ES {theirs['wall_seconds']:.0f}s, final eval "
+              f"{theirs['final_eval_return']:.1f} | brax / rcnjax wall time {ratio:.2f}x")
+    out = pathlib.Path(options["out"])
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / "train.json", json.dumps({"options": options, "results": results}, indent=2) + "\n")
+    return 0
 
 
 def _measure_main(spec: dict) -> None:
@@ -150,7 +212,7 @@ def run_measure(spec: dict, timeout: float) -> dict:
     return {**spec, **json.loads(lines[-1][len("RESULT "):])}
 
 
-def plan(envs, archs, population: int, episode_length: int, brax: bool) -> list[dict]:
+def plan(envs, archs, population: int, episode_length: int, brax: bool, brax_defaults: bool = True) -> list[dict]:
     """The measurements of one bench run, in order."""
     from rcnjax.mesh import cpu_count
 
@@ -166,6 +228,7 @@ def plan(envs, archs, population: int, episode_length: int, brax: bool) -> list[
         specs.append({"kind": "c_bound", "env": env, **common})
         if brax:
             specs.append({"kind": "brax_es", "env": env, "devices": cores, **common})
+        if brax and brax_defaults:
             specs.append({"kind": "brax_es", "env": env, "devices": cores, "solver": [None, None], **common,
                           "label": "brax defaults"})
     if "hopper" in envs:
@@ -230,6 +293,14 @@ def main(argv: list[str] | None = None) -> int:
     if args[:1] == ["measure"]:
         _measure_main(json.loads(args[1]))
         return 0
+    if args[:1] == ["race"]:
+        try:
+            options = parse(args[1:], {"env": "hopper", "timesteps": 10_000_000, "population": 256,
+                                       "out": "experiments/bench", "timeout": 7200})
+        except ArgError as error:
+            print(f"rcnjax.bench: error: {error}", file=sys.stderr)
+            return 2
+        return race(options)
     try:
         options = parse(args, DEFAULTS)
         if options["quick"]:
@@ -242,7 +313,8 @@ def main(argv: list[str] | None = None) -> int:
     except ArgError as error:
         print(f"rcnjax.bench: error: {error}", file=sys.stderr)
         return 2
-    specs = plan(envs, archs, int(options["population"]), int(options["episode_length"]), bool(options["brax"]))
+    specs = plan(envs, archs, int(options["population"]), int(options["episode_length"]), bool(options["brax"]),
+                 brax_defaults=not options["quick"])
     for spec in specs:
         if spec.get("label") == "brax defaults":
             spec["solver"] = brax_default_solver(spec["env"])

@@ -59,7 +59,7 @@ class Swimmer(PipelineEnv):
     """
 
     def __init__(self, backend: str = "mjx", reset_noise_scale: float = 0.1, ctrl_cost_weight: float = 1e-4):
-        model = mujoco.MjModel.from_xml_path(_asset("swimmer"))
+        model = mujoco.MjModel.from_xml_path(asset_path("swimmer"))
         model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
         super().__init__(sys=mjcf.load_model(model), backend=backend, n_frames=4)
         self._reset_noise_scale = reset_noise_scale
@@ -93,8 +93,8 @@ class Swimmer(PipelineEnv):
 _ASSETS = {"halfcheetah": "half_cheetah.xml"}
 
 
-def _asset(name: str) -> str:
-    """Path of the MJCF file brax ships for a task."""
+def asset_path(name: str) -> str:
+    """Path of the MJCF file brax ships for a task (the model both physics backends load)."""
     return str(epath.resource_path("brax") / "envs/assets" / _ASSETS.get(name, f"{name}.xml"))
 
 
@@ -169,7 +169,7 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     if physics == "c":
         from rcnjax.cphysics import CPhysics
 
-        CPhysics(env, _asset(name)).attach(env)
+        CPhysics(env, asset_path(name)).attach(env)
     return _SizedEnv(env)
 
 

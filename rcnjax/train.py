@@ -7,6 +7,7 @@ This module and the other `python -m` entry points are the only ones that parse 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import datetime
 import io
 import json
@@ -113,6 +114,8 @@ def _resume_config(run_dir: pathlib.Path, overrides: dict[str, str]) -> config_l
     if not (run_dir / "config.json").is_file():
         raise UsageError(f"resume={str(run_dir)!r} holds no config.json; give the folder of an earlier run")
     saved = config_lib.from_dict(json.loads((run_dir / "config.json").read_text()))
+    # How the earlier run was launched (its processes) is not part of the run: only this command's dist.* count.
+    saved = dataclasses.replace(saved, dist=config_lib.DistConfig())
     config = config_lib.apply_overrides(saved, overrides)
     config_lib.validate(config)
     old, new = config_lib.flatten(config_lib.to_dict(saved)), config_lib.flatten(config_lib.to_dict(config))

@@ -53,9 +53,16 @@ def test_two_processes_equal_one_process_with_two_devices(tmp_path):
     expected = comparable(single_dir)
     assert len(expected) >= 3
     assert comparable(dist_dir) == expected
-    # The same files as the single-process run, each written once.
-    assert not [p for p in dist_dir.rglob("*") if "process_1" in p.name]  # orbax: process 0 wrote the arrays
+    # The same files as the single-process run, written by process 0; only orbax's checkpoint folders hold
+    # per-process parts (checkpoints are written collectively).
     names = lambda d: sorted(p.name for p in d.iterdir())
     assert names(dist_dir) == names(single_dir)
-    assert sorted(p.name for p in (dist_dir / "checkpoints").iterdir()) == sorted(
-        p.name for p in (single_dir / "checkpoints").iterdir())
+    assert names(dist_dir / "checkpoints") == names(single_dir / "checkpoints")
+    assert all(p.relative_to(dist_dir).parts[0] in ("checkpoints", "best")
+               for p in dist_dir.rglob("*") if "process_1" in p.name)
+
+    # The two-process run resumes in one process (two devices) and continues.
+    resumed = launch([f"resume={dist_dir}", "timesteps=4000"], devices=2)
+    assert resumed.wait(timeout=LIMIT) == 0, resumed.stderr.read()[-3000:]
+    rows = comparable(dist_dir)
+    assert rows[:len(expected)] == expected and int(rows[-1]["timesteps"]) >= 4000

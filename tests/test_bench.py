@@ -1,0 +1,30 @@
+"""`python -m rcnjax.bench` end to end at a tiny size: every column measured, the table and JSON written."""
+
+import json
+import subprocess
+import sys
+
+
+def test_bench_smoke(tmp_path):
+    out = tmp_path / "bench"
+    done = subprocess.run([sys.executable, "-m", "rcnjax.bench", "envs=hopper", "archs=rcn", "population=4",
+                           "episode_length=20", "brax=false", f"out={out}"], capture_output=True, text=True,
+                          timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    results = json.loads((out / "results.json").read_text())["results"]
+    assert not [r for r in results if "error" in r], results
+    kinds = {(r["kind"], r.get("physics"), r.get("devices"), r.get("label")) for r in results}
+    assert ("c_bound", None, None, None) in kinds and ("rcnjax", "c", 1, None) in kinds
+    for r in results:
+        assert r["generation_seconds"] > 0 and r["steps_per_second"] > 0 and r["peak_rss_gb"] > 0
+    full = [r for r in results if r["kind"] == "rcnjax" and r.get("label") is None]
+    assert all(r["steps_run"] == 20 for r in full)  # termination off: every generation does the same work
+    table = (out / "results.md").read_text()
+    assert "| hopper | rcn |" in table and "MJX all / C bound" in table
+    assert table.strip() in done.stdout
+
+
+def test_bench_rejects_an_unknown_env():
+    done = subprocess.run([sys.executable, "-m", "rcnjax.bench", "envs=hoper"], capture_output=True, text=True)
+    assert done.returncode == 2
+    assert "unknown hoper; valid choices: hopper" in done.stderr and "Traceback" not in done.stderr
