@@ -2,7 +2,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test test-slow clean examples bench bench-quick bench-train
+.PHONY: install test test-slow clean examples bench bench-quick bench-train solver-compare trials-demo two-process
 
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
@@ -37,3 +37,21 @@ examples:  ## the short hopper RCN run of experiments/examples: curve, rhythm, e
 	$(PY) -m rcnjax.eval run=$(EXAMPLE) video=true
 	cp $(EXAMPLE)/metrics.csv experiments/examples/hopper_rcn.metrics.csv
 	cp $(EXAMPLE)/eval.json experiments/examples/hopper_rcn_eval.json
+
+SOLVER := runs/solver
+SOLVER_DEFAULT := solver.iterations=4 solver.ls_iterations=50
+
+solver-compare:  ## learning curves of the tuned MJX solver (1, 4) against brax's model default (4, 50), same seeds
+	rm -rf $(SOLVER)
+	$(PY) -m rcnjax.train env=hopper arch=rcn trials=3 timesteps=1000000 run_dir=$(SOLVER)/hopper-tuned
+	$(PY) -m rcnjax.train env=hopper arch=rcn trials=3 timesteps=1000000 $(SOLVER_DEFAULT) run_dir=$(SOLVER)/hopper-default
+	$(PY) -m rcnjax.train env=halfcheetah arch=rcn trials=2 timesteps=500000 run_dir=$(SOLVER)/halfcheetah-tuned
+	$(PY) -m rcnjax.train env=halfcheetah arch=rcn trials=2 timesteps=500000 $(SOLVER_DEFAULT) run_dir=$(SOLVER)/halfcheetah-default
+	$(PY) -m rcnjax.plot $(SOLVER)/hopper-tuned $(SOLVER)/hopper-default $(SOLVER)/halfcheetah-tuned $(SOLVER)/halfcheetah-default out=experiments/solver/curves.png
+	for r in hopper-tuned hopper-default halfcheetah-tuned halfcheetah-default; do cp $(SOLVER)/$$r/summary.csv experiments/solver/$$r.summary.csv; cp $(SOLVER)/$$r/metrics.csv experiments/solver/$$r.metrics.csv; done
+
+trials-demo:  ## hopper RCN trials=10 at 1M timesteps in one program, against single runs of its first two seeds
+	$(PY) experiments/trials_demo.py
+
+two-process:  ## hopper RCN on two processes on localhost against one process with two devices
+	$(PY) experiments/two_process.py

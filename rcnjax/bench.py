@@ -21,8 +21,9 @@ from rcnjax.cli_args import ArgError, parse, write_atomic
 
 ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "swimmer", "humanoid")
 DEFAULTS = {"quick": False, "envs": ",".join(ENVS), "archs": "mlp,rcn", "population": 256, "episode_length": 1000,
-            "out": "experiments/bench", "brax": True, "timeout": 1800}
-QUICK = {"envs": "hopper", "archs": "rcn", "population": 64, "episode_length": 200, "out": "experiments/bench/quick"}
+            "out": "experiments/bench", "brax": True, "brax_defaults": "hopper", "timeout": 1800}
+QUICK = {"envs": "hopper", "archs": "rcn", "population": 64, "episode_length": 200, "out": "experiments/bench/quick",
+         "brax_defaults": ""}
 """quick=true: hopper only, small, and brax's trainer at the same physics only (its own defaults left out)."""
 
 
@@ -31,21 +32,23 @@ def _peak_rss_gb() -> float:
 
 
 def measure_rcnjax(env: str, arch: str, physics: str, population: int, episode_length: int,
-                   terminate: bool = False, zero_init: bool = False, solver: tuple | None = None) -> dict:
-    """Compile seconds and the seconds of one generation (the second run of the compiled program)."""
+                   terminate: bool = False, falling: bool = False, solver: tuple | None = None) -> dict:
+    """Compile seconds and the seconds of one generation (the second run of the compiled program). `falling`
+    sets every parameter to 0.5: saturated actions that make hopper fall within a few dozen steps."""
     import jax
 
-    from rcnjax.config import Config, ESConfig, SolverConfig
+    from rcnjax.config import Config, SolverConfig
     from rcnjax.trainer import compile_generation, make_setup
 
     jax.config.update("jax_enable_compilation_cache", False)
     iterations, ls_iterations = solver or (None, None)
     config = Config(env=env, arch=arch, physics=physics, population=population, episode_length=episode_length,
                     chunk_length=50 if episode_length % 50 == 0 else episode_length, terminate=terminate,
-                    eval_every=10**9, eval_episodes=1, es=ESConfig(zero_init=zero_init),
-                    solver=SolverConfig(iterations, ls_iterations))
+                    eval_every=10**9, eval_episodes=1, solver=SolverConfig(iterations, ls_iterations))
     setup = make_setup(config)
     state = setup.initial_state()
+    if falling:
+        state = state.replace(params=jax.tree_util.tree_map(lambda x: jax.numpy.full_like(x, 0.5), state.params))
     start = time.perf_counter()
     step = compile_generation(setup, state)
     compile_seconds = time.perf_counter() - start
@@ -212,8 +215,9 @@ def run_measure(spec: dict, timeout: float) -> dict:
     return {**spec, **json.loads(lines[-1][len("RESULT "):])}
 
 
-def plan(envs, archs, population: int, episode_length: int, brax: bool, brax_defaults: bool = True) -> list[dict]:
-    """The measurements of one bench run, in order."""
+def plan(envs, archs, population: int, episode_length: int, brax: bool, brax_defaults=()) -> list[dict]:
+    """The measurements of one bench run, in order; brax's trainer at its own default physics runs for the envs
+    in `brax_defaults` only (at brax's solver settings it is slow: 3 epochs of halfcheetah take over 10 minutes)."""
     from rcnjax.mesh import cpu_count
 
     cores = cpu_count()
@@ -228,13 +232,13 @@ def plan(envs, archs, population: int, episode_length: int, brax: bool, brax_def
         specs.append({"kind": "c_bound", "env": env, **common})
         if brax:
             specs.append({"kind": "brax_es", "env": env, "devices": cores, **common})
-        if brax and brax_defaults:
+        if brax and env in brax_defaults:
             specs.append({"kind": "brax_es", "env": env, "devices": cores, "solver": [None, None], **common,
                           "label": "brax defaults"})
     if "hopper" in envs:
-        # Early exit: a near-zero policy falls within 100 steps, and the generation stops stepping.
+        # Early exit: a policy of saturated actions falls within 100 steps, and the generation stops stepping.
         specs.append({"kind": "rcnjax", "env": "hopper", "arch": archs[0], "physics": "mjx", "devices": cores,
-                      "terminate": True, "zero_init": True, **common, "label": "early exit"})
+                      "terminate": True, "falling": True, **common, "label": "early exit"})
     return specs
 
 
@@ -314,7 +318,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rcnjax.bench: error: {error}", file=sys.stderr)
         return 2
     specs = plan(envs, archs, int(options["population"]), int(options["episode_length"]), bool(options["brax"]),
-                 brax_defaults=not options["quick"])
+                 brax_defaults=str(options["brax_defaults"]).split(","))
     for spec in specs:
         if spec.get("label") == "brax defaults":
             spec["solver"] = brax_default_solver(spec["env"])

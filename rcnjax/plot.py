@@ -41,7 +41,8 @@ def read_run(run_dir: pathlib.Path) -> tuple[dict, dict[int, list[tuple[int, flo
 
 
 def group_label(config: dict) -> str:
-    """The legend label of a run: arch, hidden size where not the default, bias, ES preset where not openai."""
+    """The legend label of a run: arch, hidden size where not the default, bias, ES preset where not openai,
+    solver settings where set, physics where not MJX."""
     label = config["arch"]
     if config.get("hidden_size"):
         label += f"-{config['hidden_size']}"
@@ -49,6 +50,11 @@ def group_label(config: dict) -> str:
         label += " +bias"
     if config.get("es", {}).get("name", "openai") != "openai":
         label += f" ({config['es']['name']} ES)"
+    solver = config.get("solver") or {}
+    if solver.get("iterations") is not None or solver.get("ls_iterations") is not None:
+        label += f" solver {solver.get('iterations') or 'default'}/{solver.get('ls_iterations') or 'default'}"
+    if config.get("physics", "mjx") != "mjx":
+        label += f" ({config['physics']} physics)"
     return label
 
 

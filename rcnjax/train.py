@@ -280,7 +280,7 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
 
     try:
         result = train(config, state=state, on_start=on_start, on_generation=on_generation,
-                       should_stop=lambda: stop["requested"], wall_offset=wall_offset)
+                       should_stop=lambda: stop["requested"], wall_offset=wall_offset, setup=setup)
         wall = last["row"]["wall_seconds"] if last["row"] else wall_offset
         checkpoints.save(result.state, {"wall_seconds": wall})
     finally:

@@ -197,10 +197,10 @@ def metrics_rows(metrics: dict[str, Any], seconds: float, wall: float) -> list[d
     `steps_per_second` is the whole program's rate: every trial's alive env steps over the generation's time.
     """
     rate = float(np.sum(metrics["generation_timesteps"][metrics["active"]])) / max(seconds, 1e-9)
-    evaluated = bool(np.all(metrics["evaluated"]))
     rows = []
     for trial in np.flatnonzero(metrics["active"]):
         value = lambda name: metrics[name][trial]
+        evaluated = bool(value("evaluated"))
         rows.append({
             "generation": int(value("generation")),
             "trial": int(trial),
@@ -247,6 +247,7 @@ def train(
     on_generation: Callable[[list[dict[str, Any]], TrainState], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
     wall_offset: float = 0.0,
+    setup: Setup | None = None,
 ) -> TrainResult:
     """Trains `config.trials` policies with ES until each has taken `config.timesteps` alive steps.
 
@@ -258,6 +259,7 @@ def train(
         still training) and the new state.
       should_stop: polled after every generation; True ends the loop early (the CLI's Ctrl-C).
       wall_offset: seconds already spent by the run before `state` (continues the wall_seconds column).
+      setup: `make_setup(config)`, when the caller has built it already.
 
     Returns:
       The final states and the metrics of the generations run here.
@@ -267,7 +269,7 @@ def train(
     fold_in(key, g), so a run continued from a checkpoint takes exactly the steps it would have taken
     uninterrupted, and trial i takes the steps of a single run with seed + i.
     """
-    setup = make_setup(config)
+    setup = setup or make_setup(config)
     start = time.perf_counter()
     if state is None:
         state = setup.initial_state()

@@ -1,0 +1,76 @@
+"""`make trials-demo`: hopper RCN, trials=10 at 1M timesteps each in one program, against single runs.
+
+Runs `python -m rcnjax.train env=hopper arch=rcn trials=10 timesteps=1000000`, then the single runs of seeds
+0 and 1 (the first two trials), and writes experiments/trials/trials.json (wall times, compile times, and whether
+trials 0 and 1 equal their single runs), the per-trial metrics, summary.csv and the curves PNG.
+"""
+
+import csv
+import json
+import pathlib
+import shutil
+import subprocess
+import sys
+import time
+
+OUT = pathlib.Path("experiments/trials")
+RUNS = pathlib.Path("runs/trials-demo")
+BASE = ["env=hopper", "arch=rcn", "timesteps=1000000"]
+IGNORED = ("steps_per_second", "wall_seconds", "steps_run", "trial")
+
+
+def run(args, run_dir):
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "rcnjax.train", *args, f"run_dir={run_dir}"], capture_output=True,
+                          text=True)
+    wall = time.perf_counter() - start
+    if done.returncode:
+        sys.exit(done.stderr[-2000:])
+    compile_line = next(line for line in done.stdout.splitlines() if "compiled in" in line)
+    return wall, float(compile_line.rsplit("compiled in ", 1)[1].rstrip("s")), done.stdout.splitlines()[-1]
+
+
+def rows(run_dir, trial=None):
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k not in IGNORED} for r in csv.DictReader(f)
+                if trial is None or int(r["trial"]) == trial]
+
+
+def close(a, b, rtol=1e-3):
+    if len(a) != len(b):
+        return False
+    for x, y in zip(a, b):
+        for k in x:
+            if x[k] != y[k] and not (x[k] and y[k] and abs(float(x[k]) - float(y[k])) <= rtol * max(1.0, abs(float(y[k])))):
+                return False
+    return True
+
+
+def main():
+    shutil.rmtree(RUNS, ignore_errors=True)
+    OUT.mkdir(parents=True, exist_ok=True)
+    together_wall, together_compile, together_done = run([*BASE, "trials=10"], RUNS / "trials10")
+    singles = {}
+    for seed in (0, 1):
+        singles[seed] = run([*BASE, f"seed={seed}"], RUNS / f"single-s{seed}")
+    single_walls = [w for w, _, _ in singles.values()]
+    report = {
+        "command": "python -m rcnjax.train env=hopper arch=rcn trials=10 timesteps=1000000",
+        "trials10_wall_seconds": together_wall, "trials10_compile_seconds": together_compile,
+        "trials10_done": together_done,
+        "single_run_wall_seconds": single_walls, "single_run_compile_seconds": [c for _, c, _ in singles.values()],
+        "ten_sequential_runs_estimate_seconds": 10 * sum(single_walls) / len(single_walls),
+        "trial_equals_single_run": {seed: close(rows(RUNS / "trials10", seed), rows(RUNS / f"single-s{seed}"))
+                                    for seed in singles},
+    }
+    report["speedup_vs_sequential_estimate"] = report["ten_sequential_runs_estimate_seconds"] / together_wall
+    for name in ("metrics.csv", "summary.csv"):
+        shutil.copy(RUNS / "trials10" / name, OUT / f"hopper_rcn_trials10.{name}")
+    subprocess.run([sys.executable, "-m", "rcnjax.plot", str(RUNS / "trials10"), f"out={OUT / 'hopper_rcn_trials10.png'}"],
+                   check=True)
+    (OUT / "trials.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,57 @@
+"""`make two-process`: hopper RCN on two processes on localhost (one CPU device each, gloo collectives) against
+one process with two devices; writes experiments/scale/two_process.json (wall times, identical metrics or not)."""
+
+import csv
+import json
+import os
+import pathlib
+import shutil
+import socket
+import subprocess
+import sys
+import time
+
+RUNS = pathlib.Path("runs/two-process")
+ARGS = ["env=hopper", "arch=rcn", "timesteps=300000"]
+IGNORED = ("steps_per_second", "wall_seconds")
+
+
+def launch(args, devices):
+    env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}"}
+    return subprocess.Popen([sys.executable, "-m", "rcnjax.train", *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def rows(run_dir):
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k not in IGNORED} for r in csv.DictReader(f)]
+
+
+def main():
+    shutil.rmtree(RUNS, ignore_errors=True)
+    start = time.perf_counter()
+    single = launch([*ARGS, f"run_dir={RUNS / 'single'}"], 2)
+    out, err = single.communicate()
+    single_wall = time.perf_counter() - start
+    assert single.returncode == 0, err[-2000:]
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    start = time.perf_counter()
+    processes = [launch([*ARGS, f"run_dir={RUNS / 'dist'}", f"dist.coordinator=127.0.0.1:{port}",
+                         "dist.num_processes=2", f"dist.process_id={i}"], 1) for i in range(2)]
+    outputs = [p.communicate() for p in processes]
+    dist_wall = time.perf_counter() - start
+    assert all(p.returncode == 0 for p in processes), outputs[0][1][-2000:] + outputs[1][1][-2000:]
+    a, b = rows(RUNS / "single"), rows(RUNS / "dist")
+    report = {"args": ARGS, "generations": len(a), "metrics_identical": a == b,
+              "single_process_two_devices_wall_seconds": single_wall, "two_processes_wall_seconds": dist_wall,
+              "single_done": out.strip().splitlines()[-1], "dist_done": outputs[0][0].strip().splitlines()[-1]}
+    out_dir = pathlib.Path("experiments/scale")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "two_process.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
