@@ -164,8 +164,13 @@ def make_setup(config: Config) -> Setup:
 
     spec = jax.sharding.PartitionSpec()
     # The state and metrics are replicated: every device holds them whole and computes the same update.
-    generation = jax.shard_map(jax.vmap(trial_generation), mesh=mesh, in_specs=spec, out_specs=spec,
-                               check_vma=False)
+    if config.trials == 1:  # a vmap over one trial would only add a unit axis to every array of the rollout
+        squeeze = lambda tree: jax.tree_util.tree_map(lambda x: x[0], tree)
+        expand = lambda tree: jax.tree_util.tree_map(lambda x: x[None], tree)
+        per_device = lambda states: expand(trial_generation(squeeze(states)))
+    else:
+        per_device = jax.vmap(trial_generation)
+    generation = jax.shard_map(per_device, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
     params = jax.eval_shape(lambda: init_params(policy, jax.random.PRNGKey(0), env.observation_size))
     return Setup(config, env, policy, optimizer, init, generation, param_count(params), mesh)
 
