@@ -97,3 +97,24 @@ def test_rhythm_recovers_a_known_period(period):
     assert found["period_seconds"] == pytest.approx(period, rel=0.03)
     assert found["period_steps"] == pytest.approx(period / dt, rel=0.03)
     assert dominant_period(np.ones(100), dt)["period_seconds"] is None
+
+
+def test_trials_run_writes_per_trial_rows_summary_and_best(tmp_path, capsys):
+    run_dir = tmp_path / "trials"
+    assert train_main([*SMALL, "timesteps=2000", "trials=3", f"run_dir={run_dir}"]) == 0
+    assert "3 trials" in capsys.readouterr().out
+    import csv
+
+    with open(run_dir / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["trial"] for r in rows} == {"0", "1", "2"}
+    with open(run_dir / "summary.csv", newline="") as f:
+        summary = list(csv.DictReader(f))
+    assert summary and all(s["trials"] == "3" for s in summary)
+    # Each trial's best policy is its own; eval picks a trial and refuses one the run does not have.
+    assert eval_cli.main([f"run={run_dir}", "episodes=2", "trial=2"]) == 0
+    assert json.loads((run_dir / "eval.json").read_text())["trial"] == 2
+    assert eval_cli.main([f"run={run_dir}", "trial=3"]) == 2
+    assert "trial=3 is not valid: the run has trials 0 to 2" in capsys.readouterr().err
+    assert plot.main([str(run_dir), f"out={tmp_path / 'curves.png'}"]) == 0
+    assert "x3" in capsys.readouterr().out
