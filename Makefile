@@ -43,10 +43,10 @@ SOLVER_DEFAULT := solver.iterations=4 solver.ls_iterations=50
 
 solver-compare:  ## learning curves of the tuned MJX solver (1, 4) against brax's model default (4, 50), same seeds
 	rm -rf $(SOLVER)
-	$(PY) -m rcnjax.train env=hopper arch=rcn trials=3 timesteps=1000000 run_dir=$(SOLVER)/hopper-tuned
-	$(PY) -m rcnjax.train env=hopper arch=rcn trials=3 timesteps=1000000 $(SOLVER_DEFAULT) run_dir=$(SOLVER)/hopper-default
-	$(PY) -m rcnjax.train env=halfcheetah arch=rcn trials=2 timesteps=500000 run_dir=$(SOLVER)/halfcheetah-tuned
-	$(PY) -m rcnjax.train env=halfcheetah arch=rcn trials=2 timesteps=500000 $(SOLVER_DEFAULT) run_dir=$(SOLVER)/halfcheetah-default
+	$(PY) -m rcnjax.train env=hopper arch=rcn trials=2 timesteps=300000 run_dir=$(SOLVER)/hopper-tuned
+	$(PY) -m rcnjax.train env=hopper arch=rcn trials=2 timesteps=300000 $(SOLVER_DEFAULT) run_dir=$(SOLVER)/hopper-default
+	$(PY) -m rcnjax.train env=halfcheetah arch=rcn trials=2 timesteps=200000 run_dir=$(SOLVER)/halfcheetah-tuned
+	$(PY) -m rcnjax.train env=halfcheetah arch=rcn trials=2 timesteps=200000 $(SOLVER_DEFAULT) run_dir=$(SOLVER)/halfcheetah-default
 	$(PY) -m rcnjax.plot $(SOLVER)/hopper-tuned $(SOLVER)/hopper-default $(SOLVER)/halfcheetah-tuned $(SOLVER)/halfcheetah-default out=experiments/solver/curves.png
 	for r in hopper-tuned hopper-default halfcheetah-tuned halfcheetah-default; do cp $(SOLVER)/$$r/summary.csv experiments/solver/$$r.summary.csv; cp $(SOLVER)/$$r/metrics.csv experiments/solver/$$r.metrics.csv; done
 

@@ -15,7 +15,8 @@ import time
 
 OUT = pathlib.Path("experiments/trials")
 RUNS = pathlib.Path("runs/trials-demo")
-BASE = ["env=hopper", "arch=rcn", "timesteps=1000000"]
+TIMESTEPS = int(sys.argv[1]) if len(sys.argv) > 1 else 1_000_000
+BASE = ["env=hopper", "arch=rcn", f"timesteps={TIMESTEPS}"]
 IGNORED = ("steps_per_second", "wall_seconds", "steps_run", "trial")
 
 
@@ -55,7 +56,7 @@ def main():
         singles[seed] = run([*BASE, f"seed={seed}"], RUNS / f"single-s{seed}")
     single_walls = [w for w, _, _ in singles.values()]
     report = {
-        "command": "python -m rcnjax.train env=hopper arch=rcn trials=10 timesteps=1000000",
+        "command": f"python -m rcnjax.train env=hopper arch=rcn trials=10 timesteps={TIMESTEPS}",
         "trials10_wall_seconds": together_wall, "trials10_compile_seconds": together_compile,
         "trials10_done": together_done,
         "single_run_wall_seconds": single_walls, "single_run_compile_seconds": [c for _, c, _ in singles.values()],
