@@ -2,7 +2,8 @@
 
 `python -m rcnjax.plot runs/a runs/b ... [out=curves.png]`: learning curves (timesteps against the unperturbed
 policy's return), runs and trials of the same env and arch grouped: the mean of the median trials (as the paper
-reports it) with an interquartile band (min-max below 4 trials), one line per arch, one panel per env.
+reports it) with an interquartile band (min-max below 4 trials) and, up to 12 trials, each trial as a thin line;
+one colour per arch, one panel per env.
 
 `python -m rcnjax.plot rhythm run=runs/<name> [checkpoint=best|last] [trial=0] [seed=0] [out=PNG]`: one deterministic
 episode's actions and (for recurrent archs) hidden units over time, with each action's dominant period from its
@@ -85,6 +86,9 @@ def learning_curves(run_dirs: list[pathlib.Path], out: pathlib.Path) -> dict:
             if len(runs) > 1:
                 low, high = np.percentile(curves, [25, 75], axis=0) if len(runs) >= 4 else (curves.min(0), curves.max(0))
                 ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
+            if 1 < len(runs) <= 12:  # few enough to show each trial
+                for curve in curves:
+                    ax.plot(grid, curve, color=line.get_color(), alpha=0.35, lw=0.6)
         ax.set_title(env)
         ax.set_xlabel("timesteps")
         ax.set_ylabel("eval return (unperturbed policy)")

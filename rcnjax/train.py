@@ -105,7 +105,7 @@ def _overview(rows: list[dict]) -> dict:
     if len(rows) == 1:
         return rows[0]
     median = lambda name: statistics.median(r[name] for r in rows)
-    return {**rows[0], "generation": max(r["generation"] for r in rows), "timesteps": median("timesteps"),
+    return {**rows[0], "generation": max(r["generation"] for r in rows), "timesteps": int(median("timesteps")),
             "fitness_mean": median("fitness_mean"), "fitness_max": max(r["fitness_max"] for r in rows),
             "eval_return": None if rows[0]["eval_return"] is None else median("eval_return")}
 
@@ -171,7 +171,7 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
 
     from rcnjax.checkpoint import Checkpoints
     from rcnjax.trainer import METRIC_COLUMNS, make_setup, train
-    from rcnjax.trials import SUMMARY_COLUMNS, summarize
+    from rcnjax.trials import SUMMARY_COLUMNS, median_trials_mean, summarize
 
     # Every process computes; only process 0 prints and writes files (orbax coordinates the checkpoints).
     main_process = mesh.is_main_process()
@@ -296,16 +296,19 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
         say(f"stopped at generation {generation}; checkpoint saved. Resume with:\n"
             f"  python -m rcnjax.train resume={run_dir}", flush=True)
         return 130
+    final = None
     if main_process:
         with open(run_dir / "metrics.csv", newline="") as f:
-            summary = summarize(list(csv.DictReader(f)))
+            saved_rows = list(csv.DictReader(f))
+        summary = summarize(saved_rows)
+        last_eval = {r["trial"]: float(r["eval_return"]) for r in saved_rows if r["eval_return"] not in ("", None)}
+        final = median_trials_mean(list(last_eval.values())) if last_eval else None
         text = io.StringIO()
         summary_writer = csv.DictWriter(text, fieldnames=SUMMARY_COLUMNS)
         summary_writer.writeheader()
         summary_writer.writerows(summary)
         write_atomic(run_dir / "summary.csv", text.getvalue())
-    final = summary[-1]["eval_return_median_trials"] if main_process and summary else None
-    label = "final eval_return" + (" (mean of the median trials)" if trials > 1 else "")
+    label = "final eval_return" + (" (mean of the median trials' last evaluations)" if trials > 1 else "")
     say(
         f"done: {generation} generations, {int(mesh.to_host(result.state.timesteps).sum()):,} timesteps in "
         f"{result.wall_seconds:.1f}s (+{result.compile_seconds:.1f}s compile) | {label} "
