@@ -117,3 +117,18 @@ def test_rcnjax_train_stays_callable_after_the_cli_module_is_imported():
     result = rcnjax.train(from_args(["env=inverted_pendulum", "population=4", "eval_episodes=2",
                                      "episode_length=20", "chunk_length=20", "timesteps=50"]))
     assert result.metrics and result.param_count == 1188
+
+
+def test_a_population_that_cannot_split_over_the_devices_is_refused(tmp_path, capsys):
+    args = ["env=inverted_pendulum", "population=6", "devices=2", f"run_dir={tmp_path / 'run'}"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "population=6 does not split into 2 equal shares of whole antithetic pairs" in err
+    assert "multiple of 4" in err and "Traceback" not in err
+
+
+def test_dist_settings_must_come_together():
+    with pytest.raises(ConfigError, match="give dist.num_processes=N and dist.process_id=I too"):
+        from_args(["dist.coordinator=127.0.0.1:1234"])
+    with pytest.raises(ConfigError, match="dist.process_id=2 is not valid: it must be from 0 to"):
+        from_args(["dist.coordinator=127.0.0.1:1234", "dist.num_processes=2", "dist.process_id=2"])

@@ -110,7 +110,8 @@ def test_trials_run_writes_per_trial_rows_summary_and_best(tmp_path, capsys):
     assert {r["trial"] for r in rows} == {"0", "1", "2"}
     with open(run_dir / "summary.csv", newline="") as f:
         summary = list(csv.DictReader(f))
-    assert summary and all(s["trials"] == "3" for s in summary)
+    # Trials that have used their budget drop out of the later generations' statistics.
+    assert summary[0]["trials"] == "3" and all(1 <= int(s["trials"]) <= 3 for s in summary)
     # Each trial's best policy is its own; eval picks a trial and refuses one the run does not have.
     assert eval_cli.main([f"run={run_dir}", "episodes=2", "trial=2"]) == 0
     assert json.loads((run_dir / "eval.json").read_text())["trial"] == 2
