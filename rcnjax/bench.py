@@ -82,8 +82,8 @@ def measure_c_bound(env: str, population: int, episode_length: int, solver: tupl
     rng = np.random.default_rng(0)
     low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
     controls = np.repeat(rng.uniform(low, high, (population, episode_length, model.nu)), frames, axis=1)
-    state = np.tile(physics._template, (population, 1))
-    state[:, physics._qpos] += rng.uniform(-0.005, 0.005, (population, model.nq))
+    qpos = model.qpos0 + rng.uniform(-0.005, 0.005, (population, model.nq))
+    state = physics.full_states(qpos, np.zeros((population, model.nv)), np.zeros((population, model.na)))
     runner = rollout.Rollout(nthread=cpu_count())
     datas = [mujoco.MjData(model) for _ in range(cpu_count())]
     start = time.perf_counter()

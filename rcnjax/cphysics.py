@@ -73,15 +73,22 @@ class CPhysics:
         self._act = slice(1 + m.nq + m.nv, 1 + m.nq + m.nv + m.na)
         self._bodies = m.nbody - 1
 
-    def _run(self, qpos, qvel, act, ctrl, nstep):
-        """`nstep` C physics steps of a batch (numpy arrays with any leading shape): the final qpos, qvel and act,
-        and the body frames (pos, quat, linear and angular velocity) sensed at the start of the last step."""
-        batch_shape = qpos.shape[:-1]
-        batch = int(np.prod(batch_shape, dtype=int))
+    def full_states(self, qpos, qvel, act) -> np.ndarray:
+        """MuJoCo full physics states (batch, nstate) with these positions, velocities and activations (arrays
+        with any leading shape) and the model's reset values for the rest."""
+        batch = int(np.prod(np.shape(qpos)[:-1], dtype=int))
         state = np.tile(self._template, (batch, 1))
         state[:, self._qpos] = np.asarray(qpos).reshape(batch, -1)
         state[:, self._qvel] = np.asarray(qvel).reshape(batch, -1)
         state[:, self._act] = np.asarray(act).reshape(batch, self.model.na)
+        return state
+
+    def _run(self, qpos, qvel, act, ctrl, nstep):
+        """`nstep` C physics steps of a batch (numpy arrays with any leading shape): the final qpos, qvel and act,
+        and the body frames (pos, quat, linear and angular velocity) sensed at the start of the last step."""
+        batch_shape = qpos.shape[:-1]
+        state = self.full_states(qpos, qvel, act)
+        batch = state.shape[0]
         control = np.asarray(ctrl, np.float64).reshape(batch, 1, self.model.nu)
         with self._lock:
             out, sensed = self._rollout.rollout(self.model, self._datas, state, control, nstep=nstep)

@@ -193,8 +193,8 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
             f"{int(mesh.to_host(state.timesteps).sum()):,} timesteps", flush=True)
     trials = config.trials
     best, best_generation, best_policy = np.full(trials, -np.inf), [0] * trials, None
-    if checkpoints.best_meta() is not None:
-        saved = checkpoints.best_meta()
+    saved = checkpoints.best_meta()
+    if saved is not None:
         best, best_generation = np.asarray(saved["eval_return"], float), list(saved["generation"])
         template = state if state is not None else setup.initial_state()
         best_policy = mesh.to_host(checkpoints.restore_best({"params": template.params,
