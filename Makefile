@@ -38,17 +38,8 @@ examples:  ## the short hopper RCN run of experiments/examples: curve, rhythm, e
 	cp $(EXAMPLE)/metrics.csv experiments/examples/hopper_rcn.metrics.csv
 	cp $(EXAMPLE)/eval.json experiments/examples/hopper_rcn_eval.json
 
-SOLVER := runs/solver
-SOLVER_DEFAULT := solver.iterations=4 solver.ls_iterations=50
-
-solver-compare:  ## learning curves of the tuned MJX solver (1, 4) against brax's model default (4, 50), same seeds
-	rm -rf $(SOLVER)
-	$(PY) -m rcnjax.train env=hopper arch=rcn trials=2 timesteps=300000 run_dir=$(SOLVER)/hopper-tuned
-	$(PY) -m rcnjax.train env=hopper arch=rcn trials=2 timesteps=300000 $(SOLVER_DEFAULT) run_dir=$(SOLVER)/hopper-default
-	$(PY) -m rcnjax.train env=halfcheetah arch=rcn trials=2 timesteps=200000 run_dir=$(SOLVER)/halfcheetah-tuned
-	$(PY) -m rcnjax.train env=halfcheetah arch=rcn trials=2 timesteps=200000 $(SOLVER_DEFAULT) run_dir=$(SOLVER)/halfcheetah-default
-	$(PY) -m rcnjax.plot $(SOLVER)/hopper-tuned $(SOLVER)/hopper-default $(SOLVER)/halfcheetah-tuned $(SOLVER)/halfcheetah-default out=experiments/solver/curves.png
-	for r in hopper-tuned hopper-default halfcheetah-tuned halfcheetah-default; do cp $(SOLVER)/$$r/summary.csv experiments/solver/$$r.summary.csv; cp $(SOLVER)/$$r/metrics.csv experiments/solver/$$r.metrics.csv; done
+solver-compare:  ## does the fast MJX solver (1, 4) change what ES learns? against (4, 50) on MJX and on MuJoCo C
+	$(PY) experiments/solver_compare.py
 
 trials-demo:  ## hopper RCN trials=10 at 1M timesteps in one program, against single runs of its first two seeds
 	$(PY) experiments/trials_demo.py

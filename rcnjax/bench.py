@@ -21,10 +21,15 @@ from rcnjax.cli_args import ArgError, parse, write_atomic
 
 ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "swimmer", "humanoid")
 DEFAULTS = {"quick": False, "envs": ",".join(ENVS), "archs": "mlp,rcn", "population": 256, "episode_length": 1000,
-            "out": "experiments/bench", "brax": True, "brax_defaults": "hopper", "timeout": 1800}
+            "out": "experiments/bench", "brax": True, "brax_defaults": "hopper", "one_device": True, "timeout": 1800}
 QUICK = {"envs": "hopper", "archs": "rcn", "population": 64, "episode_length": 200, "out": "experiments/bench/quick",
-         "brax_defaults": ""}
-"""quick=true: hopper only, small, and brax's trainer at the same physics only (its own defaults left out)."""
+         "brax_defaults": "", "one_device": False}
+"""quick=true: hopper only, small, MJX on all devices only, and brax's trainer at the same physics only (its own
+defaults left out)."""
+
+
+REPEATS = 3
+"""Timed generations per measurement; the fastest counts (the machine is shared, and slow outliers are noise)."""
 
 
 def _peak_rss_gb() -> float:
@@ -33,7 +38,8 @@ def _peak_rss_gb() -> float:
 
 def measure_rcnjax(env: str, arch: str, physics: str, population: int, episode_length: int,
                    terminate: bool = False, falling: bool = False, solver: tuple | None = None) -> dict:
-    """Compile seconds and the seconds of one generation (the second run of the compiled program). `falling`
+    """Compile seconds and the seconds of one generation (the fastest of REPEATS runs after the first run of the
+    compiled program). `falling`
     sets every parameter to 0.5: saturated actions that make hopper fall within a few dozen steps."""
     import jax
 
@@ -53,14 +59,15 @@ def measure_rcnjax(env: str, arch: str, physics: str, population: int, episode_l
     step = compile_generation(setup, state)
     compile_seconds = time.perf_counter() - start
     times = []
-    for _ in range(2):
+    for _ in range(1 + REPEATS):
         tick = time.perf_counter()
         state, metrics = step(state)
         metrics = jax.device_get(metrics)
         times.append(time.perf_counter() - tick)
     steps = population * int(metrics["steps_run"][0])
-    return {"compile_seconds": compile_seconds, "generation_seconds": times[-1], "steps_per_second":
-            steps / times[-1], "steps_run": int(metrics["steps_run"][0]),
+    best = min(times[1:])
+    return {"compile_seconds": compile_seconds, "generation_seconds": best, "steps_per_second": steps / best,
+            "generation_seconds_all": times[1:], "steps_run": int(metrics["steps_run"][0]),
             "episode_length_mean": float(metrics["episode_length_mean"][0]), "devices": setup.mesh.size}
 
 
@@ -95,9 +102,9 @@ def measure_c_bound(env: str, population: int, episode_length: int, solver: tupl
 
 
 def measure_brax_es(env: str, population: int, episode_length: int, solver: tuple | None = None) -> dict:
-    """brax's ES trainer for three epochs of `population` episodes (brax counts antithetic pairs as its
-    population); the last epoch's time is its generation time (its second epoch compiles again), and the rest of
-    its training wall time, beyond three such epochs, its compile time."""
+    """brax's ES trainer for 2 + REPEATS epochs of `population` episodes (brax counts antithetic pairs as its
+    population); the fastest epoch after the first two (its second epoch compiles again) is its generation time,
+    and the rest of its training wall time, beyond that many such epochs, its compile time."""
     import contextlib
     import io
 
@@ -108,20 +115,24 @@ def measure_brax_es(env: str, population: int, episode_length: int, solver: tupl
 
     iterations, ls_iterations = solver or (None, None)
     task = make_env(env, iterations=iterations, ls_iterations=ls_iterations, terminate=False)
-    seen = {}
+    seen = []
+    epochs = 2 + REPEATS
 
     def progress(steps, metrics):
-        seen.update(metrics)
+        if steps:
+            seen.append(metrics)
 
     start = time.perf_counter()
-    brax_es.train(task, num_timesteps=3 * population * episode_length, episode_length=episode_length,
-                  population_size=population // 2, num_evals=2, num_eval_envs=8, normalize_observations=True,
-                  progress_fn=progress)
+    # An evaluation after every epoch, so that every epoch's speed is reported.
+    brax_es.train(task, num_timesteps=epochs * population * episode_length, episode_length=episode_length,
+                  population_size=population // 2, num_evals=epochs + 1, num_eval_envs=8,
+                  normalize_observations=True, progress_fn=progress)
     wall = time.perf_counter() - start
-    sps = float(seen["training/sps"])
-    generation = population * episode_length / sps
-    return {"generation_seconds": generation, "steps_per_second": sps,
-            "compile_seconds": float(seen["training/walltime"]) - 3 * generation, "wall_seconds": wall}
+    times = [population * episode_length / float(m["training/sps"]) for m in seen[2:]]
+    best = min(times)
+    return {"generation_seconds": best, "steps_per_second": population * episode_length / best,
+            "generation_seconds_all": times, "compile_seconds": float(seen[-1]["training/walltime"]) - sum(times)
+            - 2 * best, "wall_seconds": wall}
 
 
 def race_rcnjax(env: str, timesteps: int, population: int, seed: int = 0) -> dict:
@@ -215,9 +226,11 @@ def run_measure(spec: dict, timeout: float) -> dict:
     return {**spec, **json.loads(lines[-1][len("RESULT "):])}
 
 
-def plan(envs, archs, population: int, episode_length: int, brax: bool, brax_defaults=()) -> list[dict]:
+def plan(envs, archs, population: int, episode_length: int, brax: bool, brax_defaults=(),
+         one_device: bool = True) -> list[dict]:
     """The measurements of one bench run, in order; brax's trainer at its own default physics runs for the envs
-    in `brax_defaults` only (at brax's solver settings it is slow: 3 epochs of halfcheetah take over 10 minutes)."""
+    in `brax_defaults` only (at brax's solver settings it is slow: 3 epochs of halfcheetah take over 10 minutes),
+    and MJX on one device as well as on all of them when `one_device`."""
     from rcnjax.mesh import cpu_count
 
     cores = cpu_count()
@@ -225,7 +238,7 @@ def plan(envs, archs, population: int, episode_length: int, brax: bool, brax_def
     specs = []
     for env in envs:
         for arch in archs:
-            for devices in sorted({1, cores}):
+            for devices in sorted({1, cores} if one_device else {cores}):
                 specs.append({"kind": "rcnjax", "env": env, "arch": arch, "physics": "mjx", "devices": devices,
                               **common})
             specs.append({"kind": "rcnjax", "env": env, "arch": arch, "physics": "c", "devices": 1, **common})
@@ -318,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rcnjax.bench: error: {error}", file=sys.stderr)
         return 2
     specs = plan(envs, archs, int(options["population"]), int(options["episode_length"]), bool(options["brax"]),
-                 brax_defaults=str(options["brax_defaults"]).split(","))
+                 brax_defaults=str(options["brax_defaults"]).split(","), one_device=bool(options["one_device"]))
     for spec in specs:
         if spec.get("label") == "brax defaults":
             spec["solver"] = brax_default_solver(spec["env"])

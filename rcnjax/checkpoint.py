@@ -86,16 +86,19 @@ class Checkpoints:
         self.best.close()
 
 
-def load_policy(run_dir: str | pathlib.Path, which: str = "best", trial: int = 0):
+def load_policy(run_dir: str | pathlib.Path, which: str = "best", trial: int = 0, overrides: dict | None = None):
     """(setup, params, obs_stats, meta) of one trial of a saved run: its `best` policy (falling back to `last`)
-    or `last`."""
+    or `last`. `overrides` (dotted config keys that leave the parameter shapes alone, such as `physics` or
+    `solver.iterations`) set up the env differently from the run, for example to test a policy on other physics."""
     import json
 
-    from rcnjax.config import from_dict
+    from rcnjax.config import apply_overrides, from_dict, validate
     from rcnjax.trainer import make_setup
 
     run_dir = pathlib.Path(run_dir)
-    setup = make_setup(from_dict(json.loads((run_dir / "config.json").read_text())))
+    config = apply_overrides(from_dict(json.loads((run_dir / "config.json").read_text())), overrides or {})
+    validate(config)
+    setup = make_setup(config)
     checkpoints = Checkpoints(run_dir, keep=setup.config.keep_checkpoints)
     try:
         if checkpoints.latest_step() is None and checkpoints.best.latest_step() is None:

@@ -1,8 +1,11 @@
-"""`python -m rcnjax.eval run=runs/<name> [episodes=10] [checkpoint=best|last] [trial=0] [video=true]`.
+"""`python -m rcnjax.eval run=runs/<name> [episodes=10] [checkpoint=best|last] [trial=0] [video=true]
+[physics=mjx|c] [solver.iterations=N] [solver.ls_iterations=N] [out=PATH]`.
 
 Deterministic returns of a saved policy (no perturbation, no exploration), printed and written to
-RUN_DIR/eval.json; `video=true` also renders one episode offscreen with MuJoCo's renderer to RUN_DIR/episode.mp4
-(episode.gif where no MP4 encoder is installed); without a display, `import rcnjax` selects MUJOCO_GL=egl.
+RUN_DIR/eval.json (or OUT). `physics` and `solver.*` evaluate the policy on other physics than it trained with
+(unset: the run's own), for example a policy trained with the fast MJX solver on brax's default solver.
+`video=true` also renders one episode offscreen with MuJoCo's renderer to RUN_DIR/episode.mp4 (episode.gif where
+no MP4 encoder is installed); without a display, `import rcnjax` selects MUJOCO_GL=egl.
 """
 
 from __future__ import annotations
@@ -15,8 +18,10 @@ import sys
 from rcnjax.cli_args import ArgError, parse, write_atomic
 
 DEFAULTS = {"run": "", "episodes": 10, "checkpoint": "best", "trial": 0, "video": False, "seed": 0, "width": 480,
-            "height": 360}
-CHOICES = {"checkpoint": ("best", "last")}
+            "height": 360, "physics": "", "solver.iterations": 0, "solver.ls_iterations": 0, "out": ""}
+CHOICES = {"checkpoint": ("best", "last"), "physics": ("mjx", "c")}
+OVERRIDES = ("physics", "solver.iterations", "solver.ls_iterations")
+"""Options that replace the run's own physics settings when given."""
 
 
 class RenderError(RuntimeError):
@@ -72,8 +77,10 @@ def write_video(frames: list, path_stem: pathlib.Path, fps: float) -> pathlib.Pa
         return path
 
 
-def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, trial: int = 0):
-    """Returns (setup, params, obs_stats, summary dict) for `episodes` deterministic episodes of a saved run."""
+def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, trial: int = 0,
+             overrides: dict | None = None):
+    """Returns (setup, params, obs_stats, summary dict) for `episodes` deterministic episodes of a saved run,
+    on the run's env or on the physics `overrides` give (see `load_policy`)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -81,7 +88,7 @@ def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, t
     from rcnjax.checkpoint import load_policy
     from rcnjax.rollout import make_rollout
 
-    setup, params, obs_stats, meta = load_policy(run_dir, checkpoint, trial)
+    setup, params, obs_stats, meta = load_policy(run_dir, checkpoint, trial, overrides)
     config = setup.config
     rollout = jax.jit(make_rollout(setup.env, setup.policy, config.episode_length, config.chunk_length,
                                    config.es.obs_clip))
@@ -90,7 +97,9 @@ def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, t
     result = rollout(batch, obs_stats, keys, jnp.zeros(episodes), jnp.ones(episodes, bool))
     returns, lengths = np.asarray(result.returns), np.asarray(result.lengths)
     summary = {
-        "run": str(run_dir), **meta, "episodes": episodes, "seed": seed,
+        "run": str(run_dir), **meta, "episodes": episodes, "seed": seed, "physics": config.physics,
+        "solver": {"iterations": int(setup.env.unwrapped.sys.opt.iterations),
+                   "ls_iterations": int(setup.env.unwrapped.sys.opt.ls_iterations)},
         "return_mean": float(returns.mean()), "return_std": float(returns.std()),
         "return_min": float(returns.min()), "return_max": float(returns.max()),
         "returns": returns.tolist(), "lengths": lengths.tolist(),
@@ -113,14 +122,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rcnjax.eval: error: {error}", file=sys.stderr)
         return 2
     try:
+        overrides = {key: options[key] for key in OVERRIDES if options[key]}
         setup, params, obs_stats, summary = evaluate(run_dir, options["episodes"], options["checkpoint"],
-                                                     options["seed"], options["trial"])
+                                                     options["seed"], options["trial"], overrides)
     except (FileNotFoundError, ValueError) as error:
         print(f"rcnjax.eval: error: {error}", file=sys.stderr)
         return 2
     print(f"{run_dir} ({summary['checkpoint']} policy of trial {summary['trial']}, generation {summary.get('generation')}): return "
           f"{summary['return_mean']:.1f} +/- {summary['return_std']:.1f} (min {summary['return_min']:.1f}, max "
-          f"{summary['return_max']:.1f}) over {summary['episodes']} episodes; lengths {summary['lengths']}")
+          f"{summary['return_max']:.1f}) over {summary['episodes']} episodes on {summary['physics']} physics, solver "
+          f"{summary['solver']['iterations']}/{summary['solver']['ls_iterations']}; lengths {summary['lengths']}")
     status = 0
     if options["video"]:
         import jax
@@ -141,8 +152,10 @@ def main(argv: list[str] | None = None) -> int:
         except RenderError as error:
             print(f"rcnjax.eval: error: video=true: {error}", file=sys.stderr)
             status = 1
-    write_atomic(run_dir / "eval.json", json.dumps(summary, indent=2) + "\n")
-    print(f"wrote {run_dir / 'eval.json'}")
+    out = pathlib.Path(options["out"]) if options["out"] else run_dir / "eval.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(out, json.dumps(summary, indent=2) + "\n")
+    print(f"wrote {out}")
     return status
 
 

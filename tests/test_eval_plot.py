@@ -56,11 +56,26 @@ def test_video_has_one_frame_per_step(run_dir):
     assert len(frames) == video["frames"] == video["length"] >= 1
 
 
+def test_eval_on_other_physics_writes_out_and_keeps_the_run_eval(run_dir, tmp_path):
+    assert eval_cli.main([f"run={run_dir}", "episodes=2"]) == 0
+    own = json.loads((run_dir / "eval.json").read_text())
+    out = tmp_path / "c" / "eval.json"
+    assert eval_cli.main([f"run={run_dir}", "episodes=2", "physics=c", "solver.iterations=4",
+                          "solver.ls_iterations=50", f"out={out}"]) == 0
+    other = json.loads(out.read_text())
+    assert (other["physics"], other["solver"]) == ("c", {"iterations": 4, "ls_iterations": 50})
+    assert own["physics"] == "mjx" and own["solver"] != other["solver"]
+    assert json.loads((run_dir / "eval.json").read_text()) == own
+    # The same policy from the same resets on the other engine and solver: close, not equal.
+    np.testing.assert_allclose(other["returns"], own["returns"], rtol=0.05)
+
+
 @pytest.mark.parametrize("words,message", [
     (["episodes=3"], "run='' is not a run folder"),
     (["run=/nope"], "run='/nope' is not a run folder"),
     (["checkpoint=first", "run=x"], "checkpoint='first' is not valid; valid choices: best, last"),
     (["bogus=1"], "unknown key 'bogus'"),
+    (["physics=gpu", "run=x"], "physics='gpu' is not valid; valid choices: mjx, c"),
 ])
 def test_eval_bad_input(words, message, capsys):
     assert eval_cli.main(words) == 2
