@@ -20,7 +20,9 @@ import time
 OUT = pathlib.Path("experiments/solver")
 RUNS = pathlib.Path("runs/solver")
 DEFAULT_SOLVER = {"solver.iterations": 4, "solver.ls_iterations": 50}
-PHYSICS = {"mjx-tuned": {}, "c-default": {"physics": "c", **DEFAULT_SOLVER}, "mjx-default": DEFAULT_SOLVER}
+TUNED_SOLVER = {"solver.iterations": 1, "solver.ls_iterations": 4}  # the registry's setting for both envs
+PHYSICS = {"mjx-tuned": {"physics": "mjx", **TUNED_SOLVER}, "c-default": {"physics": "c", **DEFAULT_SOLVER},
+           "mjx-default": {"physics": "mjx", **DEFAULT_SOLVER}}
 # (env, arm, trials, timesteps); mjx-default hopper ran about 350 alive env steps/s here, so 300k for 2 seeds.
 ARMS = [
     ("hopper", "mjx-tuned", 3, 1_000_000),

@@ -51,6 +51,10 @@ _SOLVER_DEFAULTS = {
 }
 
 
+NOT_ON_C = ("humanoid",)
+"""Tasks whose observations need pipeline fields (cinert, cvel, cfrc_ext) that `rcnjax.cphysics` leaves out."""
+
+
 class Swimmer(PipelineEnv):
     """Swimmer-v2 on MJX: reward is forward velocity minus 1e-4 |a|^2, no termination.
 
@@ -149,6 +153,9 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
         raise ValueError(f"unknown env {name!r}; valid choices: {', '.join(ENV_NAMES)}")
     if physics not in PHYSICS:
         raise ValueError(f"unknown physics {physics!r}; valid choices: {', '.join(PHYSICS)}")
+    if physics == "c" and name in NOT_ON_C:
+        raise ValueError(f"physics='c' does not support {name} yet (its observation reads body inertias and "
+                         f"contact forces that the C backend does not return); use physics=mjx")
     if not terminate and name in ("hopper", "walker2d", "ant", "humanoid"):
         options = {**options, "terminate_when_unhealthy": False}
     with _models_on_this_process():
