@@ -39,8 +39,8 @@ def _peak_rss_gb() -> float:
 def measure_rcnjax(env: str, arch: str, physics: str, population: int, episode_length: int,
                    terminate: bool = False, falling: bool = False, solver: tuple | None = None) -> dict:
     """Compile seconds and the seconds of one generation (the fastest of REPEATS runs after the first run of the
-    compiled program). `falling`
-    sets every parameter to 0.5: saturated actions that make hopper fall within a few dozen steps."""
+    compiled program). `falling` sets every parameter to 0.5: saturated actions that make hopper fall within a
+    few dozen steps."""
     import jax
 
     from rcnjax.config import Config, SolverConfig
