@@ -10,6 +10,7 @@ reused; delete runs/solver to start over. Writes experiments/solver/compare.{jso
 arm's metrics and summary CSVs.
 """
 
+import csv
 import json
 import pathlib
 import shutil
@@ -59,8 +60,6 @@ def train(env: str, arm: str, trials: int, timesteps: int) -> dict:
 
 def last_evals(run_dir: pathlib.Path, budget: int) -> dict[int, float]:
     """Each trial's last eval_return at or before `budget` timesteps."""
-    import csv
-
     last = {}
     with open(run_dir / "metrics.csv", newline="") as f:
         for row in csv.DictReader(f):

@@ -10,7 +10,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
-from rcnjax.envs import ENV_NAMES, NOT_ON_C, PHYSICS
+from rcnjax.envs import ENV_NAMES, PHYSICS, check_physics
 from rcnjax.es import FITNESS_SHAPINGS, OPTIMIZERS
 from rcnjax.policies import ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE
 
@@ -345,9 +345,10 @@ def validate(config: Config) -> None:
             raise ConfigError(f"{key}={flat[key]!r} is not valid: it must not be negative")
     if config.population < 2:
         raise ConfigError(f"population={config.population} is not valid: ES needs at least 2")
-    if config.physics == "c" and config.env in NOT_ON_C:
-        raise ConfigError(f"physics='c' does not support env={config.env} yet (its observation reads body inertias "
-                          f"and contact forces that the C backend does not return); use physics=mjx")
+    try:
+        check_physics(config.env, config.physics)
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
     if config.es.antithetic and config.population % 2:
         raise ConfigError(
             f"population={config.population} is not valid: antithetic pairs need an even population "

@@ -55,6 +55,15 @@ NOT_ON_C = ("humanoid",)
 """Tasks whose observations need pipeline fields (cinert, cvel, cfrc_ext) that `rcnjax.cphysics` leaves out."""
 
 
+def check_physics(name: str, physics: str) -> None:
+    """Raises ValueError, naming what to use instead, where `physics` cannot run task `name`."""
+    if physics not in PHYSICS:
+        raise ValueError(f"unknown physics {physics!r}; valid choices: {', '.join(PHYSICS)}")
+    if physics == "c" and name in NOT_ON_C:
+        raise ValueError(f"physics='c' does not support env={name} yet (its observation reads body inertias and "
+                         f"contact forces that the C backend does not return); use physics=mjx")
+
+
 class Swimmer(PipelineEnv):
     """Swimmer-v2 on MJX: reward is forward velocity minus 1e-4 |a|^2, no termination.
 
@@ -151,11 +160,7 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     """
     if name not in _BRAX_NAMES:
         raise ValueError(f"unknown env {name!r}; valid choices: {', '.join(ENV_NAMES)}")
-    if physics not in PHYSICS:
-        raise ValueError(f"unknown physics {physics!r}; valid choices: {', '.join(PHYSICS)}")
-    if physics == "c" and name in NOT_ON_C:
-        raise ValueError(f"physics='c' does not support {name} yet (its observation reads body inertias and "
-                         f"contact forces that the C backend does not return); use physics=mjx")
+    check_physics(name, physics)
     if not terminate and name in ("hopper", "walker2d", "ant", "humanoid"):
         options = {**options, "terminate_when_unhealthy": False}
     with _models_on_this_process():

@@ -55,7 +55,7 @@ def test_c_physics_trains_with_the_same_loop():
 def test_c_physics_refuses_humanoid_with_a_clear_error(tmp_path, capsys):
     from rcnjax.train import main
 
-    with pytest.raises(ValueError, match="physics='c' does not support humanoid yet"):
+    with pytest.raises(ValueError, match="physics='c' does not support env=humanoid yet"):
         make_env("humanoid", physics="c")
     assert main(["env=humanoid", "physics=c", f"run_dir={tmp_path / 'run'}"]) == 2
     assert "physics='c' does not support env=humanoid yet" in capsys.readouterr().err
