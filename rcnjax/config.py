@@ -10,7 +10,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
-from rcnjax.envs import ENV_NAMES, PHYSICS, check_physics
+from rcnjax.envs import ENV_NAMES, PHYSICS, check_physics, unknown_env_message
 from rcnjax.es import FITNESS_SHAPINGS, OPTIMIZERS
 from rcnjax.policies import ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE
 
@@ -329,6 +329,8 @@ def to_dict(config: Config) -> dict[str, Any]:
 def validate(config: Config) -> None:
     """Raises ConfigError naming the first invalid value and what would be valid."""
     flat = flatten(to_dict(config))
+    if config.env not in ENV_NAMES:
+        raise ConfigError(f"env={config.env!r} is not valid: {unknown_env_message(config.env).split('; ', 1)[1]}")
     for key, choices in _CHOICES.items():
         if flat[key] not in choices:
             raise ConfigError(f"{key}={flat[key]!r} is not valid; valid choices: {', '.join(choices)}")

@@ -1,4 +1,12 @@
-"""The environment registry: brax's MuJoCo tasks on the MJX backend, our own MJX swimmer, solver options."""
+"""The environment registry: two families of tasks, on either physics backend.
+
+- Gymnasium's MuJoCo v4 tasks (`Hopper-v4`, `HalfCheetah-v4`, ...; `rcnjax.gym_tasks`): exactly Gymnasium's
+  models, observations, rewards, termination and resets, so returns compare with published Gym results. Their
+  models integrate with RK4 and collide every geom, which costs up to 4x brax's in C.
+- brax's tasks (`hopper`, `halfcheetah`, ...) and our `swimmer`: the fast approximate choice. brax's model files
+  integrate with Euler, turn most collisions off and tune contacts; humanoid's observation (244 values) and reward
+  differ from Gym's; and the solver runs fewer iterations on MJX (`_SOLVER_DEFAULTS`).
+"""
 
 from __future__ import annotations
 
@@ -16,6 +24,9 @@ with contextlib.redirect_stdout(io.StringIO()):
     from brax.envs.base import PipelineEnv, State, Wrapper
     from brax.io import mjcf
 from etils import epath
+
+from rcnjax.gym_tasks import NAMES as GYM_NAMES
+from rcnjax.gym_tasks import GymEnv
 
 # brax warns on every System it builds that its pipelines are unmaintained; we only use its MJX path.
 warnings.filterwarnings("ignore", message="Brax System, piplines and environments")
@@ -35,7 +46,9 @@ _BRAX_NAMES = {
     "inverted_double_pendulum": "inverted_double_pendulum",
     "reacher": "reacher",
 }
-ENV_NAMES = tuple(_BRAX_NAMES)
+BRAX_NAMES = tuple(_BRAX_NAMES)
+ENV_NAMES = GYM_NAMES + BRAX_NAMES
+"""Every task: Gymnasium's v4 tasks, then brax's (and our swimmer)."""
 PHYSICS = ("mjx", "c")
 """Physics backends: MJX (JAX, any accelerator) or MuJoCo's C engine through a callback (CPU)."""
 
@@ -50,6 +63,9 @@ _SOLVER_DEFAULTS = {
     "humanoid": (1, 4),
 }
 
+
+_RESCALED = ("humanoid", "inverted_pendulum")
+"""brax tasks that map actions in [-1, 1] onto the actuators' ctrlrange themselves."""
 
 NOT_ON_C = ("humanoid",)
 """Tasks whose observations need pipeline fields (cinert, cvel, cfrc_ext) that `rcnjax.cphysics` leaves out."""
@@ -145,7 +161,7 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     """Builds a task, its physics stepped by MJX or by MuJoCo's C engine.
 
     Args:
-      name: one of `ENV_NAMES`.
+      name: one of `ENV_NAMES`: a Gymnasium v4 task (exact) or a brax task (fast, approximate).
       iterations: MJX constraint-solver iterations; None takes this registry's default for the task.
       ls_iterations: MJX line-search iterations; None takes this registry's default for the task.
       physics: "mjx", or "c" for MuJoCo's C engine called from inside jit (`rcnjax.cphysics`), with the same
@@ -158,9 +174,12 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
       A brax `Env` with `reset(key)`, `step(state, action)`, `observation_size`, `action_size`; episodes are
       truncated at `EPISODE_LENGTH` steps by the rollout, not by the env.
     """
-    if name not in _BRAX_NAMES:
-        raise ValueError(f"unknown env {name!r}; valid choices: {', '.join(ENV_NAMES)}")
+    if name not in ENV_NAMES:
+        raise ValueError(unknown_env_message(name))
     check_physics(name, physics)
+    if name in GYM_NAMES:
+        return GymEnv(name, physics=physics, terminate=terminate, iterations=iterations, ls_iterations=ls_iterations,
+                      **options)
     if not terminate and name in ("hopper", "walker2d", "ant", "humanoid"):
         options = {**options, "terminate_when_unhealthy": False}
     with _models_on_this_process():
@@ -178,6 +197,8 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
         solver["opt.ls_iterations"] = int(ls_iterations)
     if solver:
         env.sys = env.sys.tree_replace(solver)
+    if name in _RESCALED:
+        env.rescales_actions = True
     if physics == "c":
         from rcnjax.cphysics import CPhysics
 
@@ -185,7 +206,16 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     return _SizedEnv(env)
 
 
+def unknown_env_message(name: str) -> str:
+    """The error for an unknown task name: both families, and how they differ."""
+    return (f"unknown env {name!r}; valid choices: Gymnasium's v4 tasks, exact ({', '.join(GYM_NAMES)}), or "
+            f"brax's faster approximate tasks ({', '.join(BRAX_NAMES)})")
+
+
 def action_bounds(env) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """The actuators' control range as (low, high) tuples, one value per action."""
+    """The task's action interface as (low, high) tuples, one value per action: the actuators' control range,
+    or [-1, 1] for the brax tasks that rescale actions onto it themselves (so the range is applied once)."""
     ctrlrange = env.sys.mj_model.actuator_ctrlrange
+    if getattr(env.unwrapped, "rescales_actions", False):
+        return (-1.0,) * len(ctrlrange), (1.0,) * len(ctrlrange)
     return tuple(float(x) for x in ctrlrange[:, 0]), tuple(float(x) for x in ctrlrange[:, 1])

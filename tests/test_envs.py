@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax.envs import ENV_NAMES, action_bounds, make_env
+from rcnjax.envs import BRAX_NAMES, ENV_NAMES, GYM_NAMES, action_bounds, make_env
 
 SIZES = {  # (observations, actions)
     "hopper": (11, 3), "halfcheetah": (17, 6), "walker2d": (17, 6), "ant": (27, 8), "humanoid": (244, 17),
@@ -13,11 +13,26 @@ SIZES = {  # (observations, actions)
 }
 
 
+GYM_SIZES = {"Hopper-v4": (11, 3), "HalfCheetah-v4": (17, 6), "Walker2d-v4": (17, 6), "Swimmer-v4": (8, 2),
+             "Ant-v4": (27, 8), "Humanoid-v4": (376, 17), "InvertedPendulum-v4": (4, 1)}
+
+
 def test_registry_is_complete():
-    assert set(ENV_NAMES) == set(SIZES)
+    assert set(BRAX_NAMES) == set(SIZES) and set(GYM_NAMES) == set(GYM_SIZES)
+    assert set(ENV_NAMES) == set(SIZES) | set(GYM_SIZES)
 
 
-@pytest.mark.parametrize("name", ENV_NAMES)
+@pytest.mark.parametrize("name", GYM_NAMES)
+def test_gym_task_builds_and_steps_on_c(name):
+    env = make_env(name, physics="c")
+    assert (env.observation_size, env.action_size) == GYM_SIZES[name]
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    low, high = action_bounds(env)
+    second = jax.jit(env.step)(state, jnp.asarray(high))
+    assert np.isfinite(second.obs).all() and not np.array_equal(state.obs, second.obs)
+
+
+@pytest.mark.parametrize("name", BRAX_NAMES)
 def test_env_builds_and_steps(name):
     env = make_env(name)
     assert (env.observation_size, env.action_size) == SIZES[name]
@@ -42,5 +57,34 @@ def test_solver_options_reach_the_model():
 
 
 def test_unknown_env_names_the_choices():
-    with pytest.raises(ValueError, match="valid choices: hopper, halfcheetah"):
+    with pytest.raises(ValueError, match="Hopper-v4.*brax's faster approximate tasks \\(hopper, halfcheetah"):
         make_env("nope")
+
+
+def _applied_controls(name, action):
+    """The controls the physics receives (then clamped by MuJoCo to ctrlrange) when the policy outputs `action`."""
+    env = make_env(name, physics="c") if name in GYM_NAMES else make_env(name)
+    seen = []
+    if name in GYM_NAMES:
+        inner = env._backend.step
+        env._backend.step = lambda ps, a, skip: (seen.append(a), inner(ps, a, skip))[1]
+        state = env.reset(jax.random.PRNGKey(0))
+    else:
+        brax_env = env.unwrapped
+        brax_env.pipeline_step = lambda ps, a: (seen.append(a), ps)[1]
+        shapes = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+        state = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+    env.step(state, action)
+    ctrlrange = env.sys.mj_model.actuator_ctrlrange
+    return np.clip(np.asarray(seen[0]), ctrlrange[:, 0], ctrlrange[:, 1]), ctrlrange
+
+
+@pytest.mark.parametrize("name", ENV_NAMES)
+def test_applied_controls_reach_both_ends_of_ctrlrange(name):
+    # The policy's output range is the task's action interface, applied once (brax's humanoid once mapped
+    # [-1, 1] onto ctrlrange after the policy had already been bounded to ctrlrange: +-0.16 of +-0.4).
+    env = make_env(name, physics="c") if name in GYM_NAMES else make_env(name)
+    low, high = action_bounds(env)
+    for bound, end in ((high, 1), (low, 0)):
+        applied, ctrlrange = _applied_controls(name, jnp.asarray(bound, jnp.float32))
+        assert np.allclose(applied, ctrlrange[:, end], atol=1e-6), (name, applied, ctrlrange[:, end])

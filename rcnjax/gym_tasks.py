@@ -1,0 +1,394 @@
+"""Gymnasium's MuJoCo v4 tasks, exactly: the same model files, observations, rewards, termination and resets.
+
+Each task is written once, as functions of MuJoCo's own data fields (`qpos`, `qvel`, `cinert`, ...) over an array
+module `xp`: numpy in float64 on the C side (`physics=c`), jax.numpy on MJX. The model files are Gymnasium's
+(copied, with its licence, into `rcnjax/assets/gymnasium/`).
+
+On `physics=c` a member's full MuJoCo state stays float64: it crosses into JAX as the raw bits of its float64
+values (uint32 pairs) and back, so nothing is rounded between control steps, and each control step is what
+Gymnasium's `step` does: `ctrl = action`, `mj_step` frame_skip times, `mj_rnePostConstraint`, then the
+observation and reward read from the data as MuJoCo left it (with RK4, the kinematic fields of the last step's
+final stage, as Gymnasium reads them). Observations and rewards are computed in float64 and handed to the policy
+as float32.
+
+On MJX the same functions run on `mjx.Data`, in float32, with these differences MJX imposes: Humanoid-v4's PGS
+solver does not exist in MJX, so it runs Newton with the model's iteration count; MJX's collision and constraint
+code differs from C's in detail, so trajectories drift apart within tens of steps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import State
+from flax import struct
+
+ASSETS = pathlib.Path(__file__).parent / "assets" / "gymnasium"
+
+
+def _qpos_qvel(start: int, clip: float | None = None):
+    """Gymnasium's usual observation: qpos without its first `start` values, then qvel (clipped in some tasks)."""
+
+    def observation(xp, f):
+        qvel = f["qvel"] if clip is None else xp.clip(f["qvel"], -clip, clip)
+        return xp.concatenate([f["qpos"][..., start:], qvel], axis=-1)
+
+    return observation
+
+
+def _flat(x):
+    return x.reshape(*x.shape[:-2], -1)
+
+
+def _humanoid_observation(xp, f):
+    return xp.concatenate([f["qpos"][..., 2:], f["qvel"], _flat(f["cinert"]), _flat(f["cvel"]), f["qfrc_actuator"],
+                           _flat(f["cfrc_ext"])], axis=-1)
+
+
+def _square_sum(xp, action):
+    return xp.sum(xp.square(action), axis=-1)
+
+
+def _hopper_healthy(xp, f):
+    qpos, qvel = f["qpos"], f["qvel"]
+    state = xp.concatenate([qpos, qvel], axis=-1)[..., 2:]
+    z, angle = qpos[..., 1], qpos[..., 2]
+    return xp.all((-100.0 < state) & (state < 100.0), axis=-1) & (0.7 < z) & (-0.2 < angle) & (angle < 0.2)
+
+
+def _walker_healthy(xp, f):
+    z, angle = f["qpos"][..., 1], f["qpos"][..., 2]
+    return (0.8 < z) & (z < 2.0) & (-1.0 < angle) & (angle < 1.0)
+
+
+def _ant_healthy(xp, f):
+    state = xp.concatenate([f["qpos"], f["qvel"]], axis=-1)
+    z = f["qpos"][..., 2]
+    return xp.all(xp.isfinite(state), axis=-1) & (0.2 <= z) & (z <= 1.0)
+
+
+def _humanoid_healthy(xp, f):
+    z = f["qpos"][..., 2]
+    return (1.0 < z) & (z < 2.0)
+
+
+def _pendulum_healthy(xp, f):
+    obs = _qpos_qvel(0)(xp, f)
+    return xp.all(xp.isfinite(obs), axis=-1) & (xp.abs(f["qpos"][..., 1]) <= 0.2)
+
+
+@dataclasses.dataclass(frozen=True)
+class GymTask:
+    """One Gymnasium v4 task: its model, frame skip, reset noise, observation, reward terms and health check."""
+
+    name: str  # Gymnasium's ID
+    xml: str  # model file in ASSETS
+    frame_skip: int
+    observation: Callable  # (xp, fields) -> observation
+    reset_noise: float  # qpos gets uniform(-s, s) noise; qvel too, or s * normal where qvel_normal
+    qvel_normal: bool = False
+    forward_weight: float = 1.0
+    ctrl_weight: float = 0.0
+    healthy_reward: float = 0.0  # 0: the task has no alive bonus
+    healthy: Callable | None = None  # (xp, fields) -> bool; None: never terminates
+    position: str = "qpos"  # what the forward reward differentiates: qpos[0], a body's xpos or the mass centre
+    fields: tuple[str, ...] = ("qpos", "qvel")  # MjData fields read after each step
+    constant_reward: float | None = None  # InvertedPendulum: reward 1 per step and nothing else
+
+    def x_position(self, xp, f, body_mass=None, torso: int = 1):
+        """The x coordinate whose change per second is the forward reward (Gymnasium's `x_position`)."""
+        if self.position == "xpos":  # Ant: the torso's frame, get_body_com("torso")
+            return f["xpos"][..., torso, 0]
+        if self.position == "mass_center":  # Humanoid: mass_center(model, data)
+            return xp.sum(body_mass * f["xipos"][..., 0], axis=-1) / xp.sum(body_mass)
+        return f["qpos"][..., 0]
+
+    def reward(self, xp, f, action, x_velocity, terminate: bool):
+        """(reward, healthy) after a step, as Gymnasium's `step` computes them."""
+        healthy = xp.ones(x_velocity.shape, bool) if self.healthy is None else self.healthy(xp, f)
+        if self.constant_reward is not None:
+            return xp.full(x_velocity.shape, self.constant_reward), healthy
+        # Gymnasium: healthy_reward = float(is_healthy or terminate_when_unhealthy) * weight.
+        alive = xp.where(healthy | terminate, self.healthy_reward, 0.0)
+        # Humanoid-v4 charges data.ctrl, which is the action as set (MuJoCo clamps internally only).
+        reward = self.forward_weight * x_velocity + alive - self.ctrl_weight * _square_sum(xp, action)
+        return reward, healthy
+
+
+TASKS = {task.name: task for task in (
+    GymTask("Hopper-v4", "hopper.xml", 4, _qpos_qvel(1, 10.0), 5e-3, ctrl_weight=1e-3, healthy_reward=1.0,
+            healthy=_hopper_healthy),
+    GymTask("Walker2d-v4", "walker2d.xml", 4, _qpos_qvel(1, 10.0), 5e-3, ctrl_weight=1e-3, healthy_reward=1.0,
+            healthy=_walker_healthy),
+    GymTask("HalfCheetah-v4", "half_cheetah.xml", 5, _qpos_qvel(1), 0.1, qvel_normal=True, ctrl_weight=0.1),
+    GymTask("Swimmer-v4", "swimmer.xml", 4, _qpos_qvel(2), 0.1, ctrl_weight=1e-4),
+    GymTask("Ant-v4", "ant.xml", 5, _qpos_qvel(2), 0.1, qvel_normal=True, ctrl_weight=0.5, healthy_reward=1.0,
+            healthy=_ant_healthy, position="xpos", fields=("qpos", "qvel", "xpos")),
+    GymTask("Humanoid-v4", "humanoid.xml", 5, _humanoid_observation, 1e-2, forward_weight=1.25, ctrl_weight=0.1,
+            healthy_reward=5.0, healthy=_humanoid_healthy, position="mass_center",
+            fields=("qpos", "qvel", "xipos", "cinert", "cvel", "qfrc_actuator", "cfrc_ext")),
+    GymTask("InvertedPendulum-v4", "inverted_pendulum.xml", 2, _qpos_qvel(0), 0.01, healthy=_pendulum_healthy,
+            constant_reward=1.0),
+)}
+NAMES = tuple(TASKS)
+
+
+@struct.dataclass
+class PhysicsState:
+    """The physics part of a Gymnasium task's env state."""
+
+    q: jax.Array  # (nq,) float32 positions, for rendering and the forward distance
+    x: jax.Array  # () float32, the forward reward's x position (Gymnasium's info["x_position"])
+    physics: Any  # physics=c: the float64 state and x position as uint32 bit pairs; mjx: mjx.Data
+
+
+@dataclasses.dataclass(frozen=True)
+class _Sys:
+    """What the rest of rcnjax reads of a task's system: the MuJoCo model and its options."""
+
+    mj_model: mujoco.MjModel
+
+    @property
+    def opt(self):
+        return self.mj_model.opt
+
+
+def load_model(task: GymTask, iterations: int | None = None, ls_iterations: int | None = None) -> mujoco.MjModel:
+    """The task's MuJoCo model, with solver iterations overridden where given."""
+    model = mujoco.MjModel.from_xml_path(str(ASSETS / task.xml))
+    if iterations is not None:
+        model.opt.iterations = int(iterations)
+    if ls_iterations is not None:
+        model.opt.ls_iterations = int(ls_iterations)
+    return model
+
+
+class GymEnv:
+    """A Gymnasium v4 task with brax's env interface (`reset(key)`, `step(state, action)`), on C or MJX physics.
+
+    `step` leaves a member whose incoming `state.done` is set untouched (no physics, zero reward): the rollout
+    marks members whose episode has ended that way, so on C they cost nothing.
+    """
+
+    def __init__(self, name: str, physics: str = "c", terminate: bool = True, iterations: int | None = None,
+                 ls_iterations: int | None = None):
+        self.task = TASKS[name]
+        self.terminate = terminate
+        self.physics = physics
+        self.model = load_model(self.task, iterations, ls_iterations)
+        self.sys = _Sys(self.model)
+        self.dt = float(self.model.opt.timestep * self.task.frame_skip)
+        self.action_size = int(self.model.nu)
+        self._body_mass = np.asarray(self.model.body_mass)
+        self._torso = 1
+        self.observation_size = int(np.shape(self.task.observation(np, self._fields(mujoco.MjData(self.model))))[-1])
+        self._backend = CStepper(self) if physics == "c" else MJXStepper(self)
+
+    @property
+    def unwrapped(self):
+        return self
+
+    def _fields(self, data) -> dict:
+        return {name: getattr(data, name) for name in self.task.fields}
+
+    def x_position(self, xp, fields):
+        return self.task.x_position(xp, fields, self._body_mass if xp is np else jnp.asarray(self._body_mass),
+                                    self._torso)
+
+    def outcome(self, xp, fields, action, x_before):
+        """(obs, reward, done, x_after) from the data fields after a step (float64 numpy or jax arrays)."""
+        x_after = self.x_position(xp, fields)
+        reward, healthy = self.task.reward(xp, fields, action, (x_after - x_before) / self.dt, self.terminate)
+        done = ~healthy if self.terminate else xp.zeros(reward.shape, bool)
+        return self.task.observation(xp, fields), reward, done, x_after
+
+    def reset(self, key: jax.Array) -> State:
+        """Gymnasium's `reset_model`: the model's initial pose plus the task's noise, then `mj_forward`."""
+        key_q, key_v = jax.random.split(key)
+        s = self.task.reset_noise
+        noise_q = jax.random.uniform(key_q, (self.model.nq,), minval=-s, maxval=s)
+        if self.task.qvel_normal:
+            noise_v = s * jax.random.normal(key_v, (self.model.nv,))
+        else:
+            noise_v = jax.random.uniform(key_v, (self.model.nv,), minval=-s, maxval=s)
+        pipeline_state, obs = self._backend.reset(noise_q, noise_v)
+        zero = jnp.zeros(())
+        return State(pipeline_state, obs, zero, zero, {"x_position": pipeline_state.x})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """One control step: `ctrl = action`, frame_skip physics steps, then observation, reward and health."""
+        skip = state.done > 0
+        pipeline_state, obs, reward, done = self._backend.step(state.pipeline_state, action, skip)
+        return State(pipeline_state, jnp.where(skip, state.obs, obs), jnp.where(skip, 0.0, reward),
+                     jnp.where(skip, state.done, done),
+                     {**state.metrics, "x_position": pipeline_state.x}, state.info)
+
+
+def _bits(x: np.ndarray) -> np.ndarray:
+    """float64 values as uint32 pairs (exact)."""
+    return np.ascontiguousarray(x, np.float64).view(np.uint32)
+
+
+def _floats(bits: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(bits, np.uint32).view(np.float64)
+
+
+class CStepper:
+    """MuJoCo's C engine for a `GymEnv`: members stepped on a pool of threads (MuJoCo releases the GIL), each
+    through `mj_step` on a per-thread `MjData` whose full state (warm start included) is set from the member's."""
+
+    SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARMSTART
+
+    def __init__(self, env: GymEnv, nthread: int | None = None):
+        from rcnjax.mesh import cpu_count
+
+        self.env = env
+        self.model = env.model
+        self.nthread = nthread or cpu_count()
+        self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
+        self._pool = ThreadPoolExecutor(self.nthread)
+        self._lock = threading.Lock()
+        self.nstate = mujoco.mj_stateSize(self.model, self.SPEC)
+        self._post_constraint = "cfrc_ext" in env.task.fields
+        probe = mujoco.MjData(self.model)
+        self._shapes = {name: np.shape(getattr(probe, name)) for name in env.task.fields}
+        self._init_qpos = np.array(self.model.qpos0)
+
+    # Host side: numpy arrays with a leading batch axis.
+    def _members(self, count: int, work: Callable[[mujoco.MjData, int], None]) -> None:
+        chunks = np.array_split(np.arange(count), self.nthread)
+
+        def run(data, members):
+            for i in members:
+                work(data, int(i))
+
+        list(self._pool.map(run, self._datas, chunks))
+
+    def _read(self, data, i, state, fields):
+        mujoco.mj_getState(self.model, data, state[i], self.SPEC)
+        for name, out in fields.items():
+            out[i] = getattr(data, name)
+
+    def _empty_fields(self, batch):
+        return {name: np.zeros((batch, *shape)) for name, shape in self._shapes.items()}
+
+    def host_reset(self, noise_q, noise_v):
+        batch_shape = noise_q.shape[:-1]
+        noise_q = noise_q.reshape(-1, self.model.nq).astype(np.float64)
+        noise_v = noise_v.reshape(-1, self.model.nv).astype(np.float64)
+        batch = noise_q.shape[0]
+        state, fields = np.empty((batch, self.nstate)), self._empty_fields(batch)
+
+        def work(data, i):
+            mujoco.mj_resetData(self.model, data)
+            data.qpos[:] = self.model.qpos0 + noise_q[i]
+            data.qvel[:] = noise_v[i]
+            mujoco.mj_forward(self.model, data)
+            self._read(data, i, state, fields)
+
+        with self._lock:
+            self._members(batch, work)
+        x = self.env.x_position(np, fields)
+        obs = self.env.task.observation(np, fields)
+        return self._out(batch_shape, state, x, fields, obs)
+
+    def host_step(self, bits, action, skip):
+        batch_shape = bits.shape[:-1]
+        packed = _floats(bits.reshape(-1, bits.shape[-1]))
+        state, x_before = packed[:, :-1].copy(), packed[:, -1]
+        action = action.reshape(-1, self.model.nu).astype(np.float64)
+        skip = skip.reshape(-1)
+        batch = state.shape[0]
+        fields = self._empty_fields(batch)
+        todo = np.flatnonzero(~skip)
+        n_frames = self.env.task.frame_skip
+
+        def work(data, j):
+            i = todo[j]
+            mujoco.mj_setState(self.model, data, state[i], self.SPEC)
+            data.ctrl[:] = action[i]
+            mujoco.mj_step(self.model, data, nstep=n_frames)
+            if self._post_constraint:
+                mujoco.mj_rnePostConstraint(self.model, data)
+            self._read(data, i, state, fields)
+
+        with self._lock:
+            self._members(len(todo), work)
+        obs, reward, done, x_after = self.env.outcome(np, fields, action, x_before)
+        # Skipped members keep their state; their outputs are discarded by `GymEnv.step`.
+        x_after = np.where(skip, x_before, x_after)
+        return (*self._out(batch_shape, state, x_after, fields, obs), reward.reshape(batch_shape).astype(np.float32),
+                done.reshape(batch_shape).astype(np.float32))
+
+    def _out(self, batch_shape, state, x, fields, obs):
+        packed = _bits(np.concatenate([state, x[:, None]], axis=1))
+        qpos = state[:, 1:1 + self.model.nq]
+        return (packed.reshape(*batch_shape, -1), qpos.astype(np.float32).reshape(*batch_shape, -1),
+                x.astype(np.float32).reshape(batch_shape), obs.astype(np.float32).reshape(*batch_shape, -1))
+
+    # Device side: one member, vmapped by pure_callback's broadcast_all.
+    def _shapes_out(self):
+        env = self.env
+        return (jax.ShapeDtypeStruct((2 * (self.nstate + 1),), jnp.uint32),
+                jax.ShapeDtypeStruct((self.model.nq,), jnp.float32), jax.ShapeDtypeStruct((), jnp.float32),
+                jax.ShapeDtypeStruct((env.observation_size,), jnp.float32))
+
+    def reset(self, noise_q, noise_v):
+        bits, q, x, obs = jax.pure_callback(lambda a, b: self.host_reset(np.asarray(a), np.asarray(b)),
+                                            self._shapes_out(), noise_q, noise_v, vmap_method="broadcast_all")
+        return PhysicsState(q=q, x=x, physics=bits), obs
+
+    def step(self, pipeline_state: PhysicsState, action, skip):
+        scalar = jax.ShapeDtypeStruct((), jnp.float32)
+        host = lambda b, a, s: self.host_step(np.asarray(b), np.asarray(a), np.asarray(s))
+        bits, q, x, obs, reward, done = jax.pure_callback(
+            host, (*self._shapes_out(), scalar, scalar), pipeline_state.physics, action, skip,
+            vmap_method="broadcast_all")
+        return PhysicsState(q=q, x=x, physics=bits), obs, reward, done
+
+
+class MJXStepper:
+    """MJX physics for a `GymEnv` (float32, JAX): the same task functions on `mjx.Data`."""
+
+    def __init__(self, env: GymEnv):
+        from mujoco import mjx
+
+        self.mjx = mjx
+        self.env = env
+        model = env.model
+        if model.opt.solver == mujoco.mjtSolver.mjSOL_PGS:
+            model = mujoco.MjModel.from_xml_path(str(ASSETS / env.task.xml))
+            model.opt.solver = mujoco.mjtSolver.mjSOL_NEWTON  # MJX has no PGS (Humanoid-v4)
+            model.opt.iterations, model.opt.ls_iterations = env.model.opt.iterations, env.model.opt.ls_iterations
+        self.model = mjx.put_model(model)
+        self._post_constraint = "cfrc_ext" in env.task.fields
+
+    def _fields(self, data):
+        return {name: getattr(data, name) for name in self.env.task.fields}
+
+    def reset(self, noise_q, noise_v):
+        mjx = self.mjx
+        data = mjx.make_data(self.model)
+        data = mjx.forward(self.model, data.replace(qpos=data.qpos + noise_q, qvel=data.qvel + noise_v))
+        fields = self._fields(data)
+        x = self.env.x_position(jnp, fields)
+        return PhysicsState(q=data.qpos, x=x, physics=data), self.env.task.observation(jnp, fields)
+
+    def step(self, pipeline_state: PhysicsState, action, skip):
+        mjx = self.mjx
+        data = pipeline_state.physics.replace(ctrl=action)
+        data = jax.lax.fori_loop(0, self.env.task.frame_skip, lambda _, d: mjx.step(self.model, d), data)
+        if self._post_constraint:
+            data = mjx.rne_postconstraint(self.model, data)
+        obs, reward, done, x = self.env.outcome(jnp, self._fields(data), action, pipeline_state.x)
+        new = PhysicsState(q=data.qpos, x=x, physics=data)
+        new = jax.tree_util.tree_map(lambda old, fresh: jnp.where(skip, old, fresh), pipeline_state, new)
+        return new, obs, reward, done.astype(jnp.float32)
