@@ -2,12 +2,12 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test test-slow clean examples bench bench-quick bench-train solver-compare trials-demo two-process
+.PHONY: install test test-slow clean examples bench bench-quick bench-train solver-compare trials-demo two-process reproduce reproduce-report
 
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,gym]'
 
 test:  ## the default test run, on 2 worker processes (learning tests marked slow are left out)
 	$(PY) -m pytest -q -n 2
@@ -46,3 +46,9 @@ trials-demo:  ## hopper RCN trials=10 at 1M timesteps in one program, against si
 
 two-process:  ## hopper RCN on two processes on localhost against one process with two devices
 	$(PY) experiments/two_process.py
+
+reproduce:  ## the paper's Figures 3-5 on Gymnasium's v4 tasks (es=paper, physics=c), resumable; CELLS=a,b PROTOCOL=quick
+	$(PY) experiments/reproduce/run.py $(if $(CELLS),cells=$(CELLS)) $(if $(PROTOCOL),protocol=$(PROTOCOL))
+
+reproduce-report:  ## figures and experiments/reproduce/report.md from the finished cells
+	$(PY) experiments/reproduce/report.py

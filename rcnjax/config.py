@@ -47,6 +47,13 @@ class ESConfig:
     """Start from all-zero parameters (the paper's code) instead of Flax's initialisers."""
     explore_timesteps: int = 0
     """Epsilon-random actions, epsilon falling linearly from 1 to 0 over this many timesteps (0: none)."""
+    alive_shift: float = 0.0
+    """Subtracted from every training step's reward (ARS's shift of the survival bonus; evaluations unshifted)."""
+
+    @property
+    def input_clip(self) -> Optional[float]:
+        """The clip on policy inputs: obs_clip on normalised observations, none on raw ones (the paper's code)."""
+        return self.obs_clip if self.normalize_obs else None
 
 
 @dataclass(frozen=True)
@@ -93,6 +100,8 @@ class Config:
     """Add a bias to every affine map of the policy (the paper removes them)."""
     action_bound: str = "tanh"
     """Bound raw policy outputs to the action range by tanh squashing or by clipping."""
+    output_tanh: bool = False
+    """tanh on MLP's output layer and on SCN's nonlinear branch before the sum (the paper's original code)."""
     population: int = 64
     """Perturbed policies evaluated per generation."""
     timesteps: int = 10_000_000
@@ -139,7 +148,9 @@ PRESETS: dict[str, dict[str, Any]] = {
     # The RCN paper's original code: a simple ES in the style of evostra.
     "paper": {
         "population": 20,
+        "eval_episodes": 1,
         "action_bound": "clip",
+        "output_tanh": True,
         "es.name": "paper",
         "es.sigma": 0.1,
         "es.learning_rate": 0.01,

@@ -1,11 +1,13 @@
 """`python -m rcnjax.eval run=runs/<name> [episodes=10] [checkpoint=best|last] [trial=0] [video=true]
-[physics=mjx|c] [solver.iterations=N] [solver.ls_iterations=N] [out=PATH]`.
+[physics=mjx|c] [solver.iterations=N] [solver.ls_iterations=N] [backend=rcnjax|gymnasium] [out=PATH]`.
 
 Deterministic returns of a saved policy (no perturbation, no exploration), printed and written to
 RUN_DIR/eval.json (or OUT). `physics` and `solver.*` evaluate the policy on other physics than it trained with
 (unset: the run's own), for example a policy trained with the fast MJX solver on brax's default solver.
 `video=true` also renders one episode offscreen with MuJoCo's renderer to RUN_DIR/episode.mp4 (episode.gif where
 no MP4 encoder is installed); without a display, `import rcnjax` selects MUJOCO_GL=egl.
+`backend=gymnasium` runs the policy (its observation statistics and carry included) in gymnasium's own env of
+a Gymnasium task (`pip install rcnjax[gym]`), a check of our returns against the reference implementation.
 """
 
 from __future__ import annotations
@@ -18,8 +20,9 @@ import sys
 from rcnjax.cli_args import ArgError, parse, write_atomic
 
 DEFAULTS = {"run": "", "episodes": 10, "checkpoint": "best", "trial": 0, "video": False, "seed": 0, "width": 480,
-            "height": 360, "physics": "", "solver.iterations": 0, "solver.ls_iterations": 0, "out": ""}
-CHOICES = {"checkpoint": ("best", "last"), "physics": ("mjx", "c")}
+            "height": 360, "physics": "", "solver.iterations": 0, "solver.ls_iterations": 0, "backend": "rcnjax",
+            "out": ""}
+CHOICES = {"checkpoint": ("best", "last"), "physics": ("mjx", "c"), "backend": ("rcnjax", "gymnasium")}
 OVERRIDES = ("physics", "solver.iterations", "solver.ls_iterations")
 """Options that replace the run's own physics settings when given."""
 
@@ -91,7 +94,7 @@ def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, t
     setup, params, obs_stats, meta = load_policy(run_dir, checkpoint, trial, overrides)
     config = setup.config
     rollout = jax.jit(make_rollout(setup.env, setup.policy, config.episode_length, config.chunk_length,
-                                   config.es.obs_clip))
+                                   config.es.input_clip))
     batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (episodes, *x.shape)), params)
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
     result = rollout(batch, obs_stats, keys, jnp.zeros(episodes), jnp.ones(episodes, bool))
@@ -103,8 +106,51 @@ def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, t
         "return_mean": float(returns.mean()), "return_std": float(returns.std()),
         "return_min": float(returns.min()), "return_max": float(returns.max()),
         "returns": returns.tolist(), "lengths": lengths.tolist(),
+        "distance_mean": float(np.mean(result.distances)), "distances": np.asarray(result.distances).tolist(),
     }
     return setup, params, obs_stats, summary
+
+
+def evaluate_in_gymnasium(setup, params, obs_stats, episodes: int, seed: int) -> dict:
+    """Deterministic episodes of a policy in gymnasium's own env (episode i reset with seed + i), the policy
+    applied one observation at a time as in the rollout (normalised, clipped, carry kept within the episode)."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from rcnjax import normalize
+    from rcnjax.envs import GYM_NAMES
+
+    config = setup.config
+    if config.env not in GYM_NAMES:
+        raise ValueError(f"backend=gymnasium needs a Gymnasium task; this run trained on env={config.env} (brax's); "
+                         f"Gymnasium tasks: {', '.join(GYM_NAMES)}")
+    try:
+        import gymnasium
+    except ImportError:
+        raise ValueError("backend=gymnasium needs gymnasium: pip install 'rcnjax[gym]'") from None
+    kwargs = {} if not setup.env.task.healthy_reward else {"terminate_when_unhealthy": config.terminate}
+    env = gymnasium.make(config.env, max_episode_steps=config.episode_length, **kwargs)
+    act = jax.jit(lambda carry, obs: setup.policy.apply(
+        {"params": params}, carry, normalize.normalize(obs_stats, obs, config.es.input_clip)))
+    returns, lengths, distances = [], [], []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=seed + episode)
+        x_start = float(env.unwrapped.data.qpos[0])
+        carry, total, length, done = setup.policy.initial_carry(()), 0.0, 0, False
+        while not done:
+            carry, action = act(carry, jnp.asarray(obs, jnp.float32))
+            obs, reward, terminated, truncated, _ = env.step(np.asarray(action, np.float64))
+            total, length, done = total + float(reward), length + 1, terminated or truncated
+        returns.append(total)
+        lengths.append(length)
+        distances.append(float(env.unwrapped.data.qpos[0]) - x_start)
+    returns = np.asarray(returns)
+    return {"backend": "gymnasium", "gymnasium_version": gymnasium.__version__, "episodes": episodes,
+            "return_mean": float(returns.mean()), "return_std": float(returns.std()),
+            "return_min": float(returns.min()), "return_max": float(returns.max()),
+            "returns": returns.tolist(), "lengths": lengths, "distance_mean": float(np.mean(distances)),
+            "distances": distances}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -123,15 +169,23 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         overrides = {key: options[key] for key in OVERRIDES if options[key]}
-        setup, params, obs_stats, summary = evaluate(run_dir, options["episodes"], options["checkpoint"],
-                                                     options["seed"], options["trial"], overrides)
+        episodes = 1 if options["backend"] == "gymnasium" else options["episodes"]
+        setup, params, obs_stats, summary = evaluate(run_dir, episodes, options["checkpoint"], options["seed"],
+                                                     options["trial"], overrides)
+        if options["backend"] == "gymnasium":
+            summary = {**{k: v for k, v in summary.items() if k not in ("physics", "solver")},
+                       **evaluate_in_gymnasium(setup, params, obs_stats, options["episodes"], options["seed"])}
     except (FileNotFoundError, ValueError) as error:
         print(f"rcnjax.eval: error: {error}", file=sys.stderr)
         return 2
-    print(f"{run_dir} ({summary['checkpoint']} policy of trial {summary['trial']}, generation {summary.get('generation')}): return "
-          f"{summary['return_mean']:.1f} +/- {summary['return_std']:.1f} (min {summary['return_min']:.1f}, max "
-          f"{summary['return_max']:.1f}) over {summary['episodes']} episodes on {summary['physics']} physics, solver "
-          f"{summary['solver']['iterations']}/{summary['solver']['ls_iterations']}; lengths {summary['lengths']}")
+    where = ("gymnasium's own env" if options["backend"] == "gymnasium" else
+             f"{summary['physics']} physics, solver {summary['solver']['iterations']}/"
+             f"{summary['solver']['ls_iterations']}")
+    print(f"{run_dir} ({summary['checkpoint']} policy of trial {summary['trial']}, generation "
+          f"{summary.get('generation')}): return {summary['return_mean']:.1f} +/- {summary['return_std']:.1f} (min "
+          f"{summary['return_min']:.1f}, max {summary['return_max']:.1f}), forward distance "
+          f"{summary['distance_mean']:.2f} m, over {len(summary['returns'])} episodes on {where}; lengths "
+          f"{summary['lengths']}")
     status = 0
     if options["video"]:
         import jax
@@ -140,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
         from rcnjax.rollout import make_trace
 
         config = setup.config
-        trace = jax.jit(make_trace(setup.env, setup.policy, config.episode_length, config.es.obs_clip))
+        trace = jax.jit(make_trace(setup.env, setup.policy, config.episode_length, config.es.input_clip))
         records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(options["seed"])))
         qpos = np.asarray(records["qpos"])[np.asarray(records["alive"])]
         try:

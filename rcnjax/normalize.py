@@ -69,6 +69,7 @@ def update(stats: RunningStats, moments: Moments, shift: jax.Array) -> RunningSt
     return jax.tree_util.tree_map(lambda new, old: jnp.where(n > 0, new, old), merged, stats)
 
 
-def normalize(stats: RunningStats, obs: jax.Array, clip: float) -> jax.Array:
-    """(obs - mean) / std, clipped to [-clip, clip]."""
-    return jnp.clip((obs - stats.mean) / stats.std, -clip, clip)
+def normalize(stats: RunningStats, obs: jax.Array, clip: float | None) -> jax.Array:
+    """(obs - mean) / std, clipped to [-clip, clip] (not clipped where clip is None)."""
+    scaled = (obs - stats.mean) / stats.std
+    return scaled if clip is None else jnp.clip(scaled, -clip, clip)

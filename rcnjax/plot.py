@@ -111,7 +111,7 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path,
 
     setup, params, obs_stats, meta = load_policy(run_dir, checkpoint, trial)
     config = setup.config
-    trace = jax.jit(make_trace(setup.env, setup.policy, config.episode_length, config.es.obs_clip))
+    trace = jax.jit(make_trace(setup.env, setup.policy, config.episode_length, config.es.input_clip))
     records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(seed)))
     alive = np.asarray(records["alive"])
     actions, hidden = np.asarray(records["action"])[alive], np.asarray(records["hidden"])[alive]

@@ -34,6 +34,7 @@ class Policy(nn.Module):
     action_low: tuple[float, ...] | None = None  # None: [-1, 1] for every action
     action_high: tuple[float, ...] | None = None
     action_bound: str = "tanh"  # "tanh" squashes into the range, "clip" clips to it (the paper's code)
+    output_tanh: bool = False  # MLP and SCN: tanh on the output layer (the nonlinear branch), as the paper's code
 
     def initial_carry(self, batch_shape: tuple[int, ...] = ()) -> Any:
         """The carry at the start of an episode; an empty tuple for feed-forward policies."""
@@ -48,6 +49,11 @@ class Policy(nn.Module):
         bang-bang, where small ES perturbations change nothing (measured: 5-10x slower on inverted_pendulum).
         """
         return nn.Dense(self.action_size, use_bias=self.use_bias, kernel_init=nn.initializers.zeros, name=name)
+
+    def branch_output(self, x: jax.Array) -> jax.Array:
+        """The output layer of a feed-forward branch, with the original code's tanh where `output_tanh`."""
+        out = self.output()(x)
+        return jnp.tanh(out) if self.output_tanh else out
 
     def bound(self, raw: jax.Array) -> jax.Array:
         low = -1.0 if self.action_low is None else jnp.asarray(self.action_low)
@@ -64,7 +70,7 @@ class MLP(Policy):
     def __call__(self, carry, obs):
         x = jnp.tanh(self.dense(self.hidden_size)(obs))
         x = jnp.tanh(self.dense(self.hidden_size)(x))
-        return carry, self.bound(self.output()(x))
+        return carry, self.bound(self.branch_output(x))
 
 
 class SCN(Policy):
@@ -75,7 +81,7 @@ class SCN(Policy):
         linear = self.output("linear")(obs)
         x = jnp.tanh(self.dense(self.hidden_size)(obs))
         x = jnp.tanh(self.dense(self.hidden_size)(x))
-        return carry, self.bound(linear + self.output()(x))
+        return carry, self.bound(linear + self.branch_output(x))
 
 
 class RNN(Policy):
@@ -151,6 +157,7 @@ def make_policy(
     action_low: tuple[float, ...] | None = None,
     action_high: tuple[float, ...] | None = None,
     action_bound: str = "tanh",
+    output_tanh: bool = False,
 ) -> Policy:
     """Builds a policy module.
 
@@ -161,6 +168,7 @@ def make_policy(
       use_bias: add a bias to every affine map (the paper removes them; Figure 4 adds them back).
       action_low, action_high: per-action bounds; None means [-1, 1].
       action_bound: "tanh" squashes raw outputs into the bounds, "clip" clips them.
+      output_tanh: tanh on the output layer of MLP and of SCN's nonlinear branch (the paper's original code).
 
     Returns:
       An unbound Flax module; `init(key, carry, obs)` makes its parameters.
@@ -177,6 +185,7 @@ def make_policy(
         action_low=None if action_low is None else tuple(action_low),
         action_high=None if action_high is None else tuple(action_high),
         action_bound=action_bound,
+        output_tanh=output_tanh,
     )
 
 

@@ -17,6 +17,7 @@ class RolloutResult:
 
     returns: jax.Array  # (batch,) summed reward
     lengths: jax.Array  # (batch,) int32, steps taken while alive (the terminating step included)
+    distances: jax.Array  # (batch,) forward distance: the root's x position (qpos[0]) at the end minus at the start
     moments: normalize.Moments  # observation sums over alive steps, about the stats' mean
     steps_run: jax.Array  # () int32, steps the batch was stepped for (a multiple of chunk_length, at most T)
 
@@ -28,10 +29,18 @@ class _Carry:
     alive: jax.Array  # (batch,) bool
     returns: jax.Array
     lengths: jax.Array
+    x_start: jax.Array  # (batch,) qpos[0] at reset
+    x_last: jax.Array  # (batch,) qpos[0] after the member's last alive step
     moments: normalize.Moments
 
 
-def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: float, explore: bool = False) -> Callable:
+def x_position(env_state) -> jax.Array:
+    """The root's x position (qpos[0]), whose change over an episode is its forward distance."""
+    return env_state.pipeline_state.q[..., 0]
+
+
+def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: float | None,
+                 explore: bool = False) -> Callable:
     """Builds `rollout(params, obs_stats, keys, epsilon, alive) -> RolloutResult` for a batch of policies.
 
     Args:
@@ -40,15 +49,16 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
       episode_length: the truncation horizon T.
       chunk_length: steps per `lax.scan` chunk; a `lax.while_loop` over chunks stops once every episode of the
         batch has ended, so short episodes cost less. T = chunk_length gives one plain scan.
-      obs_clip: normalised observations are clipped to [-obs_clip, obs_clip].
+      obs_clip: normalised observations are clipped to [-obs_clip, obs_clip]; None: not clipped.
       explore: build the paper's epsilon-random actions in (off, the step draws no random numbers at all).
 
     The returned function takes `params` with a leading batch axis, the observation statistics used to
     normalise inputs (fixed during the episode), one PRNG key per member (its reset and its exploration draw from
     it alone, so a member's episode does not depend on the rest of the batch or on how the batch is split over
     devices), `epsilon` (batch,): the probability of replacing each member's action by a uniformly random one
-    at each step (ignored unless `explore`), and `alive` (batch,): members that start dead are stepped (the
-    batch is vmapped) but accrue nothing.
+    at each step (ignored unless `explore`), and `alive` (batch,): members that start dead accrue nothing.
+    Each step hands the env its members' liveness as the incoming `done` (brax's tasks ignore it; Gymnasium's
+    tasks on C skip the physics of members that are done, so dead members cost nothing there).
     """
     low, high = (-1.0, 1.0) if policy.action_low is None else (jnp.asarray(policy.action_low),
                                                                 jnp.asarray(policy.action_high))
@@ -71,7 +81,7 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
         policy_carry, action = apply(params, carry.policy_carry, normalize.normalize(obs_stats, obs, obs_clip))
         if explore:
             action = random_actions(keys, epsilon, action, t)
-        env_state = jax.vmap(env.step)(carry.env_state, action)
+        env_state = jax.vmap(env.step)(carry.env_state.replace(done=(~alive).astype(jnp.float32)), action)
         reward = jnp.where(alive & jnp.isfinite(env_state.reward), env_state.reward, 0.0)
         # A non-finite observation ends the episode, as in Gym-v2's health checks.
         ended = (env_state.done > 0) | ~jnp.all(jnp.isfinite(env_state.obs), axis=-1)
@@ -81,18 +91,23 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
             alive=alive & ~ended,
             returns=carry.returns + reward,
             lengths=carry.lengths + alive.astype(jnp.int32),
+            x_start=carry.x_start,
+            x_last=jnp.where(alive, x_position(env_state), carry.x_last),
             moments=moments,
         )
 
     def rollout(params, obs_stats, keys, epsilon, alive) -> RolloutResult:
         batch = alive.shape[0]
         reset_keys, explore_keys = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
+        env_state = jax.vmap(env.reset)(reset_keys)
         carry = _Carry(
-            env_state=jax.vmap(env.reset)(reset_keys),
+            env_state=env_state,
             policy_carry=policy.initial_carry((batch,)),
             alive=alive,
             returns=jnp.zeros((batch,)),
             lengths=jnp.zeros((batch,), jnp.int32),
+            x_start=x_position(env_state),
+            x_last=x_position(env_state),
             moments=normalize.zero_moments(env.observation_size),
         )
 
@@ -110,7 +125,8 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
             return (t0 < episode_length) & jnp.any(carry.alive)
 
         steps_run, carry = jax.lax.while_loop(running, chunk, (jnp.zeros((), jnp.int32), carry))
-        return RolloutResult(carry.returns, carry.lengths, carry.moments, jnp.minimum(steps_run, episode_length))
+        return RolloutResult(carry.returns, carry.lengths, carry.x_last - carry.x_start, carry.moments,
+                             jnp.minimum(steps_run, episode_length))
 
     return rollout
 

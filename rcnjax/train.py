@@ -72,6 +72,10 @@ def _duration(seconds: float) -> str:
 
 def _progress_line(row: dict, total: int) -> str:
     eval_text = f"{row['eval_return']:9.1f}" if row["eval_return"] is not None else " " * 9
+    if row.get("eval_distance") is not None:
+        eval_text += f" ({row['eval_distance']:6.2f} m)"
+    else:
+        eval_text += " " * 11
     rate = row["timesteps"] / max(row["wall_seconds"], 1e-9)
     eta = (total - row["timesteps"]) / max(rate, 1e-9)
     return (
@@ -95,7 +99,9 @@ def _keep_rows(path: pathlib.Path, generations, columns) -> list[dict]:
         rows = list(csv.DictReader(f))
     complete = [r for r in rows if None not in r and None not in r.values() and r.get("generation", "").isdigit()
                 and r.get("trial", "").isdigit() and int(r["trial"]) < len(generations)]
-    return [{k: r[k] for k in columns} for r in complete if int(r["generation"]) <= generations[int(r["trial"])]]
+    # Columns added since the run started (eval_distance) are left empty.
+    return [{k: r.get(k, "") for k in columns} for r in complete
+            if int(r["generation"]) <= generations[int(r["trial"])]]
 
 
 def _overview(rows: list[dict]) -> dict:
@@ -107,7 +113,8 @@ def _overview(rows: list[dict]) -> dict:
     median = lambda name: statistics.median(r[name] for r in rows)
     return {**rows[0], "generation": max(r["generation"] for r in rows), "timesteps": int(median("timesteps")),
             "fitness_mean": median("fitness_mean"), "fitness_max": max(r["fitness_max"] for r in rows),
-            "eval_return": None if rows[0]["eval_return"] is None else median("eval_return")}
+            "eval_return": None if rows[0]["eval_return"] is None else median("eval_return"),
+            "eval_distance": None if rows[0].get("eval_distance") is None else median("eval_distance")}
 
 
 def _resume_config(run_dir: pathlib.Path, overrides: dict[str, str]) -> config_lib.Config:

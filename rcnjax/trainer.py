@@ -69,13 +69,14 @@ def make_setup(config: Config) -> Setup:
         action_low=low,
         action_high=high,
         action_bound=config.action_bound,
+        output_tanh=config.output_tanh,
     )
     cfg = config.es
     # OpenAI's ES code adds the L2 term to a gradient estimate without the 1/sigma factor; dividing by sigma
     # here keeps the meaning of its coefficients (0.005 with sigma 0.02) for our properly scaled estimate.
     optimizer = es.make_optimizer(cfg.optimizer, cfg.learning_rate, cfg.lr_decay, cfg.weight_decay / cfg.sigma)
     explore = cfg.explore_timesteps > 0
-    rollout = make_rollout(env, policy, config.episode_length, config.chunk_length, cfg.obs_clip, explore=explore)
+    rollout = make_rollout(env, policy, config.episode_length, config.chunk_length, cfg.input_clip, explore=explore)
     population, evals = config.population, config.eval_episodes
     mesh = mesh_lib.population_mesh(population, cfg.antithetic, config.physics, config.devices)
     shards = mesh.size
@@ -125,7 +126,9 @@ def make_setup(config: Config) -> Setup:
         )
         # Only fitness values and the sums below cross devices.
         total = lambda x: jax.lax.psum(x, mesh_lib.AXIS)
-        fitness = jax.lax.all_gather(result.returns[:local_pop], mesh_lib.AXIS, tiled=True)
+        # ARS's alive shift: the survival bonus lowered in training only, so standing still stops paying.
+        shifted = result.returns[:local_pop] - cfg.alive_shift * result.lengths[:local_pop]
+        fitness = jax.lax.all_gather(shifted, mesh_lib.AXIS, tiled=True)
         weights = jax.lax.dynamic_slice(es.shape_fitness(fitness, cfg.fitness_shaping), (shard * local_pop,),
                                         (local_pop,))
         gradient = total(es.estimate_gradient(noise, weights, cfg.sigma, population))
@@ -155,6 +158,7 @@ def make_setup(config: Config) -> Setup:
             "episode_length_mean": total(jnp.sum(result.lengths[:local_pop])) / population,
             "eval_return": total(jnp.sum(jnp.where(eval_alive, result.returns[local_pop:], 0.0))) / evals,
             "eval_length": total(jnp.sum(jnp.where(eval_alive, result.lengths[local_pop:], 0))) / evals,
+            "eval_distance": total(jnp.sum(jnp.where(eval_alive, result.distances[local_pop:], 0.0))) / evals,
             "evaluated": evaluate,
             "generation_timesteps": new_steps,
             "steps_run": jax.lax.pmax(result.steps_run, mesh_lib.AXIS),
@@ -221,6 +225,7 @@ def metrics_rows(metrics: dict[str, Any], seconds: float, wall: float) -> list[d
             "generation_timesteps": int(value("generation_timesteps")),
             "steps_run": int(value("steps_run")),
             "epsilon": float(value("epsilon")),
+            "eval_distance": float(value("eval_distance")) if evaluated else None,
         })
     return rows
 
@@ -228,7 +233,7 @@ def metrics_rows(metrics: dict[str, Any], seconds: float, wall: float) -> list[d
 METRIC_COLUMNS = (
     "generation", "trial", "timesteps", "fitness_mean", "fitness_max", "eval_return", "steps_per_second",
     "wall_seconds", "fitness_min", "episode_length_mean", "eval_length", "generation_timesteps", "steps_run",
-    "epsilon",
+    "epsilon", "eval_distance",
 )
 """Columns of metrics.csv."""
 WALL_CLOCK_COLUMNS = ("steps_per_second", "wall_seconds", "steps_run")
