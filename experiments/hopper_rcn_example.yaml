@@ -1,3 +1,4 @@
 env: hopper
 arch: rcn
 timesteps: 1000000
+physics: mjx

@@ -120,8 +120,8 @@ class Config:
     """Seed of every random number in the run (trial i of trials=N uses seed + i)."""
     trials: int = 1
     """Independent runs trained side by side in one program, seeds seed, seed + 1, ..."""
-    physics: str = "mjx"
-    """Physics backend: mjx (JAX; GPUs, TPUs and CPUs) or c (MuJoCo's C engine, CPU only, through a callback)."""
+    physics: str = "auto"
+    """Physics backend: mjx (JAX; GPUs, TPUs and CPUs), c (MuJoCo's C engine, CPU only), auto (c on a CPU, else mjx)."""
     devices: Optional[int] = None
     """Devices the population is sharded over; none: all devices of all processes (one per process for c)."""
     run_dir: Optional[str] = None
@@ -136,6 +136,13 @@ class Config:
     """MJX solver settings."""
     dist: DistConfig = field(default_factory=DistConfig)
     """Multi-process settings."""
+
+    @property
+    def resolved_physics(self) -> str:
+        """The physics backend a run of this config uses on this machine (auto resolved)."""
+        from rcnjax.envs import resolve_physics
+
+        return resolve_physics(self.env, self.physics)
 
     @property
     def resolved_hidden_size(self) -> int:

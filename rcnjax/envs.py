@@ -49,12 +49,14 @@ _BRAX_NAMES = {
 BRAX_NAMES = tuple(_BRAX_NAMES)
 ENV_NAMES = GYM_NAMES + BRAX_NAMES
 """Every task: Gymnasium's v4 tasks, then brax's (and our swimmer)."""
-PHYSICS = ("mjx", "c")
-"""Physics backends: MJX (JAX, any accelerator) or MuJoCo's C engine through a callback (CPU)."""
+PHYSICS = ("auto", "mjx", "c")
+"""Physics backends: MJX (JAX, any accelerator), MuJoCo's C engine through a callback (CPU), or auto: C where JAX
+runs on a CPU (faster there, and accurate: it keeps the model's own solver settings) and MJX on accelerators."""
 
-# Default MJX solver settings (iterations, ls_iterations) for the contact-rich tasks. A vmapped Newton loop runs
-# until the slowest member of the batch converges, so fewer iterations is 2.5-10x faster on CPU (measured on
-# hopper); brax itself uses (1, 4) for ant and humanoid. None keeps the model's own values.
+# Default MJX solver settings (iterations, ls_iterations) for brax's contact-rich tasks. A vmapped Newton loop runs
+# until the slowest member of the batch converges, so fewer iterations is 2.5-10x faster (measured on hopper on
+# CPU); brax itself uses (1, 4) for ant and humanoid. They apply to MJX only: C keeps the model's own values, and
+# so does every Gymnasium task. (1, 4) changes what ES learns on halfcheetah (experiments/solver/compare.md).
 _SOLVER_DEFAULTS = {
     "hopper": (1, 4),
     "halfcheetah": (1, 4),
@@ -69,6 +71,13 @@ _RESCALED = ("humanoid", "inverted_pendulum")
 
 NOT_ON_C = ("humanoid",)
 """Tasks whose observations need pipeline fields (cinert, cvel, cfrc_ext) that `rcnjax.cphysics` leaves out."""
+
+
+def resolve_physics(name: str, physics: str) -> str:
+    """The backend `physics` means for task `name` here: auto is C on a CPU (where C supports the task), else MJX."""
+    if physics != "auto":
+        return physics
+    return "c" if jax.default_backend() == "cpu" and name not in NOT_ON_C else "mjx"
 
 
 def check_physics(name: str, physics: str) -> None:
@@ -164,8 +173,8 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
       name: one of `ENV_NAMES`: a Gymnasium v4 task (exact) or a brax task (fast, approximate).
       iterations: MJX constraint-solver iterations; None takes this registry's default for the task.
       ls_iterations: MJX line-search iterations; None takes this registry's default for the task.
-      physics: "mjx", or "c" for MuJoCo's C engine called from inside jit (`rcnjax.cphysics`), with the same
-        model, solver settings, observations, rewards, termination and resets.
+      physics: "mjx", "c" for MuJoCo's C engine called from inside jit (`rcnjax.cphysics`, `rcnjax.gym_tasks`)
+        with the same model, observations, rewards, termination and resets, or "auto" (`resolve_physics`).
       terminate: False turns off the health-check termination of the tasks that have one (hopper, walker2d,
         ant, humanoid), so that every episode runs its full length (benchmarks).
       **options: passed to the task's constructor (for example `reset_noise_scale`).
@@ -177,6 +186,7 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     if name not in ENV_NAMES:
         raise ValueError(unknown_env_message(name))
     check_physics(name, physics)
+    physics = resolve_physics(name, physics)
     if name in GYM_NAMES:
         return GymEnv(name, physics=physics, terminate=terminate, iterations=iterations, ls_iterations=ls_iterations,
                       **options)
@@ -187,7 +197,7 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
             env = Swimmer(**options)
         else:
             env = brax_envs.get_environment(_BRAX_NAMES[name], backend="mjx", **options)
-    default_iterations, default_ls = _SOLVER_DEFAULTS.get(name, (None, None))
+    default_iterations, default_ls = _SOLVER_DEFAULTS.get(name, (None, None)) if physics == "mjx" else (None, None)
     iterations = default_iterations if iterations is None else iterations
     ls_iterations = default_ls if ls_iterations is None else ls_iterations
     solver = {}

@@ -22,7 +22,7 @@ from rcnjax.cli_args import ArgError, parse, write_atomic
 DEFAULTS = {"run": "", "episodes": 10, "checkpoint": "best", "trial": 0, "video": False, "seed": 0, "width": 480,
             "height": 360, "physics": "", "solver.iterations": 0, "solver.ls_iterations": 0, "backend": "rcnjax",
             "out": ""}
-CHOICES = {"checkpoint": ("best", "last"), "physics": ("mjx", "c"), "backend": ("rcnjax", "gymnasium")}
+CHOICES = {"checkpoint": ("best", "last"), "physics": ("auto", "mjx", "c"), "backend": ("rcnjax", "gymnasium")}
 OVERRIDES = ("physics", "solver.iterations", "solver.ls_iterations")
 """Options that replace the run's own physics settings when given."""
 
@@ -100,7 +100,7 @@ def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, t
     result = rollout(batch, obs_stats, keys, jnp.zeros(episodes), jnp.ones(episodes, bool))
     returns, lengths = np.asarray(result.returns), np.asarray(result.lengths)
     summary = {
-        "run": str(run_dir), **meta, "episodes": episodes, "seed": seed, "physics": config.physics,
+        "run": str(run_dir), **meta, "episodes": episodes, "seed": seed, "physics": config.resolved_physics,
         "solver": {"iterations": int(setup.env.unwrapped.sys.opt.iterations),
                    "ls_iterations": int(setup.env.unwrapped.sys.opt.ls_iterations)},
         "return_mean": float(returns.mean()), "return_std": float(returns.std()),

@@ -240,7 +240,7 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
     def on_start(setup, compile_seconds):
         devices = setup.mesh.devices.ravel()
         say(
-            f"env {config.env} ({config.physics} physics): {setup.env.observation_size} observations, "
+            f"env {config.env} ({config.resolved_physics} physics): {setup.env.observation_size} observations, "
             f"{setup.env.action_size} actions | policy {config.arch}-{config.resolved_hidden_size}"
             f"{' with biases' if config.use_bias else ''}: {setup.param_count} parameters | es {config.es.name}, "
             f"population {config.population}{f', {trials} trials' if trials > 1 else ''} | sharded over "

@@ -78,7 +78,7 @@ def make_setup(config: Config) -> Setup:
     explore = cfg.explore_timesteps > 0
     rollout = make_rollout(env, policy, config.episode_length, config.chunk_length, cfg.input_clip, explore=explore)
     population, evals = config.population, config.eval_episodes
-    mesh = mesh_lib.population_mesh(population, cfg.antithetic, config.physics, config.devices)
+    mesh = mesh_lib.population_mesh(population, cfg.antithetic, config.resolved_physics, config.devices)
     shards = mesh.size
     # Each device rolls out its share of the perturbed members and of the evaluation episodes.
     local_pop, local_evals = population // shards, -(-evals // shards)

@@ -45,7 +45,7 @@ def test_config_file_then_overrides(tmp_path):
 
 
 BAD = {
-    "env=nope": "env='nope' is not valid; valid choices: hopper",
+    "env=nope": "env='nope' is not valid: valid choices: Gymnasium's v4 tasks, exact (Hopper-v4",
     "arch=nope": "arch='nope' is not valid; valid choices: mlp, scn, rnn, rcn, gru, lstm",
     "es.sigma=abc": "es.sigma='abc' is not valid: expected a number",
     "population=7": "population=7 is not valid: antithetic pairs need an even population",
@@ -120,7 +120,7 @@ def test_rcnjax_train_stays_callable_after_the_cli_module_is_imported():
 
 
 def test_a_population_that_cannot_split_over_the_devices_is_refused(tmp_path, capsys):
-    args = ["env=inverted_pendulum", "population=6", "devices=2", f"run_dir={tmp_path / 'run'}"]
+    args = ["env=inverted_pendulum", "physics=mjx", "population=6", "devices=2", f"run_dir={tmp_path / 'run'}"]
     assert main(args) == 2
     err = capsys.readouterr().err
     assert "population=6 does not split into 2 equal shares of whole antithetic pairs" in err

@@ -9,7 +9,7 @@ import sys
 
 from rcnjax.trainer import WALL_CLOCK_COLUMNS
 
-RUN = ["env=inverted_pendulum", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20",
+RUN = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20",
        "timesteps=3000", "checkpoint_every=2"]
 LIMIT = 600  # seconds
 

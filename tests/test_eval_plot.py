@@ -11,7 +11,7 @@ from rcnjax import plot
 from rcnjax.rhythm import dominant_period
 from rcnjax.train import main as train_main
 
-SMALL = ["env=inverted_pendulum", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]
+SMALL = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +75,7 @@ def test_eval_on_other_physics_writes_out_and_keeps_the_run_eval(run_dir, tmp_pa
     (["run=/nope"], "run='/nope' is not a run folder"),
     (["checkpoint=first", "run=x"], "checkpoint='first' is not valid; valid choices: best, last"),
     (["bogus=1"], "unknown key 'bogus'"),
-    (["physics=gpu", "run=x"], "physics='gpu' is not valid; valid choices: mjx, c"),
+    (["physics=gpu", "run=x"], "physics='gpu' is not valid; valid choices: auto, mjx, c"),
 ])
 def test_eval_bad_input(words, message, capsys):
     assert eval_cli.main(words) == 2
