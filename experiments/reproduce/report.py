@@ -1,0 +1,237 @@
+"""`python experiments/reproduce/report.py`: figures laid out like the paper's and report.md, from finished cells.
+
+Two quantities per trial, both against timesteps:
+- eval: the unperturbed policy's evaluation return (metrics.csv's eval_return);
+- train: what the original code plotted, a moving average of training-episode returns over a window of episodes
+  (`WINDOWS`). metrics.csv keeps each generation's mean perturbed return (fitness_mean; es=paper has no alive
+  shift, so these are raw returns) and its evaluation return, so each generation contributes its population
+  episodes at fitness_mean and its evaluation episodes at eval_return; a window boundary inside a generation
+  takes that generation's share at its mean (exact when the window is a whole number of generations).
+The final reward of a cell is the paper's statistic: the mean of the median trials (5 of 10) of each trial's last
+value, with a bootstrap 95% interval over trials.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import pathlib
+import sys
+
+import numpy as np
+
+HERE = pathlib.Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from manifest import CONFIGS, TASKS  # noqa: E402
+
+from rcnjax.trials import median_trials_mean  # noqa: E402  (the paper's "average of 5 median trials from 10")
+
+WINDOWS = {"HalfCheetah-v4": 200, "Humanoid-v4": 2000, "Swimmer-v4": 100, "Walker2d-v4": 1500, "Hopper-v4": 1500}
+"""Moving-average windows in episodes, as the original plots used (Hopper, not plotted there: Walker2d's)."""
+
+PAPER = {  # the original code's plots read at 10M timesteps (../shared/paper/targets.md); None: not plotted
+    "HalfCheetah-v4": {"mlp": 1270, "scn": 1050, "rnn": 2110, "rcn": 2230, "gru": 700, "lstm": 290, "rcn-bias": 1590},
+    "Humanoid-v4": {"mlp": 450, "scn": 485, "rnn": 475, "rcn": 510, "gru": 230, "lstm": 107, "rcn-bias": 510},
+    "Swimmer-v4": {"mlp": 350, "scn": 360, "rnn": 350, "rcn": 355, "gru": 255, "lstm": 200, "rcn-bias": 353},
+    "Walker2d-v4": {"mlp": 990, "scn": 930, "rnn": 1100, "rcn": 1095, "gru": 45, "lstm": 160, "rcn-bias": 900},
+    "Hopper-v4": {},
+}
+FIGURES = {3: ("mlp", "scn", "rnn", "rcn"), 4: ("rcn", "rcn-bias"), 5: ("rnn", "gru", "lstm")}
+CLAIMS = (
+    "RNN-32 matches or beats both baselines (MLP-64, SCN-16) on every task",
+    "RCN-32 consistently beats RNN-32",
+    "SCN-16 improves on MLP-64",
+    "Biases lower performance on every task, to below the baselines",
+    "GRU-32 and LSTM-32 stay below RNN-32",
+)
+
+
+def bootstrap_interval(values, samples: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """95% percentile interval of `median_trials_mean` over trials resampled with replacement."""
+    values = np.asarray(values, dtype=float)
+    rng = np.random.default_rng(seed)
+    stats = [median_trials_mean(rng.choice(values, len(values))) for _ in range(samples)]
+    return float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))
+
+
+def moving_average(generations: list[tuple[int, float, int, float]], window: int) -> list[float]:
+    """After each generation, the mean return of the last `window` training episodes.
+
+    Args:
+      generations: per generation (episodes at its first mean, that mean, episodes at its second mean, that mean):
+        its population episodes at fitness_mean and its evaluation episodes at eval_return.
+      window: episodes averaged.
+    """
+    episodes, out = [], []  # (count, mean) blocks, newest last
+    for count_a, mean_a, count_b, mean_b in generations:
+        episodes.extend(block for block in ((count_a, mean_a), (count_b, mean_b)) if block[0] > 0)
+        total, weight = 0.0, 0
+        for count, mean in reversed(episodes):
+            take = min(count, window - weight)
+            if take <= 0:
+                break
+            total, weight = total + take * mean, weight + take
+        out.append(total / weight)
+    return out
+
+
+def read_cell(folder: pathlib.Path) -> dict:
+    """A finished cell: its config and, per trial, (timesteps, eval_return) and (timesteps, moving average)."""
+    config = json.loads((folder / "config.json").read_text())
+    rows = list(csv.DictReader(open(folder / "metrics.csv", newline="")))
+    population, evals = int(config["population"]), int(config["eval_episodes"])
+    window = WINDOWS[config["env"]]
+    per_trial: dict[int, list[dict]] = {}
+    for row in rows:
+        per_trial.setdefault(int(row["trial"]), []).append(row)
+    evals_by_trial, train_by_trial = {}, {}
+    for trial, trial_rows in sorted(per_trial.items()):
+        trial_rows.sort(key=lambda r: int(r["generation"]))
+        evaluated = [r for r in trial_rows if r["eval_return"] not in ("", None)]
+        evals_by_trial[trial] = [(int(r["timesteps"]), float(r["eval_return"])) for r in evaluated]
+        blocks = [(population, float(r["fitness_mean"]), evals if r["eval_return"] not in ("", None) else 0,
+                   float(r["eval_return"] or 0.0)) for r in trial_rows]
+        averaged = moving_average(blocks, window)
+        train_by_trial[trial] = [(int(r["timesteps"]), m) for r, m in zip(trial_rows, averaged)]
+    return {"config": config, "eval": evals_by_trial, "train": train_by_trial,
+            "protocol": folder.parent.name, "name": folder.name}
+
+
+def final(cell: dict, quantity: str) -> dict:
+    """The cell's final reward for one quantity: the statistic, its interval and the trials' last values."""
+    last = [series[-1][1] for series in cell[quantity].values() if series]
+    low, high = bootstrap_interval(last)
+    return {"value": median_trials_mean(last), "low": low, "high": high, "trials": len(last),
+            "timesteps": int(np.mean([series[-1][0] for series in cell[quantity].values() if series]))}
+
+
+def load_cells(root: pathlib.Path) -> dict[tuple[str, str], dict]:
+    """(task, config) -> cell, preferring the full protocol where both were run."""
+    cells = {}
+    for protocol in ("quick", "full"):  # full overwrites quick
+        for folder in sorted((root / protocol).glob("*")) if (root / protocol).is_dir() else []:
+            if (folder / "summary.csv").is_file():
+                task, config = next((t, folder.name[len(t) + 1:]) for t in TASKS if folder.name.startswith(t + "-"))
+                cells[(task, config)] = read_cell(folder)
+    return cells
+
+
+def judge(finals: dict[tuple[str, str], dict]) -> list[dict]:
+    """Each claim marked held, not held or not yet run, with the numbers that decide it, from the train
+    quantity's final rewards {(task, config): {"value": ...}} (compared only within a task)."""
+    def v(task, config):
+        return finals[(task, config)]["value"] if (task, config) in finals else None
+
+    checks = [
+        (("rnn", "mlp", "scn"), lambda r: r["rnn"] >= max(r["mlp"], r["scn"])),
+        (("rcn", "rnn"), lambda r: r["rcn"] > r["rnn"]),
+        (("scn", "mlp"), lambda r: r["scn"] > r["mlp"]),
+        (("rcn-bias", "rcn", "mlp", "scn"), lambda r: r["rcn-bias"] < r["rcn"] and r["rcn-bias"] < min(r["mlp"], r["scn"])),
+        (("gru", "lstm", "rnn"), lambda r: max(r["gru"], r["lstm"]) < r["rnn"]),
+    ]
+    verdicts = []
+    for claim, (needed, test) in zip(CLAIMS, checks):
+        per_task, missing = [], []
+        for task in TASKS:
+            values = {c: v(task, c) for c in needed}
+            if any(x is None for x in values.values()):
+                missing.append(task)
+                continue
+            numbers = ", ".join(f"{c} {x:.0f}" for c, x in values.items())
+            per_task.append((task, bool(test(values)), numbers))
+        if not per_task:
+            status = "not yet run"
+        elif all(held for _, held, _ in per_task):
+            status = "held" + (f" where run (not yet run: {', '.join(missing)})" if missing else "")
+        else:
+            status = "not held"
+        verdicts.append({"claim": claim, "status": status, "tasks": per_task, "missing": missing})
+    return verdicts
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def draw(cells: dict, figure: int, quantity: str, out: pathlib.Path) -> None:
+    """One figure like the paper's: a panel per task, a curve per configuration (mean of the median trials,
+    interquartile band)."""
+    plt = _pyplot()
+    configs = FIGURES[figure]
+    fig, axes = plt.subplots(1, len(TASKS), figsize=(4 * len(TASKS), 3.2))
+    for ax, task in zip(axes, TASKS):
+        for config in configs:
+            cell = cells.get((task, config))
+            if cell is None:
+                continue
+            series = [s for s in cell[quantity].values() if s]
+            length = min(len(s) for s in series)
+            steps = np.mean([[t for t, _ in s[:length]] for s in series], axis=0)
+            values = np.array([[x for _, x in s[:length]] for s in series])
+            centre = [median_trials_mean(col) for col in values.T]
+            q25, q75 = np.percentile(values, [25, 75], axis=0)
+            (line,) = ax.plot(steps, centre, label=f"{config} ({cell['protocol']})")
+            ax.fill_between(steps, q25, q75, color=line.get_color(), alpha=0.2)
+        ax.set_title(task)
+        ax.set_xlabel("timesteps")
+        if cells and any((task, c) in cells for c in configs):
+            ax.legend(fontsize=7)
+    axes[0].set_ylabel("evaluation return" if quantity == "eval" else "moving average of training returns")
+    fig.suptitle(f"Figure {figure}: " + ", ".join(configs) + f" ({quantity})")
+    fig.tight_layout()
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+
+
+def report(cells: dict) -> str:
+    """report.md's text."""
+    lines = ["# The paper reproduced: Figures 3 to 5 on Gymnasium's v4 tasks", "",
+             "Made by `make reproduce-report` from the cells in `cells/` (each with its config.json, metrics.csv "
+             "and summary.csv; `make reproduce` runs them). ES: `es=paper`; physics: as each cell's config.json "
+             "says. Final reward: the mean of the median trials (5 of 10; 3 of 5 at protocol=quick) of each "
+             "trial's last value, with a bootstrap 95% interval over trials. **train** is the quantity the "
+             "original code plotted (moving average of training-episode returns); **eval** is the unperturbed "
+             "policy's return. A quick cell (1M timesteps) is not comparable with the paper's 10M readings.", "",
+             "| task | config | protocol | physics | timesteps | train [95%] | eval [95%] | paper (10M) |",
+             "|---|---|---|---|---|---|---|---|"]
+    finals = {}
+    for task in TASKS:
+        for config in CONFIGS:
+            cell = cells.get((task, config))
+            paper = PAPER[task].get(config)
+            paper_text = "-" if paper is None else f"{paper}"
+            if cell is None:
+                lines.append(f"| {task} | {config} | not yet run | | | | | {paper_text} |")
+                continue
+            train, evaluation = final(cell, "train"), final(cell, "eval")
+            finals[(task, config)] = train
+            lines.append(f"| {task} | {config} | {cell['protocol']} ({train['trials']} trials) | "
+                         f"{cell['config']['physics']} | {train['timesteps']:,} | {train['value']:.0f} "
+                         f"[{train['low']:.0f}, {train['high']:.0f}] | {evaluation['value']:.0f} "
+                         f"[{evaluation['low']:.0f}, {evaluation['high']:.0f}] | {paper_text} |")
+    lines += ["", "## The paper's claims (on the train quantity, within each task)", ""]
+    for verdict in judge(finals):
+        lines.append(f"- **{verdict['claim']}**: {verdict['status']}.")
+        for task, held, numbers in verdict["tasks"]:
+            lines.append(f"  - {task}: {'holds' if held else 'does not hold'} ({numbers})")
+    lines += ["", "Figures: " + ", ".join(f"`figure{n}_{q}.png`" for n in FIGURES for q in ("train", "eval")), ""]
+    return "\n".join(lines)
+
+
+def main() -> int:
+    cells = load_cells(HERE / "cells")
+    for figure in FIGURES:
+        for quantity in ("train", "eval"):
+            draw(cells, figure, quantity, HERE / f"figure{figure}_{quantity}.png")
+    (HERE / "report.md").write_text(report(cells))
+    print(f"report: {len(cells)} finished cell(s); wrote {HERE / 'report.md'} and figures")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

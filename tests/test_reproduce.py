@@ -1,0 +1,114 @@
+"""The reproduction's manifest, runner and report (experiments/reproduce/)."""
+
+import csv
+import json
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "experiments" / "reproduce"))
+import manifest  # noqa: E402
+import report  # noqa: E402
+
+from rcnjax.trainer import WALL_CLOCK_COLUMNS  # noqa: E402
+
+
+def test_cells_are_named_and_ordered_by_value():
+    cell = manifest.Cell("HalfCheetah-v4", "rcn-bias", "full")
+    assert cell.name == "HalfCheetah-v4-rcn-bias"
+    assert cell.overrides() == {"env": "HalfCheetah-v4", "es": "paper", "physics": "c", "trials": "10",
+                                "timesteps": "10000000", "arch": "rcn", "use_bias": "true"}
+    assert manifest.Cell("Humanoid-v4", "mlp", "quick").trials == 3
+    assert manifest.Cell("Walker2d-v4", "mlp", "quick").trials == 5
+    cells = manifest.cells()
+    assert len(cells) == 35 and len({c.name for c in cells}) == 35
+    assert [c.name for c in cells[:7]] == [f"HalfCheetah-v4-{c}" for c in manifest.CONFIGS]
+    assert [c.name for c in cells[7:11]] == [f"Swimmer-v4-{c}" for c in ("mlp", "scn", "rnn", "rcn")]
+    assert {c.protocol for c in cells[:11]} == {"full"} and {c.protocol for c in cells[11:]} == {"quick"}
+
+
+TINY = ["population=4", "episode_length=20", "trials=2", "timesteps=6000", "checkpoint_every=5"]
+
+
+def _run(repo, runs, *extra):
+    return subprocess.Popen([sys.executable, str(ROOT / "experiments/reproduce/run.py"), "cells=Swimmer-v4-mlp",
+                             "protocol=quick", f"runs={runs}", f"repo={repo}", *TINY, *extra],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return [{k: v for k, v in r.items() if k not in WALL_CLOCK_COLUMNS} for r in csv.DictReader(f)]
+
+
+def test_an_interrupted_cell_resumes_and_a_finished_one_is_skipped(tmp_path):
+    done = tmp_path / "experiments/reproduce/cells/quick/Swimmer-v4-mlp"
+    # Uninterrupted, as the reference.
+    assert _run(tmp_path / "a", tmp_path / "runs-a").wait(300) == 0
+    reference = _rows(tmp_path / "a/experiments/reproduce/cells/quick/Swimmer-v4-mlp/metrics.csv")
+    # Interrupted once its first checkpoint is written (Ctrl-C saves and exits), then run again.
+    process = _run(tmp_path, tmp_path / "runs")
+    checkpoints = tmp_path / "runs/quick/Swimmer-v4-mlp/checkpoints"
+    deadline = time.time() + 240
+    while not (checkpoints.is_dir() and any(checkpoints.iterdir())) and time.time() < deadline:
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    assert process.wait(120) != 0 and not (done / "summary.csv").exists()
+    assert _run(tmp_path, tmp_path / "runs").wait(300) == 0
+    assert (done / "summary.csv").is_file() and json.loads((done / "config.json").read_text())["physics"] == "c"
+    assert _rows(done / "metrics.csv") == reference
+    # A finished cell is skipped.
+    stamp = (done / "metrics.csv").stat().st_mtime
+    assert _run(tmp_path, tmp_path / "runs").wait(60) == 0
+    assert (done / "metrics.csv").stat().st_mtime == stamp
+
+
+def test_median_trials_mean_and_its_interval():
+    assert report.median_trials_mean(range(1, 11)) == 5.0  # (3 + 4 + 5 + 6 + 7) / 5
+    assert report.median_trials_mean([0, 100, 1, 2, 3]) == 2.0  # 1, 2, 3
+    assert report.bootstrap_interval([7.0] * 10) == (7.0, 7.0)
+    low, high = report.bootstrap_interval(list(range(1, 11)))
+    assert 1 <= low <= 5.0 <= high <= 10 and low < high
+
+
+def test_moving_average_over_episodes():
+    # Two generations, each 2 population episodes at their mean and 1 evaluation episode.
+    blocks = [(2, 1.0, 1, 4.0), (2, 2.0, 1, 5.0)]
+    assert report.moving_average(blocks, 3) == [2.0, 3.0]  # (1 + 1 + 4) / 3, then (2 + 2 + 5) / 3
+    assert report.moving_average(blocks, 4) == [2.0, 3.25]  # the second adds gen 1's evaluation: 13 / 4
+    assert report.moving_average([(2, 1.0, 0, 0.0)], 10) == [1.0]  # generations without an evaluation
+
+
+def _fixture_cell(root, task, config, finals):
+    folder = root / "full" / f"{task}-{config}"
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps({"env": task, "population": 2, "eval_episodes": 1,
+                                                    "physics": "c"}))
+    with open(folder / "metrics.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=["generation", "trial", "timesteps", "fitness_mean", "eval_return"])
+        writer.writeheader()
+        for trial, value in enumerate(finals):
+            writer.writerow({"generation": 1, "trial": trial, "timesteps": 1000, "fitness_mean": value,
+                             "eval_return": value})
+    (folder / "summary.csv").write_text("generation\n1\n")
+
+
+def test_report_marks_claims_from_given_numbers(tmp_path):
+    values = {"mlp": 100, "scn": 120, "rnn": 150, "rcn": 140, "rcn-bias": 90, "gru": 160, "lstm": 50}
+    for config, value in values.items():
+        _fixture_cell(tmp_path, "HalfCheetah-v4", config, [value] * 4)
+    cells = report.load_cells(tmp_path)
+    text = report.report(cells)
+    status = {v["claim"]: v["status"] for v in report.judge({k: report.final(c, "train") for k, c in cells.items()})}
+    assert status[report.CLAIMS[0]].startswith("held where run")  # rnn 150 >= mlp 100, scn 120
+    assert status[report.CLAIMS[1]] == "not held"  # rcn 140 < rnn 150
+    assert status[report.CLAIMS[2]].startswith("held")  # scn 120 > mlp 100
+    assert status[report.CLAIMS[3]].startswith("held")  # bias 90 below rcn and both baselines
+    assert status[report.CLAIMS[4]] == "not held"  # gru 160 > rnn 150
+    assert "| Swimmer-v4 | mlp | not yet run |" in text and "| HalfCheetah-v4 | rcn | full (4 trials) | c |" in text
+    assert report.judge({})[0]["status"] == "not yet run"
