@@ -344,6 +344,10 @@ def to_dict(config: Config) -> dict[str, Any]:
     return dataclasses.asdict(config)
 
 
+_INT32_MAX = 2**31 - 1
+"""Counts live in int32 arrays inside the generation."""
+
+
 def validate(config: Config) -> None:
     """Raises ConfigError naming the first invalid value and what would be valid."""
     flat = flatten(to_dict(config))
@@ -354,6 +358,9 @@ def validate(config: Config) -> None:
             raise ConfigError(f"{key}={flat[key]!r} is not valid; valid choices: {', '.join(choices)}")
     positive = ["population", "trials", "timesteps", "checkpoint_every", "keep_checkpoints", "episode_length", "chunk_length", "eval_every", "eval_episodes",
                 "es.sigma", "es.learning_rate", "es.obs_clip", "es.lr_decay"]
+    for key, value in flat.items():
+        if isinstance(value, int) and not isinstance(value, bool) and abs(value) > _INT32_MAX:
+            raise ConfigError(f"{key}={value} is not valid: it must be at most {_INT32_MAX:,}")
     for key in positive:
         if not flat[key] > 0:
             raise ConfigError(f"{key}={flat[key]!r} is not valid: it must be positive")

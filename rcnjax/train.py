@@ -163,10 +163,18 @@ def main(argv: list[str] | None = None) -> int:
     from rcnjax.mesh import MeshError, expose_cpu_cores
 
     expose_cpu_cores()
+    import jax
+
     try:
         return _run(config, run_dir, resuming=resume is not None)
     except MeshError as error:
         return _fail(str(error))
+    except jax.errors.JaxRuntimeError as error:
+        if "RESOURCE_EXHAUSTED" not in str(error):
+            raise
+        detail = str(error).split("RESOURCE_EXHAUSTED: ", 1)[-1].splitlines()[0]
+        return _fail(f"population={config.population} with trials={config.trials} needs more memory than this "
+                     f"machine has ({detail}); choose a smaller population= or trials=")
 
 
 def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> int:

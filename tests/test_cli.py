@@ -56,6 +56,7 @@ BAD = {
     "seed=1.5": "seed='1.5' is not valid: expected an integer",
     "config=/no/such.yaml": "config='/no/such.yaml': no such file",
     "hopper": "expected key=value, got 'hopper'",
+    "population=99999999999999999999": "population=100000000000000000000 is not valid: it must be at most 2,147,483,647",
 }
 
 
@@ -75,6 +76,13 @@ def test_bad_input_from_the_shell(word, tmp_path):
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr, done.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_a_population_too_large_for_memory_is_one_line_and_exit_2(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "rcnjax.train", "env=InvertedPendulum-v4", "population=2000000000",
+                           f"run_dir={tmp_path / 'r'}"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    assert "needs more memory than this machine has" in done.stderr and done.stderr.count("\n") == 1
 
 
 def test_help_lists_every_key_with_its_docstring(capsys):
