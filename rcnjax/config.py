@@ -130,6 +130,8 @@ class Config:
     """Save the whole training state every this many generations (and at the end)."""
     keep_checkpoints: int = 3
     """Number of newest checkpoints kept (the best policy is kept apart)."""
+    compile_cache: Optional[str] = None
+    """Folder of JAX's persistent compilation cache; none: the user's cache folder (~/.cache/rcnjax/jax); off."""
     es: ESConfig = field(default_factory=ESConfig)
     """Evolution Strategies settings."""
     solver: SolverConfig = field(default_factory=SolverConfig)

@@ -245,7 +245,7 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
 
     previous_handler = signal.signal(signal.SIGINT, request_stop)
 
-    def on_start(setup, compile_seconds):
+    def on_start(setup, compile_seconds, cached):
         devices = setup.mesh.devices.ravel()
         say(
             f"env {config.env} ({config.resolved_physics} physics): {setup.env.observation_size} observations, "
@@ -253,7 +253,7 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
             f"{' with biases' if config.use_bias else ''}: {setup.param_count} parameters | es {config.es.name}, "
             f"population {config.population}{f', {trials} trials' if trials > 1 else ''} | sharded over "
             f"{len(devices)} {devices[0].platform} device(s) in {jax.process_count()} process(es) | "
-            f"compiled in {compile_seconds:.1f}s",
+            f"compiled in {compile_seconds:.1f}s{' (program from the compilation cache)' if cached else ''}",
             flush=True,
         )
 

@@ -12,7 +12,7 @@ import optax
 from flax import struct
 from jax.flatten_util import ravel_pytree
 
-from rcnjax import es, normalize
+from rcnjax import compile_cache, es, normalize
 from rcnjax import mesh as mesh_lib
 from rcnjax.config import Config, validate
 from rcnjax.envs import action_bounds, make_env
@@ -58,6 +58,7 @@ class Setup(NamedTuple):
 def make_setup(config: Config) -> Setup:
     """Builds the env, policy, optimiser, and the pure `init` and `generation` functions of a config."""
     validate(config)
+    compile_cache.enable(config.compile_cache)  # before the first compilation of this process
     env = make_env(config.env, iterations=config.solver.iterations, ls_iterations=config.solver.ls_iterations,
                    physics=config.physics, terminate=config.terminate)
     low, high = action_bounds(env)
@@ -253,7 +254,7 @@ def train(
     config: Config,
     *,
     state: TrainState | None = None,
-    on_start: Callable[[Setup, float], None] | None = None,
+    on_start: Callable[[Setup, float, bool], None] | None = None,
     on_generation: Callable[[list[dict[str, Any]], TrainState], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
     wall_offset: float = 0.0,
@@ -264,7 +265,8 @@ def train(
     Args:
       config: the run's config.
       state: the stacked trial states to continue from (a restored checkpoint); None starts from the seeds.
-      on_start: called once with the setup and the compile time in seconds, before the first generation.
+      on_start: called once with the setup, the compile time in seconds and whether the generation program
+        came from the persistent compilation cache, before the first generation.
       on_generation: called after each generation with its metrics rows (see `metrics_rows`; one per trial
         still training) and the new state.
       should_stop: polled after every generation; True ends the loop early (the CLI's Ctrl-C).
@@ -283,10 +285,11 @@ def train(
     start = time.perf_counter()
     if state is None:
         state = setup.initial_state()
-    step = compile_generation(setup, state)
+    with compile_cache.count_hits() as hits:
+        step = compile_generation(setup, state)
     compile_seconds = time.perf_counter() - start
     if on_start:
-        on_start(setup, compile_seconds)
+        on_start(setup, compile_seconds, hits[0] > 0)
     rows = []
     loop_start = time.perf_counter() - wall_offset
     timesteps = mesh_lib.to_host(state.timesteps)

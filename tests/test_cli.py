@@ -85,6 +85,17 @@ def test_a_population_too_large_for_memory_is_one_line_and_exit_2(tmp_path):
     assert "needs more memory than this machine has" in done.stderr and done.stderr.count("\n") == 1
 
 
+def test_a_second_launch_reads_its_program_from_the_compilation_cache(tmp_path):
+    args = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=50",
+            "timesteps=100", f"compile_cache={tmp_path / 'cache'}"]
+    outs = [subprocess.run([sys.executable, "-m", "rcnjax.train", *args, f"run_dir={tmp_path / str(i)}"],
+                           capture_output=True, text=True, timeout=300) for i in range(2)]
+    assert all(o.returncode == 0 for o in outs), outs[0].stderr
+    assert "from the compilation cache" not in outs[0].stdout
+    assert "(program from the compilation cache)" in outs[1].stdout
+    assert any((tmp_path / "cache").iterdir())
+
+
 def test_help_lists_every_key_with_its_docstring(capsys):
     assert main(["--help"]) == 0
     out = capsys.readouterr().out
