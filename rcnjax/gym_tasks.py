@@ -243,7 +243,12 @@ def _floats(bits: np.ndarray) -> np.ndarray:
 
 class CStepper:
     """MuJoCo's C engine for a `GymEnv`: members stepped on a pool of threads (MuJoCo releases the GIL), each
-    through `mj_step` on a per-thread `MjData` whose full state (warm start included) is set from the member's."""
+    through `mj_step` on a per-thread `MjData` whose full state, the solver's warm start included, is set from the
+    member's, exactly as Gymnasium's own `MjData` carries it from step to step.
+
+    `mujoco.rollout` would save the Python loop, but it returns no warm start: starting the solver cold every
+    control step made HalfCheetah-v4 leave Gymnasium's trajectory within 200 steps (measured), so it is not used.
+    """
 
     SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARMSTART
 
@@ -260,7 +265,9 @@ class CStepper:
         self._post_constraint = "cfrc_ext" in env.task.fields
         probe = mujoco.MjData(self.model)
         self._shapes = {name: np.shape(getattr(probe, name)) for name in env.task.fields}
-        self._init_qpos = np.array(self.model.qpos0)
+        # Fields other than qpos and qvel are copied from the data after each member's step; those two are read
+        # from the state vector afterwards, for the whole batch at once.
+        self._copied = tuple(f for f in env.task.fields if f not in ("qpos", "qvel"))
 
     # Host side: numpy arrays with a leading batch axis.
     def _members(self, count: int, work: Callable[[mujoco.MjData, int], None]) -> None:
@@ -274,8 +281,14 @@ class CStepper:
 
     def _read(self, data, i, state, fields):
         mujoco.mj_getState(self.model, data, state[i], self.SPEC)
-        for name, out in fields.items():
-            out[i] = getattr(data, name)
+        for name in self._copied:
+            fields[name][i] = getattr(data, name)
+
+    def _state_fields(self, state, fields):
+        """qpos and qvel of every member, from the full states (layout: time, qpos, qvel, ...)."""
+        nq, nv = self.model.nq, self.model.nv
+        fields["qpos"][:] = state[:, 1:1 + nq]
+        fields["qvel"][:] = state[:, 1 + nq:1 + nq + nv]
 
     def _empty_fields(self, batch):
         return {name: np.zeros((batch, *shape)) for name, shape in self._shapes.items()}
@@ -296,6 +309,7 @@ class CStepper:
 
         with self._lock:
             self._members(batch, work)
+        self._state_fields(state, fields)
         x = self.env.x_position(np, fields)
         obs = self.env.task.observation(np, fields)
         return self._out(batch_shape, state, x, fields, obs)
@@ -322,6 +336,7 @@ class CStepper:
 
         with self._lock:
             self._members(len(todo), work)
+        self._state_fields(state, fields)
         obs, reward, done, x_after = self.env.outcome(np, fields, action, x_before)
         # Skipped members keep their state; their outputs are discarded by `GymEnv.step`.
         x_after = np.where(skip, x_before, x_after)
