@@ -6,6 +6,9 @@ frames); only its physics changes. Each control step is one `jax.pure_callback`,
 velocities (brax's `x` and `xd`) come back from frame sensors added to the model, sensed at the start of the last physics step, as MJX's own step leaves them.
 No MJX code runs, so the generation program compiles in seconds.
 
+Members whose incoming env state is `done` (the rollout marks ended episodes so) are not stepped: their physics
+state passes through unchanged, so dead members cost nothing.
+
 Differences from MJX, by design: MuJoCo C runs in float64 (the state crosses back as float32 every control
 step), and the solver's warm start is not carried from one control step to the next (`mujoco.rollout` does not
 return it), only across the n_frames physics steps of one call.
@@ -72,6 +75,7 @@ class CPhysics:
         self._qvel = slice(1 + m.nq, 1 + m.nq + m.nv)
         self._act = slice(1 + m.nq + m.nv, 1 + m.nq + m.nv + m.na)
         self._bodies = m.nbody - 1
+        self._skip = None  # while an env step is traced: its members' `done`, read by `step` (see `attach`)
 
     def full_states(self, qpos, qvel, act) -> np.ndarray:
         """MuJoCo full physics states (batch, nstate) with these positions, velocities and activations (arrays
@@ -83,28 +87,34 @@ class CPhysics:
         state[:, self._act] = np.asarray(act).reshape(batch, self.model.na)
         return state
 
-    def _run(self, qpos, qvel, act, ctrl, nstep):
+    def _run(self, qpos, qvel, act, ctrl, skip, nstep):
         """`nstep` C physics steps of a batch (numpy arrays with any leading shape): the final qpos, qvel and act,
-        and the body frames (pos, quat, linear and angular velocity) sensed at the start of the last step."""
+        and the body frames (pos, quat, linear and angular velocity) sensed at the start of the last step.
+        Members where `skip` is set are not stepped: their qpos, qvel and act come back as given, frames zero."""
         batch_shape = qpos.shape[:-1]
         state = self.full_states(qpos, qvel, act)
         batch = state.shape[0]
         control = np.asarray(ctrl, np.float64).reshape(batch, 1, self.model.nu)
-        with self._lock:
-            out, sensed = self._rollout.rollout(self.model, self._datas, state, control, nstep=nstep)
-        final = out[:, -1]
-        frames = sensed[:, -1, self._sensor_start:].reshape(batch, self._bodies, 13)
+        todo = np.flatnonzero(~np.asarray(skip, bool).reshape(batch))
+        final = state.copy()
+        frames = np.zeros((batch, self._bodies, 13))
+        if len(todo):
+            with self._lock:
+                out, sensed = self._rollout.rollout(self.model, self._datas, state[todo], control[todo], nstep=nstep)
+            final[todo] = out[:, -1]
+            frames[todo] = sensed[:, -1, self._sensor_start:].reshape(len(todo), self._bodies, 13)
         parts = [final[:, self._qpos], final[:, self._qvel], final[:, self._act], frames[..., 0:3],
                  frames[..., 3:7], frames[..., 7:10], frames[..., 10:13]]
         return tuple(x.astype(np.float32).reshape(*batch_shape, *x.shape[1:]) for x in parts)
 
-    def _call(self, data, ctrl, nstep):
+    def _call(self, data, ctrl, nstep, skip=None):
         bodies = self._bodies
         shapes = [data.qpos.shape, data.qvel.shape, data.act.shape, (bodies, 3), (bodies, 4), (bodies, 3),
                   (bodies, 3)]
+        skip = jnp.zeros((), bool) if skip is None else skip
         host = lambda *args: self._run(*args, nstep)
         return jax.pure_callback(host, tuple(jax.ShapeDtypeStruct(s, jnp.float32) for s in shapes), data.qpos,
-                                 data.qvel, data.act, ctrl, vmap_method="broadcast_all")
+                                 data.qvel, data.act, ctrl, skip, vmap_method="broadcast_all")
 
     def _state(self, sys, data, qpos, qvel, act, pos, quat, vel, ang):
         from brax.base import Motion, Transform
@@ -123,7 +133,7 @@ class CPhysics:
         """The env's `pipeline_step`: one control step (n_frames physics steps) of one member. As in MJX, whose
         frames are computed at the start of the last physics step, the body frames are those of the state
         before the last step; positions and velocities are the new ones."""
-        outs = self._call(pipeline_state, action, self.n_frames)
+        outs = self._call(pipeline_state, action, self.n_frames, self._skip)
         data = pipeline_state.replace(ctrl=action, time=pipeline_state.time + self.n_frames * self.model.opt.timestep)
         return self._state(sys, data, *outs)
 
@@ -139,6 +149,20 @@ class CPhysics:
         return self._state(sys, data, data.qpos, data.qvel, data.act, *frames)
 
     def attach(self, env) -> None:
-        """Makes `env` (a brax PipelineEnv) step and reset its physics here."""
+        """Makes `env` (a brax PipelineEnv) step and reset its physics here, and pass members that are done."""
         env.pipeline_step = lambda state, action: self.step(env.sys, state, action)
         env.pipeline_init = lambda q, qd, act=None, ctrl=None: self.init(env.sys, q, qd, act, ctrl)
+        inner_step = env.step
+
+        def step(state, action):
+            # brax's step hands the physics only the pipeline state; the member's `done` reaches `self.step`
+            # through `_skip` for the length of this trace, and a done member's whole state is kept.
+            skip = state.done > 0
+            self._skip = skip
+            try:
+                new = inner_step(state, action)
+            finally:
+                self._skip = None
+            return jax.tree_util.tree_map(lambda old, fresh: jnp.where(skip, old, fresh), state, new)
+
+        env.step = step

@@ -1,0 +1,56 @@
+"""physics=c steps only the members that are alive: the same returns, lengths and observation statistics as
+stepping everyone, for fewer member steps."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from rcnjax.cphysics import CPhysics
+from rcnjax.envs import make_env
+from rcnjax.gym_tasks import CStepper
+from rcnjax.normalize import init_stats
+from rcnjax.policies import init_params, make_policy
+from rcnjax.rollout import make_rollout
+
+
+def _rollout(name, members):
+    env = make_env(name, physics="c")
+    policy = make_policy("mlp", env.action_size)
+    params = init_params(policy, jax.random.PRNGKey(0), env.observation_size)
+    keys = jax.random.split(jax.random.PRNGKey(1), members)
+    # Perturbed saturating policies: each falls at its own step, so members die at different times.
+    batch = jax.vmap(lambda k: jax.tree_util.tree_map(
+        lambda x: 0.5 + 0.3 * jax.random.normal(k, x.shape), params))(keys)
+    rollout = jax.jit(make_rollout(env, policy, 200, 20, 5.0))
+    alive = jnp.arange(members) < members - 2  # two members start dead, as unused evaluation slots do
+    return jax.device_get(rollout(batch, init_stats(env.observation_size), keys, jnp.zeros(members), alive))
+
+
+@pytest.mark.parametrize("name", ["hopper", "Hopper-v4"])
+def test_alive_only_stepping_matches_stepping_everyone(name, monkeypatch):
+    stepped = []
+    if name == "hopper":
+        run = CPhysics._run
+        patched = lambda everyone: lambda self, q, qd, act, ctrl, skip, nstep: (
+            stepped.append(np.size(skip) if everyone else int(np.sum(~np.asarray(skip, bool)))),
+            run(self, q, qd, act, ctrl, np.zeros_like(skip) if everyone else skip, nstep))[1]
+        target = (CPhysics, "_run")
+    else:
+        host_step = CStepper.host_step
+        patched = lambda everyone: lambda self, bits, action, skip: (
+            stepped.append(np.size(skip) if everyone else int(np.sum(~np.asarray(skip, bool)))),
+            host_step(self, bits, action, np.zeros_like(skip) if everyone else skip))[1]
+        target = (CStepper, "host_step")
+    monkeypatch.setattr(*target, patched(False))
+    alive_only = _rollout(name, 8)
+    skipped_count = sum(stepped)
+    stepped.clear()
+    monkeypatch.setattr(*target, patched(True))
+    everyone = _rollout(name, 8)
+    assert np.array_equal(alive_only.returns, everyone.returns)
+    assert np.array_equal(alive_only.lengths, everyone.lengths)
+    assert np.array_equal(alive_only.moments.sum, everyone.moments.sum)
+    assert np.array_equal(alive_only.moments.sumsq, everyone.moments.sumsq)
+    # Only alive members were stepped: the alive steps (plus the steps of the reset call on hopper's C physics).
+    assert skipped_count < sum(stepped) and int(alive_only.lengths.sum()) <= skipped_count
