@@ -6,7 +6,7 @@ frames); only its physics changes. Each control step is one `jax.pure_callback`,
 velocities (brax's `x` and `xd`) come back from frame sensors added to the model, sensed at the start of the last physics step, as MJX's own step leaves them.
 No MJX code runs, so the generation program compiles in seconds.
 
-Members whose incoming env state is `done` (the rollout marks ended episodes so) are not stepped: their physics
+Members whose incoming env state has `info[SKIP]` set (the rollout marks ended episodes so) are not stepped: their physics
 state passes through unchanged, so dead members cost nothing.
 
 Differences from MJX, by design: MuJoCo C runs in float64 (the state crosses back as float32 every control
@@ -25,6 +25,7 @@ import numpy as np
 from mujoco import mjx
 from mujoco import rollout as mj_rollout
 
+from rcnjax.gym_tasks import SKIP
 from rcnjax.mesh import cpu_count
 
 
@@ -75,7 +76,7 @@ class CPhysics:
         self._qvel = slice(1 + m.nq, 1 + m.nq + m.nv)
         self._act = slice(1 + m.nq + m.nv, 1 + m.nq + m.nv + m.na)
         self._bodies = m.nbody - 1
-        self._skip = None  # while an env step is traced: its members' `done`, read by `step` (see `attach`)
+        self._skip = None  # while an env step is traced: its members' info[SKIP], read by `step` (see `attach`)
 
     def full_states(self, qpos, qvel, act) -> np.ndarray:
         """MuJoCo full physics states (batch, nstate) with these positions, velocities and activations (arrays
@@ -155,9 +156,9 @@ class CPhysics:
         inner_step = env.step
 
         def step(state, action):
-            # brax's step hands the physics only the pipeline state; the member's `done` reaches `self.step`
-            # through `_skip` for the length of this trace, and a done member's whole state is kept.
-            skip = state.done > 0
+            # brax's step hands the physics only the pipeline state; the member's info[SKIP] reaches `self.step`
+            # through `_skip` for the length of this trace, and a skipped member's whole state is kept.
+            skip = jnp.asarray(state.info.get(SKIP, False))
             self._skip = skip
             try:
                 new = inner_step(state, action)

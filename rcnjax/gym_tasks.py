@@ -33,6 +33,10 @@ from flax import struct
 
 ASSETS = pathlib.Path(__file__).parent / "assets" / "gymnasium"
 
+SKIP = "skip_physics"
+"""Key of an env state's `info` that, where True, asks C physics not to step the member (its state passes through
+unchanged); the rollout sets it for members whose episode has ended, so they cost nothing."""
+
 
 def _qpos_qvel(start: int, clip: float | None = None):
     """Gymnasium's usual observation: qpos without its first `start` values, then qvel (clipped in some tasks)."""
@@ -174,8 +178,7 @@ def load_model(task: GymTask, iterations: int | None = None, ls_iterations: int 
 class GymEnv:
     """A Gymnasium v4 task with brax's env interface (`reset(key)`, `step(state, action)`), on C or MJX physics.
 
-    `step` leaves a member whose incoming `state.done` is set untouched (no physics, zero reward): the rollout
-    marks members whose episode has ended that way, so on C they cost nothing.
+    `step` leaves a member whose incoming `state.info[SKIP]` is set untouched (no physics, zero reward).
     """
 
     def __init__(self, name: str, physics: str = "c", terminate: bool = True, iterations: int | None = None,
@@ -225,7 +228,7 @@ class GymEnv:
 
     def step(self, state: State, action: jax.Array) -> State:
         """One control step: `ctrl = action`, frame_skip physics steps, then observation, reward and health."""
-        skip = state.done > 0
+        skip = jnp.asarray(state.info.get(SKIP, False))
         pipeline_state, obs, reward, done = self._backend.step(state.pipeline_state, action, skip)
         return State(pipeline_state, jnp.where(skip, state.obs, obs), jnp.where(skip, 0.0, reward),
                      jnp.where(skip, state.done, done),

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from rcnjax import normalize
+from rcnjax.gym_tasks import SKIP
 
 
 @struct.dataclass
@@ -57,8 +58,8 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
     it alone, so a member's episode does not depend on the rest of the batch or on how the batch is split over
     devices), `epsilon` (batch,): the probability of replacing each member's action by a uniformly random one
     at each step (ignored unless `explore`), and `alive` (batch,): members that start dead accrue nothing.
-    Each step hands the env its members' liveness as the incoming `done` (brax's tasks ignore it; Gymnasium's
-    tasks on C skip the physics of members that are done, so dead members cost nothing there).
+    Each step marks members that are not alive in their env state's `info[SKIP]`: C physics does not step them,
+    so dead members cost nothing there (MJX, vmapped, steps everyone).
     """
     low, high = (-1.0, 1.0) if policy.action_low is None else (jnp.asarray(policy.action_low),
                                                                 jnp.asarray(policy.action_high))
@@ -81,7 +82,8 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
         policy_carry, action = apply(params, carry.policy_carry, normalize.normalize(obs_stats, obs, obs_clip))
         if explore:
             action = random_actions(keys, epsilon, action, t)
-        env_state = jax.vmap(env.step)(carry.env_state.replace(done=(~alive).astype(jnp.float32)), action)
+        env_state = carry.env_state.replace(info={**carry.env_state.info, SKIP: ~alive})
+        env_state = jax.vmap(env.step)(env_state, action)
         reward = jnp.where(alive & jnp.isfinite(env_state.reward), env_state.reward, 0.0)
         # A non-finite observation ends the episode, as in Gym-v2's health checks.
         ended = (env_state.done > 0) | ~jnp.all(jnp.isfinite(env_state.obs), axis=-1)
@@ -100,6 +102,7 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
         batch = alive.shape[0]
         reset_keys, explore_keys = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
         env_state = jax.vmap(env.reset)(reset_keys)
+        env_state = env_state.replace(info={**env_state.info, SKIP: ~alive})
         carry = _Carry(
             env_state=env_state,
             policy_carry=policy.initial_carry((batch,)),
