@@ -326,19 +326,25 @@ class CStepper:
         batch = state.shape[0]
         fields = self._empty_fields(batch)
         todo = np.flatnonzero(~skip)
-        n_frames = self.env.task.frame_skip
+        model, spec, n_frames, copied = self.model, self.SPEC, self.env.task.frame_skip, self._copied
+        set_state, get_state, mj_step, post = (mujoco.mj_setState, mujoco.mj_getState, mujoco.mj_step,
+                                               mujoco.mj_rnePostConstraint if self._post_constraint else None)
 
-        def work(data, j):
-            i = todo[j]
-            mujoco.mj_setState(self.model, data, state[i], self.SPEC)
-            data.ctrl[:] = action[i]
-            mujoco.mj_step(self.model, data, nstep=n_frames)
-            if self._post_constraint:
-                mujoco.mj_rnePostConstraint(self.model, data)
-            self._read(data, i, state, fields)
+        def run(data, members):  # the hot loop: Python work per member kept to the calls themselves
+            ctrl = data.ctrl
+            for i in members:
+                row = state[i]
+                set_state(model, data, row, spec)
+                ctrl[:] = action[i]
+                mj_step(model, data, n_frames)
+                if post is not None:
+                    post(model, data)
+                get_state(model, data, row, spec)
+                for name in copied:
+                    fields[name][i] = getattr(data, name)
 
         with self._lock:
-            self._members(len(todo), work)
+            list(self._pool.map(run, self._datas, np.array_split(todo, self.nthread)))
         self._state_fields(state, fields)
         obs, reward, done, x_after = self.env.outcome(np, fields, action, x_before)
         # Skipped members keep their state; their outputs are discarded by `GymEnv.step`.

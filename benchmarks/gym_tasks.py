@@ -1,0 +1,146 @@
+"""`python benchmarks/gym_tasks.py [tasks=Hopper-v4,...] [population=256] [episode_length=1000] [mjx_length=50]
+[out=experiments/bench/gym_tasks]`: the speed of Gymnasium's v4 tasks, side by side in one run.
+
+For each task, env steps per second of: an rcnjax generation on physics=c (RCN-32, P members, full-length
+episodes: termination off) and on MJX (a shorter episode, MJX being slow on these models on a CPU); MuJoCo's C
+bound (`mujoco.rollout`, one thread per core, random controls, the same P and T); gymnasium's own
+`SyncVectorEnv` (P=64) and `AsyncVectorEnv` (2 workers, one env each) stepping the task with an MLP-64 evaluated in numpy (P=64, what a
+Gymnasium user would reach for); and the brax counterpart on both backends. Ratios are within this one run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import sys
+import time
+
+os.environ.setdefault("XLA_FLAGS", f"--xla_force_host_platform_device_count={os.cpu_count() or 1}")
+
+import numpy as np  # noqa: E402
+
+COUNTERPART = {"Hopper-v4": "hopper", "HalfCheetah-v4": "halfcheetah", "Walker2d-v4": "walker2d",
+               "Swimmer-v4": "swimmer", "Ant-v4": "ant", "Humanoid-v4": "humanoid"}
+DEFAULTS = {"tasks": ",".join(COUNTERPART), "population": 256, "episode_length": 1000, "mjx_length": 50,
+            "gym_population": 64, "gym_steps": 200, "out": "experiments/bench/gym_tasks"}
+
+
+def generation_rate(env: str, physics: str, population: int, episode_length: int) -> dict:
+    """env steps/s of the fastest of 2 generations after the first, and the compile seconds."""
+    import jax
+
+    from rcnjax.config import Config
+    from rcnjax.trainer import compile_generation, make_setup
+
+    chunk = 50 if episode_length % 50 == 0 else episode_length
+    config = Config(env=env, arch="rcn", physics=physics, population=population, episode_length=episode_length,
+                    chunk_length=chunk, terminate=False, eval_every=10**9, eval_episodes=1, compile_cache="off")
+    setup = make_setup(config)
+    state = setup.initial_state()
+    start = time.perf_counter()
+    step = compile_generation(setup, state)
+    compile_seconds = time.perf_counter() - start
+    times = []
+    for _ in range(3):
+        tick = time.perf_counter()
+        state, metrics = step(state)
+        jax.block_until_ready(metrics)
+        times.append(time.perf_counter() - tick)
+    return {"steps_per_second": population * episode_length / min(times[1:]), "compile_seconds": compile_seconds,
+            "devices": setup.mesh.size}
+
+
+def c_bound(task: str, population: int, episode_length: int) -> float:
+    """mujoco.rollout of the task's model (one thread per core), random controls, env steps/s."""
+    import mujoco
+    from mujoco import rollout
+
+    from rcnjax.gym_tasks import TASKS, load_model
+    from rcnjax.mesh import cpu_count
+
+    model, frames = load_model(TASKS[task]), TASKS[task].frame_skip
+    rng = np.random.default_rng(0)
+    low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+    controls = np.repeat(rng.uniform(low, high, (population, episode_length, model.nu)), frames, axis=1)
+    data = mujoco.MjData(model)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    runner = rollout.Rollout(nthread=cpu_count())
+    datas = [mujoco.MjData(model) for _ in range(cpu_count())]
+    start = time.perf_counter()
+    runner.rollout(model, datas, np.tile(state, (population, 1)), controls)
+    return population * episode_length / (time.perf_counter() - start)
+
+
+def gymnasium_rate(task: str, population: int, steps: int, asynchronous: bool) -> float:
+    """gymnasium's vector env stepping `task` with an MLP-64 (tanh, random weights) in numpy, env steps/s."""
+    import gymnasium
+
+    make = lambda: gymnasium.make(task)
+    if asynchronous:
+        envs = gymnasium.vector.AsyncVectorEnv([make] * population, context="fork")  # a worker process per env
+    else:
+        envs = gymnasium.vector.SyncVectorEnv([make] * population)
+    obs, _ = envs.reset(seed=0)
+    rng = np.random.default_rng(0)
+    sizes = [obs.shape[-1], 64, 64, envs.single_action_space.shape[0]]
+    weights = [rng.normal(0, 1 / np.sqrt(a), (population, a, b)) for a, b in zip(sizes, sizes[1:])]
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    start = time.perf_counter()
+    for _ in range(steps):
+        x = obs
+        for i, w in enumerate(weights):
+            x = np.einsum("pa,pab->pb", x, w)
+            x = np.tanh(x) if i < len(weights) - 1 else low + 0.5 * (np.tanh(x) + 1) * (high - low)
+        obs, *_ = envs.step(x)
+    rate = population * steps / (time.perf_counter() - start)
+    envs.close()
+    return rate
+
+
+def main(argv: list[str]) -> int:
+    options = dict(DEFAULTS)
+    for word in argv:
+        key, _, value = word.partition("=")
+        if key not in options:
+            print(f"gym_tasks.py: error: unknown key {key!r}; valid keys: {', '.join(options)}", file=sys.stderr)
+            return 2
+        options[key] = type(DEFAULTS[key])(value)
+    P, T = options["population"], options["episode_length"]
+    results = []
+    for task in options["tasks"].split(","):
+        row = {"task": task, "brax": COUNTERPART[task]}
+        row["c"] = generation_rate(task, "c", P, T)
+        row["c_bound"] = c_bound(task, P, T)
+        if task != "Humanoid-v4":  # Humanoid-v4 on MJX: minutes per generation on a CPU
+            row["mjx"] = generation_rate(task, "mjx", P, options["mjx_length"])
+        row["gym_sync"] = gymnasium_rate(task, options["gym_population"], options["gym_steps"], False)
+        row["gym_async"] = gymnasium_rate(task, 2, options["gym_steps"] * 8, True)  # 2 workers
+        if COUNTERPART[task] != "humanoid":  # brax's humanoid has no C physics
+            row["brax_c"] = generation_rate(COUNTERPART[task], "c", P, T)
+        row["brax_mjx"] = generation_rate(COUNTERPART[task], "mjx", P, options["mjx_length"] * 4)
+        results.append(row)
+        print(json.dumps(row), flush=True)
+    out = pathlib.Path(options["out"])
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps({"options": options, "results": results}, indent=2) + "\n")
+    rate = lambda r, k: f"{r[k]['steps_per_second']:,.0f}" if k in r else "-"
+    lines = [f"# Gymnasium's v4 tasks: env steps/s (P={P}; C at T={T}, MJX at T={options['mjx_length']}, brax MJX "
+             f"at T={options['mjx_length'] * 4}; gymnasium P={options['gym_population']})", "",
+             f"Command: `python benchmarks/gym_tasks.py {' '.join(argv)}`", "",
+             "| task | rcnjax C | C bound | C / bound | rcnjax MJX | gym Sync | gym Async (2) | C / Sync | "
+             "brax task C | brax task MJX |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        c = r["c"]["steps_per_second"]
+        lines.append(f"| {r['task']} | {c:,.0f} | {r['c_bound']:,.0f} | {c / r['c_bound']:.2f} | {rate(r, 'mjx')} | "
+                     f"{r['gym_sync']:,.0f} | {r['gym_async']:,.0f} | {c / r['gym_sync']:.2f} | "
+                     f"{rate(r, 'brax_c')} | {rate(r, 'brax_mjx')} |")
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
