@@ -118,3 +118,21 @@ def test_observation_and_action_sizes_are_gymnasiums():
         assert env.observation_size == reference.observation_space.shape[0], name
         low, high = action_bounds(env)
         assert np.allclose(low, reference.action_space.low) and np.allclose(high, reference.action_space.high)
+
+
+def test_a_policy_evaluated_in_gymnasium_matches_c_physics(tmp_path):
+    from rcnjax import eval as eval_cli
+    from rcnjax.train import main as train_main
+
+    run = tmp_path / "run"
+    assert train_main(["env=InvertedPendulum-v4", "arch=rcn", "population=8", "eval_episodes=2",
+                       "episode_length=200", "timesteps=20000", f"run_dir={run}"]) == 0
+    outs = {}
+    for backend in ("rcnjax", "gymnasium"):
+        out = tmp_path / f"{backend}.json"
+        assert eval_cli.main([f"run={run}", "episodes=20", f"backend={backend}", f"out={out}"]) == 0
+        outs[backend] = __import__("json").loads(out.read_text())
+    ours, theirs = outs["rcnjax"], outs["gymnasium"]
+    assert theirs["backend"] == "gymnasium" and len(theirs["returns"]) == 20
+    spread = max(ours["return_std"], theirs["return_std"], 1.0)
+    assert abs(ours["return_mean"] - theirs["return_mean"]) <= spread
