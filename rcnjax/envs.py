@@ -56,10 +56,10 @@ runs on a CPU (faster there, and accurate: it keeps the model's own solver setti
 # Default MJX solver settings (iterations, ls_iterations) for brax's contact-rich tasks. A vmapped Newton loop runs
 # until the slowest member of the batch converges, so fewer iterations is 2.5-10x faster (measured on hopper on
 # CPU); brax itself uses (1, 4) for ant and humanoid. They apply to MJX only: C keeps the model's own values, and
-# so does every Gymnasium task. (1, 4) changes what ES learns on halfcheetah (experiments/solver/compare.md).
+# so does every Gymnasium task. halfcheetah keeps its model's (4, 50) on MJX too: (1, 4) changed what ES learns
+# there (3 seeds x 1M timesteps: 822, 1421, -1 against 941, 2173, 1732 on C at the model's settings).
 _SOLVER_DEFAULTS = {
     "hopper": (1, 4),
-    "halfcheetah": (1, 4),
     "walker2d": (1, 4),
     "ant": (1, 4),
     "humanoid": (1, 4),
