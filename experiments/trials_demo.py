@@ -47,6 +47,15 @@ def close(a, b, rtol=1e-3):
     return True
 
 
+def alive_steps(run_dir):
+    """Alive env steps of every trial (each trial's last timesteps), summed."""
+    last = {}
+    with open(run_dir / "metrics.csv", newline="") as f:
+        for r in csv.DictReader(f):
+            last[r["trial"]] = int(r["timesteps"])
+    return sum(last.values())
+
+
 def main():
     shutil.rmtree(RUNS, ignore_errors=True)
     OUT.mkdir(parents=True, exist_ok=True)
@@ -65,6 +74,14 @@ def main():
                                     for seed in singles},
     }
     report["speedup_vs_sequential_estimate"] = report["ten_sequential_runs_estimate_seconds"] / together_wall
+    # The C bound of the same model at the same solver settings (physics=c keeps brax hopper's own, 4 and 50).
+    from rcnjax.bench import measure_c_bound
+
+    bound = measure_c_bound("hopper", 256, 1000, solver=(4, 50))["steps_per_second"]
+    steps = alive_steps(RUNS / "trials10")
+    report.update({"trials10_alive_steps": steps, "c_bound_steps_per_second": bound,
+                   "trials10_alive_steps_per_second": steps / (together_wall - together_compile)})
+    report["alive_rate_over_c_bound"] = report["trials10_alive_steps_per_second"] / bound
     for name in ("metrics.csv", "summary.csv"):
         shutil.copy(RUNS / "trials10" / name, OUT / f"hopper_rcn_trials10.{name}")
     subprocess.run([sys.executable, "-m", "rcnjax.plot", str(RUNS / "trials10"), f"out={OUT / 'hopper_rcn_trials10.png'}"],

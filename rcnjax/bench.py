@@ -28,8 +28,9 @@ QUICK = {"envs": "hopper", "archs": "rcn", "population": 64, "episode_length": 2
 defaults left out)."""
 
 
-REPEATS = 3
-"""Timed generations per measurement; the fastest counts (the machine is shared, and slow outliers are noise)."""
+REPEATS = int(os.environ.get("RCNJAX_BENCH_REPEATS", "3"))
+"""Timed generations per measurement; the fastest counts (the machine is shared, and slow outliers are noise).
+quick=true sets 1 for its measurement processes (through RCNJAX_BENCH_REPEATS)."""
 
 
 def _peak_rss_gb() -> float:
@@ -83,8 +84,9 @@ def measure_c_bound(env: str, population: int, episode_length: int, solver: tupl
     from rcnjax.mesh import cpu_count
 
     iterations, ls_iterations = solver or (None, None)
-    brax_env = make_env(env, iterations=iterations, ls_iterations=ls_iterations).unwrapped
-    physics = CPhysics(brax_env, asset_path(env), nthread=cpu_count())  # the model with the env's solver settings
+    # The solver settings physics=c runs with (the model's own unless given), not MJX's lowered ones.
+    brax_env = make_env(env, iterations=iterations, ls_iterations=ls_iterations, physics="c").unwrapped
+    physics = CPhysics(brax_env, asset_path(env), nthread=cpu_count())
     model, frames = physics.model, physics.n_frames
     rng = np.random.default_rng(0)
     low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
@@ -324,6 +326,7 @@ def main(argv: list[str] | None = None) -> int:
         options = parse(args, DEFAULTS)
         if options["quick"]:
             options = {**options, **{k: v for k, v in QUICK.items() if f"{k}=" not in " ".join(args)}}
+            os.environ["RCNJAX_BENCH_REPEATS"] = "1"
         envs = [e for e in str(options["envs"]).split(",") if e]
         unknown = [e for e in envs if e not in ENVS]
         if unknown:
