@@ -17,6 +17,10 @@ from rcnjax.mesh import to_host
 from rcnjax.trainer import TrainState
 
 
+class CheckpointError(RuntimeError):
+    """No checkpoint of a run folder can be read."""
+
+
 def _manager(folder: pathlib.Path, keep: int) -> ocp.CheckpointManager:
     options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True, enable_async_checkpointing=False)
     return ocp.CheckpointManager(folder.resolve(), options=options)
@@ -70,6 +74,19 @@ class Checkpoints:
         restored = self.last.restore(
             step, args=ocp.args.Composite(state=ocp.args.StandardRestore(template), meta=ocp.args.JsonRestore()))
         return restored["state"], restored["meta"]
+
+    def restore_readable(self, template: TrainState) -> tuple[TrainState, dict[str, Any], int, list]:
+        """The newest checkpoint that can be read: (state, meta, its step, [(step, error) of newer unreadable
+        ones]). Raises CheckpointError naming the folder when none can be read. Nothing is deleted."""
+        skipped = []
+        for step in sorted(self.last.all_steps(), reverse=True):
+            try:
+                state, meta = self.restore(template, step)
+                return state, meta, step, skipped
+            except Exception as error:  # orbax and its JSON, tensorstore and zarr readers raise many kinds
+                skipped.append((step, f"{type(error).__name__}: {str(error).splitlines()[0][:200]}"))
+        raise CheckpointError(f"no readable checkpoint in {self.last.directory}: "
+                              + "; ".join(f"generation {s}: {e}" for s, e in skipped))
 
     def restore_policy(self, template: TrainState, which: str, trial: int = 0) -> tuple[Any, Any, dict[str, Any]]:
         """(params, obs_stats, meta) of one trial's `best` policy or of its `last` checkpoint."""

@@ -184,7 +184,7 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
     import jax
     import numpy as np
 
-    from rcnjax.checkpoint import Checkpoints
+    from rcnjax.checkpoint import CheckpointError, Checkpoints
     from rcnjax.trainer import METRIC_COLUMNS, make_setup, train
     from rcnjax.trials import SUMMARY_COLUMNS, median_trials_mean, summarize
 
@@ -200,7 +200,12 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
         # Killed before its first checkpoint: the seed fixes every step, so starting over is the exact resume.
         say(f"resuming {run_dir}: no complete checkpoint yet, starting from generation 0", flush=True)
     elif resuming:
-        state, meta = checkpoints.restore(setup.initial_state())
+        try:
+            state, meta, step, skipped = checkpoints.restore_readable(setup.initial_state())
+        except CheckpointError as error:
+            return _fail(f"resume={run_dir}: {error}")
+        for bad, error in skipped:
+            say(f"checkpoint of generation {bad} is unreadable ({error}); falling back to an older one", flush=True)
         generations = mesh.to_host(state.generation)
         rows = _keep_rows(run_dir / "metrics.csv", generations, METRIC_COLUMNS)
         wall_offset = float(meta.get("wall_seconds", 0.0))
@@ -244,6 +249,8 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
               file=sys.stderr, flush=True)
 
     previous_handler = signal.signal(signal.SIGINT, request_stop)
+    # SIGTERM (what SLURM and other schedulers send before preemption) stops the run as Ctrl-C does.
+    previous_term = signal.signal(signal.SIGTERM, request_stop) if jax.process_count() == 1 else None
 
     def on_start(setup, compile_seconds, cached):
         devices = setup.mesh.devices.ravel()
@@ -300,6 +307,8 @@ def _run(config: config_lib.Config, run_dir: pathlib.Path, resuming: bool) -> in
         checkpoints.save(result.state, {"wall_seconds": wall})
     finally:
         signal.signal(signal.SIGINT, previous_handler)
+        if previous_term is not None:
+            signal.signal(signal.SIGTERM, previous_term)
         if main_process:
             csv_file.close()
             board.close()

@@ -107,11 +107,12 @@ def test_sigkill_then_resume_matches_an_uninterrupted_run(tmp_path):
     assert without_wall_clock(got) == without_wall_clock(expected)
 
 
-def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path):
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM])
+def test_sigint_and_sigterm_save_a_checkpoint_and_exit_130(tmp_path, stop):
     run_dir = tmp_path / "run"
     process = cli([*SMALL, "timesteps=1000000", f"run_dir={run_dir}"])
     wait_for_rows(run_dir, 2, process)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(stop)
     output = process.communicate(timeout=120)[0]
     assert process.returncode == 130, output
     assert f"resume={run_dir}" in output
@@ -148,3 +149,36 @@ def test_resume_before_the_first_checkpoint_starts_over(tmp_path, capsys):
     assert main([f"resume={fresh}"]) == 0
     assert "no complete checkpoint yet" in capsys.readouterr().out
     assert without_wall_clock(rows_of(fresh)) == expected
+
+
+def _corrupt(checkpoint_dir):
+    for path in checkpoint_dir.rglob("*"):
+        if path.is_file():
+            path.write_bytes(b"not a checkpoint")
+
+
+def test_a_corrupted_newest_checkpoint_falls_back_to_the_one_before(tmp_path):
+    run_dir = tmp_path / "run"
+    assert main([*RUN, f"run_dir={run_dir}"]) == 0
+    steps = sorted(int(p.name) for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit())
+    assert len(steps) == 2
+    _corrupt(run_dir / "checkpoints" / str(steps[-1]))
+    resumed = cli([f"resume={run_dir}", "timesteps=9000"])
+    output = resumed.communicate(timeout=600)[0]
+    assert resumed.returncode == 0, output
+    assert f"checkpoint of generation {steps[-1]} is unreadable" in output
+    assert f"resuming {run_dir} at generation {steps[0]}" in output
+    generations = [int(r["generation"]) for r in rows_of(run_dir)]
+    assert generations == list(range(1, len(generations) + 1))  # no row lost or repeated
+
+
+def test_no_readable_checkpoint_exits_2_naming_the_folder(tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    assert main([*RUN, f"run_dir={run_dir}"]) == 0
+    for folder in (run_dir / "checkpoints").iterdir():
+        _corrupt(folder)
+    capsys.readouterr()
+    assert main([f"resume={run_dir}", "timesteps=9000"]) == 2
+    err = capsys.readouterr().err
+    assert "no readable checkpoint in" in err and str(run_dir / "checkpoints") in err and err.count("\n") == 1
+    assert (run_dir / "metrics.csv").is_file()  # nothing deleted
