@@ -26,8 +26,9 @@ DEFAULTS = {"tasks": ",".join(COUNTERPART), "population": 256, "episode_length":
             "gym_population": 64, "gym_steps": 200, "out": "experiments/bench/gym_tasks"}
 
 
-def generation_rate(env: str, physics: str, population: int, episode_length: int) -> dict:
-    """env steps/s of the fastest of 2 generations after the first, and the compile seconds."""
+def generation_rate(env: str, physics: str, population: int, episode_length: int, falling: bool = False) -> dict:
+    """env steps/s of the fastest of 2 generations after the first, its seconds, and the compile seconds.
+    `falling`: termination on and every parameter 0.5 (saturated actions: hopper falls within tens of steps)."""
     import jax
 
     from rcnjax.config import Config
@@ -35,9 +36,11 @@ def generation_rate(env: str, physics: str, population: int, episode_length: int
 
     chunk = 50 if episode_length % 50 == 0 else episode_length
     config = Config(env=env, arch="rcn", physics=physics, population=population, episode_length=episode_length,
-                    chunk_length=chunk, terminate=False, eval_every=10**9, eval_episodes=1, compile_cache="off")
+                    chunk_length=chunk, terminate=falling, eval_every=10**9, eval_episodes=1, compile_cache="off")
     setup = make_setup(config)
     state = setup.initial_state()
+    if falling:
+        state = state.replace(params=jax.tree_util.tree_map(lambda x: jax.numpy.full_like(x, 0.5), state.params))
     start = time.perf_counter()
     step = compile_generation(setup, state)
     compile_seconds = time.perf_counter() - start
@@ -47,8 +50,9 @@ def generation_rate(env: str, physics: str, population: int, episode_length: int
         state, metrics = step(state)
         jax.block_until_ready(metrics)
         times.append(time.perf_counter() - tick)
-    return {"steps_per_second": population * episode_length / min(times[1:]), "compile_seconds": compile_seconds,
-            "devices": setup.mesh.size}
+    return {"steps_per_second": population * episode_length / min(times[1:]), "generation_seconds": min(times[1:]),
+            "compile_seconds": compile_seconds, "devices": setup.mesh.size,
+            "steps_run": int(jax.device_get(metrics["steps_run"])[0])}
 
 
 def c_bound(task: str, population: int, episode_length: int) -> float:
@@ -119,7 +123,12 @@ def main(argv: list[str]) -> int:
         row["gym_sync"] = gymnasium_rate(task, options["gym_population"], options["gym_steps"], False)
         row["gym_async"] = gymnasium_rate(task, 2, options["gym_steps"] * 8, True)  # 2 workers
         if COUNTERPART[task] != "humanoid":  # brax's humanoid has no C physics
+            from rcnjax.bench import measure_c_bound
+
             row["brax_c"] = generation_rate(COUNTERPART[task], "c", P, T)
+            row["brax_c_bound"] = measure_c_bound(COUNTERPART[task], P, T)["steps_per_second"]
+        if task == "Hopper-v4":  # a generation whose episodes all end early, against a full-length one
+            row["early_exit"] = generation_rate(task, "c", P, T, falling=True)
         row["brax_mjx"] = generation_rate(COUNTERPART[task], "mjx", P, options["mjx_length"] * 4)
         results.append(row)
         print(json.dumps(row), flush=True)
@@ -131,12 +140,22 @@ def main(argv: list[str]) -> int:
              f"at T={options['mjx_length'] * 4}; gymnasium P={options['gym_population']})", "",
              f"Command: `python benchmarks/gym_tasks.py {' '.join(argv)}`", "",
              "| task | rcnjax C | C bound | C / bound | rcnjax MJX | gym Sync | gym Async (2) | C / Sync | "
-             "brax task C | brax task MJX |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "brax task C | its C bound | brax C / bound | brax task MJX |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         c = r["c"]["steps_per_second"]
+        brax_ratio = (f"{r['brax_c']['steps_per_second'] / r['brax_c_bound']:.2f}" if "brax_c_bound" in r else "-")
         lines.append(f"| {r['task']} | {c:,.0f} | {r['c_bound']:,.0f} | {c / r['c_bound']:.2f} | {rate(r, 'mjx')} | "
                      f"{r['gym_sync']:,.0f} | {r['gym_async']:,.0f} | {c / r['gym_sync']:.2f} | "
-                     f"{rate(r, 'brax_c')} | {rate(r, 'brax_mjx')} |")
+                     f"{rate(r, 'brax_c')} | {r.get('brax_c_bound', 0):,.0f} | {brax_ratio} | "
+                     f"{rate(r, 'brax_mjx')} |")
+    for r in results:
+        if "early_exit" in r:
+            early, full = r["early_exit"], r["c"]
+            lines.append(f"\n{r['task']}, physics=c: a generation whose episodes all end by step "
+                         f"{early['steps_run']} takes {early['generation_seconds']:.2f} s against "
+                         f"{full['generation_seconds']:.2f} s full-length "
+                         f"({early['generation_seconds'] / full['generation_seconds']:.3f}x).")
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
