@@ -86,7 +86,8 @@ def check_physics(name: str, physics: str) -> None:
         raise ValueError(f"unknown physics {physics!r}; valid choices: {', '.join(PHYSICS)}")
     if physics == "c" and name in NOT_ON_C:
         raise ValueError(f"physics='c' does not support env={name} yet (its observation reads body inertias and "
-                         f"contact forces that the C backend does not return); use physics=mjx")
+                         f"contact forces that the C backend does not return); use physics=mjx, or env=Humanoid-v4 "
+                         f"(Gymnasium's humanoid, which physics=c runs)")
 
 
 class Swimmer(PipelineEnv):
