@@ -16,6 +16,7 @@ from rcnjax.gym_tasks import NAMES, TASKS  # noqa: E402
 physics = sys.argv[1]
 for name in sys.argv[2].split(",") if len(sys.argv) > 2 else NAMES:
     row = {"task": name, "physics": physics, "20": compare(name, 20, physics=physics)}
-XX
+    task = TASKS[name]
+    if physics == "c" and (task.healthy_reward or task.healthy is None):  # InvertedPendulum-v4 always terminates
         row["200_no_termination"] = compare(name, 200, physics=physics, terminate=False)
     print(json.dumps(row), flush=True)
