@@ -27,32 +27,11 @@ DEFAULTS = {"tasks": ",".join(COUNTERPART), "population": 256, "episode_length":
 
 
 def generation_rate(env: str, physics: str, population: int, episode_length: int, falling: bool = False) -> dict:
-    """env steps/s of the fastest of 2 generations after the first, its seconds, and the compile seconds.
+    """env steps/s of the fastest timed generation, its seconds, the compile seconds (`rcnjax.bench`'s helper).
     `falling`: termination on and every parameter 0.5 (saturated actions: hopper falls within tens of steps)."""
-    import jax
+    from rcnjax.bench import measure_rcnjax
 
-    from rcnjax.config import Config
-    from rcnjax.trainer import compile_generation, make_setup
-
-    chunk = 50 if episode_length % 50 == 0 else episode_length
-    config = Config(env=env, arch="rcn", physics=physics, population=population, episode_length=episode_length,
-                    chunk_length=chunk, terminate=falling, eval_every=10**9, eval_episodes=1, compile_cache="off")
-    setup = make_setup(config)
-    state = setup.initial_state()
-    if falling:
-        state = state.replace(params=jax.tree_util.tree_map(lambda x: jax.numpy.full_like(x, 0.5), state.params))
-    start = time.perf_counter()
-    step = compile_generation(setup, state)
-    compile_seconds = time.perf_counter() - start
-    times = []
-    for _ in range(3):
-        tick = time.perf_counter()
-        state, metrics = step(state)
-        jax.block_until_ready(metrics)
-        times.append(time.perf_counter() - tick)
-    return {"steps_per_second": population * episode_length / min(times[1:]), "generation_seconds": min(times[1:]),
-            "compile_seconds": compile_seconds, "devices": setup.mesh.size,
-            "steps_run": int(jax.device_get(metrics["steps_run"])[0])}
+    return measure_rcnjax(env, "rcn", physics, population, episode_length, terminate=falling, falling=falling)
 
 
 def c_bound(task: str, population: int, episode_length: int) -> float:
