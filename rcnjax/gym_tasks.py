@@ -191,7 +191,6 @@ class GymEnv:
         self.dt = float(self.model.opt.timestep * self.task.frame_skip)
         self.action_size = int(self.model.nu)
         self._body_mass = np.asarray(self.model.body_mass)
-        self._torso = 1
         self.observation_size = int(np.shape(self.task.observation(np, self._fields(mujoco.MjData(self.model))))[-1])
         self._backend = CStepper(self) if physics == "c" else MJXStepper(self)
 
@@ -203,8 +202,7 @@ class GymEnv:
         return {name: getattr(data, name) for name in self.task.fields}
 
     def x_position(self, xp, fields):
-        return self.task.x_position(xp, fields, self._body_mass if xp is np else jnp.asarray(self._body_mass),
-                                    self._torso)
+        return self.task.x_position(xp, fields, self._body_mass if xp is np else jnp.asarray(self._body_mass))
 
     def outcome(self, xp, fields, action, x_before):
         """(obs, reward, done, x_after) from the data fields after a step (float64 numpy or jax arrays)."""
