@@ -13,7 +13,7 @@ import subprocess
 import sys
 import time
 
-WALL = {"steps_per_second", "wall_seconds"}
+from rcnjax.trainer import WALL_CLOCK_COLUMNS as WALL  # noqa: E402
 
 
 def rows(run_dir):

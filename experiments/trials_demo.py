@@ -13,11 +13,13 @@ import subprocess
 import sys
 import time
 
+from rcnjax.trainer import WALL_CLOCK_COLUMNS
+
 OUT = pathlib.Path("experiments/trials")
 RUNS = pathlib.Path("runs/trials-demo")
 TIMESTEPS = int(sys.argv[1]) if len(sys.argv) > 1 else 1_000_000
 BASE = ["env=hopper", "arch=rcn", f"timesteps={TIMESTEPS}"]
-IGNORED = ("steps_per_second", "wall_seconds", "steps_run", "trial")
+IGNORED = (*WALL_CLOCK_COLUMNS, "trial")
 
 
 def run(args, run_dir):

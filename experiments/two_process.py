@@ -13,7 +13,7 @@ import time
 
 RUNS = pathlib.Path("runs/two-process")
 ARGS = ["env=hopper", "arch=rcn", "timesteps=300000"]
-IGNORED = ("steps_per_second", "wall_seconds")
+from rcnjax.trainer import WALL_CLOCK_COLUMNS as IGNORED  # noqa: E402
 
 
 def launch(args, devices):

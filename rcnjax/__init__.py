@@ -11,9 +11,11 @@ from rcnjax.config import Config, ConfigError, ESConfig, SolverConfig, from_args
 from rcnjax.envs import ENV_NAMES, make_env
 from rcnjax.policies import ARCH_NAMES, make_policy
 from rcnjax.rollout import make_rollout
-from rcnjax.trainer import TrainResult, TrainState, make_setup, train
+from rcnjax.runs import RunResult, resume, run
+from rcnjax.trainer import TrainResult, TrainState, make_setup
 
 __all__ = [
     "ARCH_NAMES", "ENV_NAMES", "Config", "ConfigError", "ESConfig", "SolverConfig", "TrainResult", "TrainState",
-    "es", "from_args", "make_env", "make_policy", "make_rollout", "make_setup", "normalize", "train",
+    "RunResult", "es", "from_args", "make_env", "make_policy", "make_rollout", "make_setup", "normalize", "resume",
+    "run",
 ]

@@ -104,25 +104,26 @@ class Checkpoints:
 
 
 def load_policy(run_dir: str | pathlib.Path, which: str = "best", trial: int = 0, overrides: dict | None = None):
-    """(setup, params, obs_stats, meta) of one trial of a saved run: its `best` policy (falling back to `last`)
-    or `last`. `overrides` (dotted config keys that leave the parameter shapes alone, such as `physics` or
-    `solver.iterations`) set up the env differently from the run, for example to test a policy on other physics."""
+    """(model, params, obs_stats, meta) of one trial of a saved run: its `best` policy (falling back to `last`)
+    or `last`, on this process's first device, whatever devices the run trained on. `model` (a
+    `rcnjax.trainer.Model`) holds the config, env and policy. `overrides` (dotted config keys that leave the
+    parameter shapes alone, such as `physics` or `solver.iterations`) set up the env differently from the run,
+    for example to test a policy on other physics."""
     import json
 
-    from rcnjax.config import apply_overrides, from_dict, validate
-    from rcnjax.trainer import make_setup
+    from rcnjax.config import apply_overrides, from_dict
+    from rcnjax.trainer import make_model
 
     run_dir = pathlib.Path(run_dir)
     config = apply_overrides(from_dict(json.loads((run_dir / "config.json").read_text())), overrides or {})
-    validate(config)
-    setup = make_setup(config)
-    checkpoints = Checkpoints(run_dir, keep=setup.config.keep_checkpoints)
+    model = make_model(config)
+    checkpoints = Checkpoints(run_dir, keep=config.keep_checkpoints)
     try:
         if checkpoints.latest_step() is None and checkpoints.best.latest_step() is None:
             raise FileNotFoundError(f"{run_dir} has no checkpoint yet")
-        if not 0 <= trial < setup.config.trials:
-            raise ValueError(f"trial={trial} is not valid: the run has trials 0 to {setup.config.trials - 1}")
-        params, obs_stats, meta = checkpoints.restore_policy(setup.initial_state(), which, trial)
+        if not 0 <= trial < config.trials:
+            raise ValueError(f"trial={trial} is not valid: the run has trials 0 to {config.trials - 1}")
+        params, obs_stats, meta = checkpoints.restore_policy(model.state_template(), which, trial)
     finally:
         checkpoints.close()
-    return setup, params, obs_stats, {"checkpoint": which, "trial": trial, **meta}
+    return model, params, obs_stats, {"checkpoint": which, "trial": trial, **meta}

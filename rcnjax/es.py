@@ -9,6 +9,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import optax
+from jax.flatten_util import ravel_pytree
+
+from rcnjax.mesh import LOCAL, Collectives
 
 FITNESS_SHAPINGS = ("centered_rank", "zscore")
 OPTIMIZERS = ("adam", "sgd")
@@ -83,3 +86,27 @@ def make_optimizer(name: str, learning_rate: float, lr_decay: float = 1.0, weigh
     if weight_decay:
         return optax.chain(optax.add_decayed_weights(weight_decay), update)
     return update
+
+
+def tell(params, opt_state, noise: jax.Array, fitness: jax.Array, optimizer: optax.GradientTransformation,
+         sigma: float, shaping: str, population: int, comm: Collectives = LOCAL):
+    """The ES update from one share of the population: (new params, new opt_state, every member's fitness).
+
+    Args:
+      params: the ES mean (a parameter tree) and `opt_state` its optimiser state.
+      noise: (m, dim) this share's perturbations eps_i of the flattened mean.
+      fitness: (m,) this share's fitness F(mean + sigma eps_i).
+      optimizer, sigma, shaping: the update rule, the perturbation scale and the fitness shaping (FITNESS_SHAPINGS).
+      population: n, the members of every share together.
+      comm: how shares combine (`rcnjax.mesh.LOCAL` when this share is the whole population).
+
+    Fitness is shaped over the whole population, and the gradient estimate sum_i w_i eps_i / (n sigma) is summed
+    over the shares, so the update does not depend on how the population is split.
+    """
+    everyone = comm.gather(fitness)
+    count = noise.shape[0]
+    weights = jax.lax.dynamic_slice(shape_fitness(everyone, shaping), (comm.index() * count,), (count,))
+    gradient = comm.sum(estimate_gradient(noise, weights, sigma, population))
+    _, unravel = ravel_pytree(params)
+    updates, opt_state = optimizer.update(unravel(-gradient), opt_state, params)
+    return optax.apply_updates(params, updates), opt_state, everyone

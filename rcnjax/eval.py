@@ -82,7 +82,7 @@ def write_video(frames: list, path_stem: pathlib.Path, fps: float) -> pathlib.Pa
 
 def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, trial: int = 0,
              overrides: dict | None = None):
-    """Returns (setup, params, obs_stats, summary dict) for `episodes` deterministic episodes of a saved run,
+    """Returns (model, params, obs_stats, summary dict) for `episodes` deterministic episodes of a saved run,
     on the run's env or on the physics `overrides` give (see `load_policy`)."""
     import jax
     import jax.numpy as jnp
@@ -91,9 +91,9 @@ def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, t
     from rcnjax.checkpoint import load_policy
     from rcnjax.rollout import make_rollout
 
-    setup, params, obs_stats, meta = load_policy(run_dir, checkpoint, trial, overrides)
-    config = setup.config
-    rollout = jax.jit(make_rollout(setup.env, setup.policy, config.episode_length, config.chunk_length,
+    model, params, obs_stats, meta = load_policy(run_dir, checkpoint, trial, overrides)
+    config = model.config
+    rollout = jax.jit(make_rollout(model.env, model.policy, config.episode_length, config.chunk_length,
                                    config.es.input_clip))
     batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (episodes, *x.shape)), params)
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
@@ -101,17 +101,17 @@ def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, t
     returns, lengths = np.asarray(result.returns), np.asarray(result.lengths)
     summary = {
         "run": str(run_dir), **meta, "episodes": episodes, "seed": seed, "physics": config.resolved_physics,
-        "solver": {"iterations": int(setup.env.unwrapped.sys.opt.iterations),
-                   "ls_iterations": int(setup.env.unwrapped.sys.opt.ls_iterations)},
+        "solver": {"iterations": int(model.env.unwrapped.sys.opt.iterations),
+                   "ls_iterations": int(model.env.unwrapped.sys.opt.ls_iterations)},
         "return_mean": float(returns.mean()), "return_std": float(returns.std()),
         "return_min": float(returns.min()), "return_max": float(returns.max()),
         "returns": returns.tolist(), "lengths": lengths.tolist(),
         "distance_mean": float(np.mean(result.distances)), "distances": np.asarray(result.distances).tolist(),
     }
-    return setup, params, obs_stats, summary
+    return model, params, obs_stats, summary
 
 
-def evaluate_in_gymnasium(setup, params, obs_stats, episodes: int, seed: int) -> dict:
+def evaluate_in_gymnasium(model, params, obs_stats, episodes: int, seed: int) -> dict:
     """Deterministic episodes of a policy in gymnasium's own env (episode i reset with seed + i), the policy
     applied one observation at a time as in the rollout (normalised, clipped, carry kept within the episode)."""
     import jax
@@ -121,7 +121,7 @@ def evaluate_in_gymnasium(setup, params, obs_stats, episodes: int, seed: int) ->
     from rcnjax import normalize
     from rcnjax.envs import GYM_NAMES
 
-    config = setup.config
+    config = model.config
     if config.env not in GYM_NAMES:
         raise ValueError(f"backend=gymnasium needs a Gymnasium task; this run trained on env={config.env} (brax's); "
                          f"Gymnasium tasks: {', '.join(GYM_NAMES)}")
@@ -129,15 +129,15 @@ def evaluate_in_gymnasium(setup, params, obs_stats, episodes: int, seed: int) ->
         import gymnasium
     except ImportError:
         raise ValueError("backend=gymnasium needs gymnasium: pip install 'rcnjax[gym]'") from None
-    kwargs = {} if not setup.env.task.healthy_reward else {"terminate_when_unhealthy": config.terminate}
+    kwargs = {} if not model.env.task.healthy_reward else {"terminate_when_unhealthy": config.terminate}
     env = gymnasium.make(config.env, max_episode_steps=config.episode_length, **kwargs)
-    act = jax.jit(lambda carry, obs: setup.policy.apply(
+    act = jax.jit(lambda carry, obs: model.policy.apply(
         {"params": params}, carry, normalize.normalize(obs_stats, obs, config.es.input_clip)))
     returns, lengths, distances = [], [], []
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed + episode)
         x_start = float(env.unwrapped.data.qpos[0])
-        carry, total, length, done = setup.policy.initial_carry(()), 0.0, 0, False
+        carry, total, length, done = model.policy.initial_carry(()), 0.0, 0, False
         while not done:
             carry, action = act(carry, jnp.asarray(obs, jnp.float32))
             obs, reward, terminated, truncated, _ = env.step(np.asarray(action, np.float64))
@@ -170,11 +170,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         overrides = {key: options[key] for key in OVERRIDES if options[key]}
         episodes = 1 if options["backend"] == "gymnasium" else options["episodes"]
-        setup, params, obs_stats, summary = evaluate(run_dir, episodes, options["checkpoint"], options["seed"],
+        model, params, obs_stats, summary = evaluate(run_dir, episodes, options["checkpoint"], options["seed"],
                                                      options["trial"], overrides)
         if options["backend"] == "gymnasium":
             summary = {**{k: v for k, v in summary.items() if k not in ("physics", "solver")},
-                       **evaluate_in_gymnasium(setup, params, obs_stats, options["episodes"], options["seed"])}
+                       **evaluate_in_gymnasium(model, params, obs_stats, options["episodes"], options["seed"])}
     except (FileNotFoundError, ValueError) as error:
         print(f"rcnjax.eval: error: {error}", file=sys.stderr)
         return 2
@@ -193,13 +193,13 @@ def main(argv: list[str] | None = None) -> int:
 
         from rcnjax.rollout import make_trace
 
-        config = setup.config
-        trace = jax.jit(make_trace(setup.env, setup.policy, config.episode_length, config.es.input_clip))
+        config = model.config
+        trace = jax.jit(make_trace(model.env, model.policy, config.episode_length, config.es.input_clip))
         records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(options["seed"])))
         qpos = np.asarray(records["qpos"])[np.asarray(records["alive"])]
         try:
-            frames = render_frames(setup.env.sys.mj_model, qpos, options["width"], options["height"])
-            path = write_video(frames, run_dir / "episode", fps=1.0 / float(setup.env.dt))
+            frames = render_frames(model.env.sys.mj_model, qpos, options["width"], options["height"])
+            path = write_video(frames, run_dir / "episode", fps=1.0 / float(model.env.dt))
             summary["video"] = {"path": str(path), "frames": len(frames), "length": int(records["alive"].sum()),
                                 "return": float(records["reward"].sum())}
             print(f"video: {path} ({len(frames)} frames)")

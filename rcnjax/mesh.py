@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from typing import Callable, NamedTuple
 
 import jax
 import numpy as np
@@ -28,8 +29,9 @@ def expose_cpu_cores() -> None:
 
 
 def initialize_distributed(dist) -> None:
-    """Joins a multi-process run (a `DistConfig`); CPU collectives go over gloo. A no-op for one process."""
-    if not dist.enabled:
+    """Joins a multi-process run (a `DistConfig`); CPU collectives go over gloo. A no-op for one process, or
+    when this process has joined already."""
+    if not dist.enabled or jax.distributed.is_initialized():
         return
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     if dist.auto and dist.coordinator is None:
@@ -77,6 +79,23 @@ def population_mesh(population: int, antithetic: bool, physics: str = "mjx", dev
     share = count // len(processes)
     chosen = [d for p in processes for d in per_process[p][:share]]
     return Mesh(np.asarray(chosen), (AXIS,))
+
+
+class Collectives(NamedTuple):
+    """What one device's share of a generation does with the other shares: the only cross-device operations."""
+
+    sum: Callable  # x -> the sum of x over the shares
+    gather: Callable  # x -> the shares' x concatenated along the first axis, in share order
+    max: Callable  # x -> the largest x of the shares
+    index: Callable  # () -> this share's index
+
+
+LOCAL = Collectives(sum=lambda x: x, gather=lambda x: x, max=lambda x: x, index=lambda: 0)
+"""The collectives of a generation that is not split: every share is the whole (tests, one device)."""
+
+OVER_MESH = Collectives(sum=lambda x: jax.lax.psum(x, AXIS), gather=lambda x: jax.lax.all_gather(x, AXIS, tiled=True),
+                        max=lambda x: jax.lax.pmax(x, AXIS), index=lambda: jax.lax.axis_index(AXIS))
+"""The collectives inside `jax.shard_map` over a population mesh."""
 
 
 def replicated(mesh: Mesh) -> NamedSharding:

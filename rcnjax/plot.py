@@ -109,13 +109,13 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path,
     from rcnjax.rhythm import dominant_period
     from rcnjax.rollout import make_trace
 
-    setup, params, obs_stats, meta = load_policy(run_dir, checkpoint, trial)
-    config = setup.config
-    trace = jax.jit(make_trace(setup.env, setup.policy, config.episode_length, config.es.input_clip))
+    model, params, obs_stats, meta = load_policy(run_dir, checkpoint, trial)
+    config = model.config
+    trace = jax.jit(make_trace(model.env, model.policy, config.episode_length, config.es.input_clip))
     records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(seed)))
     alive = np.asarray(records["alive"])
     actions, hidden = np.asarray(records["action"])[alive], np.asarray(records["hidden"])[alive]
-    dt = float(setup.env.dt)
+    dt = float(model.env.dt)
     time = np.arange(len(actions)) * dt
     periods = [dominant_period(actions[:, i], dt) for i in range(actions.shape[1])]
     hidden_periods = [dominant_period(hidden[:, i], dt) for i in range(hidden.shape[1])]

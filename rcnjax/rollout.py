@@ -40,6 +40,40 @@ def x_position(env_state) -> jax.Array:
     return env_state.pipeline_state.q[..., 0]
 
 
+def with_alive(env_state, alive):
+    """The env state with its members' `info[SKIP]` set from `alive` (C physics does not step skipped members)."""
+    return env_state.replace(info={**env_state.info, SKIP: ~alive})
+
+
+def make_step(env, policy, obs_clip: float | None, explore: bool = False) -> Callable:
+    """Builds `step(params, obs_stats, key, epsilon, env_state, policy_carry, alive, t)` for one member: the
+    episode step that the rollout (vmapped) and the trace share.
+
+    The policy acts on the normalised (and clipped) observation; with `explore`, the action is replaced by a
+    uniformly random one with probability `epsilon`, drawn from `key` and the time index `t` (so chunking or
+    stopping early never changes the random numbers a step sees); a member that is not `alive` is marked for the
+    physics to skip. Returns `(env_state, policy_carry, action, reward, ended)`: the reward is zero where the
+    member was not alive or the reward is not finite, and `ended` is the task's `done` or a non-finite
+    observation (as in Gym-v2's health checks).
+    """
+    low, high = (-1.0, 1.0) if policy.action_low is None else (jnp.asarray(policy.action_low),
+                                                                jnp.asarray(policy.action_high))
+
+    def step(params, obs_stats, key, epsilon, env_state, policy_carry, alive, t):
+        policy_carry, action = policy.apply({"params": params}, policy_carry,
+                                            normalize.normalize(obs_stats, env_state.obs, obs_clip))
+        if explore:
+            explore_key, action_key = jax.random.split(jax.random.fold_in(key, t))
+            random_action = jax.random.uniform(action_key, action.shape, minval=low, maxval=high)
+            action = jnp.where(jax.random.uniform(explore_key) < epsilon, random_action, action)
+        env_state = env.step(with_alive(env_state, alive), action)
+        reward = jnp.where(alive & jnp.isfinite(env_state.reward), env_state.reward, 0.0)
+        ended = (env_state.done > 0) | ~jnp.all(jnp.isfinite(env_state.obs), axis=-1)
+        return env_state, policy_carry, action, reward, ended
+
+    return step
+
+
 def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: float | None,
                  explore: bool = False) -> Callable:
     """Builds `rollout(params, obs_stats, keys, epsilon, alive) -> RolloutResult` for a batch of policies.
@@ -61,32 +95,13 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
     Each step marks members that are not alive in their env state's `info[SKIP]`: C physics does not step them,
     so dead members cost nothing there (MJX, vmapped, steps everyone).
     """
-    low, high = (-1.0, 1.0) if policy.action_low is None else (jnp.asarray(policy.action_low),
-                                                                jnp.asarray(policy.action_high))
-    apply = jax.vmap(lambda p, c, o: policy.apply({"params": p}, c, o))
-
-    def random_actions(keys, epsilon, action, t):
-        # A step's draw comes from the member's key and the time index, so chunking or stopping early never
-        # changes the random numbers a step sees.
-        def one(key, epsilon, action):
-            explore_key, action_key = jax.random.split(jax.random.fold_in(key, t))
-            random_action = jax.random.uniform(action_key, action.shape, minval=low, maxval=high)
-            return jnp.where(jax.random.uniform(explore_key) < epsilon, random_action, action)
-
-        return jax.vmap(one)(keys, epsilon, action)
+    member_step = jax.vmap(make_step(env, policy, obs_clip, explore), in_axes=(0, None, 0, 0, 0, 0, 0, None))
 
     def step(params, obs_stats, keys, epsilon, carry: _Carry, t):
         alive = carry.alive & (t < episode_length)
-        obs = carry.env_state.obs
-        moments = normalize.accumulate(carry.moments, obs, alive, obs_stats.mean)
-        policy_carry, action = apply(params, carry.policy_carry, normalize.normalize(obs_stats, obs, obs_clip))
-        if explore:
-            action = random_actions(keys, epsilon, action, t)
-        env_state = carry.env_state.replace(info={**carry.env_state.info, SKIP: ~alive})
-        env_state = jax.vmap(env.step)(env_state, action)
-        reward = jnp.where(alive & jnp.isfinite(env_state.reward), env_state.reward, 0.0)
-        # A non-finite observation ends the episode, as in Gym-v2's health checks.
-        ended = (env_state.done > 0) | ~jnp.all(jnp.isfinite(env_state.obs), axis=-1)
+        moments = normalize.accumulate(carry.moments, carry.env_state.obs, alive, obs_stats.mean)
+        env_state, policy_carry, _, reward, ended = member_step(params, obs_stats, keys, epsilon, carry.env_state,
+                                                                carry.policy_carry, alive, t)
         return _Carry(
             env_state=env_state,
             policy_carry=policy_carry,
@@ -101,8 +116,7 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
     def rollout(params, obs_stats, keys, epsilon, alive) -> RolloutResult:
         batch = alive.shape[0]
         reset_keys, explore_keys = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
-        env_state = jax.vmap(env.reset)(reset_keys)
-        env_state = env_state.replace(info={**env_state.info, SKIP: ~alive})
+        env_state = with_alive(jax.vmap(env.reset)(reset_keys), alive)
         carry = _Carry(
             env_state=env_state,
             policy_carry=policy.initial_carry((batch,)),
@@ -141,28 +155,28 @@ def hidden_units(carry) -> jax.Array:
     return carry
 
 
-def make_trace(env, policy, episode_length: int, obs_clip: float) -> Callable:
+def make_trace(env, policy, episode_length: int, obs_clip: float | None) -> Callable:
     """Builds `trace(params, obs_stats, key) -> dict` recording one unbatched episode step by step.
 
     The returned arrays have a leading time axis of `episode_length`: `qpos` (the physics position before each
     step, for rendering), `action`, `hidden` (hidden units after the step, empty for feed-forward archs),
-    `reward` and `alive` (whether the step belongs to the episode). It follows the rollout's rules: the policy
-    acts on normalised observations and the episode ends on `done` or a non-finite observation.
+    `reward` and `alive` (whether the step belongs to the episode). Each step is the rollout's own (`make_step`),
+    without exploration.
     """
+    step = make_step(env, policy, obs_clip)
 
     def trace(params, obs_stats, key):
-        def body(carry, _):
+        def body(carry, t):
             env_state, policy_carry, alive = carry
-            policy_carry, action = policy.apply(
-                {"params": params}, policy_carry, normalize.normalize(obs_stats, env_state.obs, obs_clip))
-            new_state = env.step(env_state, action)
-            ended = (new_state.done > 0) | ~jnp.all(jnp.isfinite(new_state.obs))
+            new_state, policy_carry, action, reward, ended = step(params, obs_stats, key, 0.0, env_state,
+                                                                  policy_carry, alive, t)
             record = {"qpos": env_state.pipeline_state.q, "action": action, "hidden": hidden_units(policy_carry),
-                      "reward": jnp.where(alive, new_state.reward, 0.0), "alive": alive}
+                      "reward": reward, "alive": alive}
             return (new_state, policy_carry, alive & ~ended), record
 
-        start = (env.reset(key), policy.initial_carry(()), jnp.asarray(True))
-        _, records = jax.lax.scan(body, start, None, length=episode_length)
+        alive = jnp.asarray(True)
+        start = (with_alive(env.reset(key), alive), policy.initial_carry(()), alive)
+        _, records = jax.lax.scan(body, start, jnp.arange(episode_length))
         return records
 
     return trace

@@ -55,10 +55,54 @@ class Setup(NamedTuple):
         return jax.jit(init, out_shardings=mesh_lib.replicated(self.mesh))(seeds)
 
 
-def make_setup(config: Config) -> Setup:
-    """Builds the env, policy, optimiser, and the pure `init` and `generation` functions of a config."""
+class Members(NamedTuple):
+    """One device's share of a generation's batch: perturbed members first, then evaluation episodes."""
+
+    noise: jax.Array  # (local population, dim) perturbations of the flattened mean
+    params: Any  # every member's parameters (leading batch axis)
+    keys: jax.Array  # every member's rollout key
+    epsilons: jax.Array  # every member's exploration probability
+    alive: jax.Array  # whether each member starts alive (evaluation episodes only when evaluating)
+    evaluate: jax.Array  # () bool, whether this generation evaluates the mean
+    eval_alive: jax.Array  # (local evals,) which evaluation episodes run
+    epsilon: jax.Array  # () the exploration probability of the perturbed members
+
+
+class Model(NamedTuple):
+    """A config's env, policy and optimiser: what training, loading and evaluating a policy share (no devices)."""
+
+    config: Config
+    env: Any
+    policy: Any
+    optimizer: optax.GradientTransformation
+
+    def init(self, key: jax.Array) -> TrainState:
+        """The state of one trial before its first generation."""
+        params_key, run_key = jax.random.split(key)
+        params = init_params(self.policy, params_key, self.env.observation_size)
+        if self.config.es.zero_init:
+            params = jax.tree_util.tree_map(jnp.zeros_like, params)
+        return TrainState(
+            params=params,
+            opt_state=self.optimizer.init(params),
+            obs_stats=normalize.init_stats(self.env.observation_size),
+            key=run_key,
+            generation=jnp.zeros((), jnp.int32),
+            timesteps=jnp.zeros((), jnp.int32),
+        )
+
+    def state_template(self) -> TrainState:
+        """The shapes and dtypes of every trial's state (leading trial axis) on this process's first device,
+        computed without running anything: the template a checkpoint is restored into."""
+        seeds = jnp.arange(self.config.trials)
+        shapes = jax.eval_shape(jax.vmap(lambda seed: self.init(jax.random.PRNGKey(seed))), seeds)
+        device = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+        return jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=device), shapes)
+
+
+def make_model(config: Config) -> Model:
+    """The env, policy and optimiser of a config."""
     validate(config)
-    compile_cache.enable(config.compile_cache)  # before the first compilation of this process
     env = make_env(config.env, iterations=config.solver.iterations, ls_iterations=config.solver.ls_iterations,
                    physics=config.physics, terminate=config.terminate)
     low, high = action_bounds(env)
@@ -76,6 +120,16 @@ def make_setup(config: Config) -> Setup:
     # OpenAI's ES code adds the L2 term to a gradient estimate without the 1/sigma factor; dividing by sigma
     # here keeps the meaning of its coefficients (0.005 with sigma 0.02) for our properly scaled estimate.
     optimizer = es.make_optimizer(cfg.optimizer, cfg.learning_rate, cfg.lr_decay, cfg.weight_decay / cfg.sigma)
+    return Model(config, env, policy, optimizer)
+
+
+def make_setup(config: Config) -> Setup:
+    """Builds the env, policy, optimiser, and the pure `init` and `generation` functions of a config."""
+    validate(config)
+    compile_cache.enable(config.compile_cache)  # before the first compilation of this process
+    model = make_model(config)
+    env, policy, optimizer, init = model.env, model.policy, model.optimizer, model.init
+    cfg = config.es
     explore = cfg.explore_timesteps > 0
     rollout = make_rollout(env, policy, config.episode_length, config.chunk_length, cfg.input_clip, explore=explore)
     population, evals = config.population, config.eval_episodes
@@ -84,27 +138,13 @@ def make_setup(config: Config) -> Setup:
     # Each device rolls out its share of the perturbed members and of the evaluation episodes.
     local_pop, local_evals = population // shards, -(-evals // shards)
 
-    def init(key: jax.Array) -> TrainState:
-        params_key, run_key = jax.random.split(key)
-        params = init_params(policy, params_key, env.observation_size)
-        if cfg.zero_init:
-            params = jax.tree_util.tree_map(jnp.zeros_like, params)
-        return TrainState(
-            params=params,
-            opt_state=optimizer.init(params),
-            obs_stats=normalize.init_stats(env.observation_size),
-            key=run_key,
-            generation=jnp.zeros((), jnp.int32),
-            timesteps=jnp.zeros((), jnp.int32),
-        )
-
-    def trial_generation(state: TrainState):
-        """One ES generation of one trial, run on every device of the mesh for its share of the population:
-        perturb, roll out perturbed and unperturbed policies together, gather fitness, reduce the gradient."""
+    def perturb(state: TrainState, comm):
+        """This share's members: its perturbations of the mean, then its evaluation episodes of the mean itself,
+        with their ids (a member's rollout key), exploration epsilons and whether each starts alive."""
         key = jax.random.fold_in(state.key, state.generation)
         evaluate = (state.generation + 1) % config.eval_every == 0
         noise_key, rollout_key = jax.random.split(key)
-        shard = jax.lax.axis_index(mesh_lib.AXIS)
+        shard = comm.index()
         mean, unravel = ravel_pytree(state.params)
         noise = es.sample_noise(noise_key, shard * local_pop, local_pop, mean.shape[0], cfg.antithetic)
         # Evaluation episodes of the unperturbed policy ride in the same batch; when not evaluating (and the
@@ -114,58 +154,54 @@ def make_setup(config: Config) -> Setup:
         eval_ids = shard * local_evals + jnp.arange(local_evals)
         member_ids = jnp.concatenate([shard * local_pop + jnp.arange(local_pop), population + eval_ids])
         eval_alive = evaluate & (eval_ids < evals)
-        if explore:
-            epsilon = jnp.clip(1.0 - state.timesteps / cfg.explore_timesteps, 0.0, 1.0)
-        else:
-            epsilon = jnp.zeros(())
-        result = rollout(
-            jax.vmap(unravel)(members),
-            state.obs_stats,
-            jax.vmap(jax.random.fold_in, (None, 0))(rollout_key, member_ids),
-            jnp.concatenate([jnp.full((local_pop,), epsilon), jnp.zeros((local_evals,))]),
-            jnp.concatenate([jnp.ones((local_pop,), bool), eval_alive]),
-        )
-        # Only fitness values and the sums below cross devices.
-        total = lambda x: jax.lax.psum(x, mesh_lib.AXIS)
-        # ARS's alive shift: the survival bonus lowered in training only, so standing still stops paying.
-        shifted = result.returns[:local_pop] - cfg.alive_shift * result.lengths[:local_pop]
-        fitness = jax.lax.all_gather(shifted, mesh_lib.AXIS, tiled=True)
-        weights = jax.lax.dynamic_slice(es.shape_fitness(fitness, cfg.fitness_shaping), (shard * local_pop,),
-                                        (local_pop,))
-        gradient = total(es.estimate_gradient(noise, weights, cfg.sigma, population))
-        updates, opt_state = optimizer.update(unravel(-gradient), state.opt_state, state.params)
-        obs_stats = state.obs_stats
-        if cfg.normalize_obs:
-            obs_stats = normalize.update(obs_stats, total(result.moments), state.obs_stats.mean)
-        new_steps = total(jnp.sum(result.lengths))
-        new_state = TrainState(
-            params=optax.apply_updates(state.params, updates),
-            opt_state=opt_state,
-            obs_stats=obs_stats,
-            key=state.key,
-            generation=state.generation + 1,
-            timesteps=state.timesteps + new_steps,
-        )
-        # A trial that has used its budget stands still while the others finish (its metrics are not reported).
-        active = state.timesteps < config.timesteps
-        new_state = jax.tree_util.tree_map(lambda new, old: jnp.where(active, new, old), new_state, state)
-        metrics = {
+        epsilon = (jnp.clip(1.0 - state.timesteps / cfg.explore_timesteps, 0.0, 1.0) if explore else jnp.zeros(()))
+        return Members(
+            noise=noise, params=jax.vmap(unravel)(members),
+            keys=jax.vmap(jax.random.fold_in, (None, 0))(rollout_key, member_ids),
+            epsilons=jnp.concatenate([jnp.full((local_pop,), epsilon), jnp.zeros((local_evals,))]),
+            alive=jnp.concatenate([jnp.ones((local_pop,), bool), eval_alive]), evaluate=evaluate,
+            eval_alive=eval_alive, epsilon=epsilon)
+
+    def generation_metrics(state, new_state, batch, result, fitness, active, comm):
+        """The generation's row of metrics for one trial (the columns of METRICS that come from the program)."""
+        evaluated_mean = lambda x: comm.sum(jnp.sum(jnp.where(batch.eval_alive, x[local_pop:], 0))) / evals
+        return {
             "generation": new_state.generation,
             "timesteps": new_state.timesteps,
             "active": active,
             "fitness_mean": jnp.mean(fitness),
             "fitness_max": jnp.max(fitness),
             "fitness_min": jnp.min(fitness),
-            "episode_length_mean": total(jnp.sum(result.lengths[:local_pop])) / population,
-            "eval_return": total(jnp.sum(jnp.where(eval_alive, result.returns[local_pop:], 0.0))) / evals,
-            "eval_length": total(jnp.sum(jnp.where(eval_alive, result.lengths[local_pop:], 0))) / evals,
-            "eval_distance": total(jnp.sum(jnp.where(eval_alive, result.distances[local_pop:], 0.0))) / evals,
-            "evaluated": evaluate,
-            "generation_timesteps": new_steps,
-            "steps_run": jax.lax.pmax(result.steps_run, mesh_lib.AXIS),
-            "epsilon": epsilon,
+            "episode_length_mean": comm.sum(jnp.sum(result.lengths[:local_pop])) / population,
+            "eval_return": evaluated_mean(result.returns),
+            "eval_length": evaluated_mean(result.lengths),
+            "eval_distance": evaluated_mean(result.distances),
+            "evaluated": batch.evaluate,
+            "generation_timesteps": new_state.timesteps - state.timesteps,
+            "steps_run": comm.max(result.steps_run),
+            "epsilon": batch.epsilon,
         }
-        return new_state, metrics
+
+    def trial_generation(state: TrainState, comm=mesh_lib.OVER_MESH):
+        """One ES generation of one trial, run on every device of the mesh for its share of the population:
+        perturb, roll out perturbed and unperturbed policies together, tell the ES their fitness, update the
+        observation statistics, hold a trial that has used its budget, report metrics."""
+        batch = perturb(state, comm)
+        result = rollout(batch.params, state.obs_stats, batch.keys, batch.epsilons, batch.alive)
+        # ARS's alive shift: the survival bonus lowered in training only, so standing still stops paying.
+        shifted = result.returns[:local_pop] - cfg.alive_shift * result.lengths[:local_pop]
+        params, opt_state, fitness = es.tell(state.params, state.opt_state, batch.noise, shifted, optimizer,
+                                             cfg.sigma, cfg.fitness_shaping, population, comm)
+        obs_stats = state.obs_stats
+        if cfg.normalize_obs:
+            obs_stats = normalize.update(obs_stats, comm.sum(result.moments), state.obs_stats.mean)
+        new_state = state.replace(params=params, opt_state=opt_state, obs_stats=obs_stats,
+                                  generation=state.generation + 1,
+                                  timesteps=state.timesteps + comm.sum(jnp.sum(result.lengths)))
+        # A trial that has used its budget stands still while the others finish (its metrics are not reported).
+        active = state.timesteps < config.timesteps
+        new_state = jax.tree_util.tree_map(lambda new, old: jnp.where(active, new, old), new_state, state)
+        return new_state, generation_metrics(state, new_state, batch, result, fitness, active, comm)
 
     spec = jax.sharding.PartitionSpec()
     # The state and metrics are replicated: every device holds them whole and computes the same update.
@@ -201,6 +237,41 @@ class TrainResult(NamedTuple):
         return self.state.obs_stats
 
 
+class Column(NamedTuple):
+    """One column of metrics.csv."""
+
+    name: str
+    kind: type  # int or float
+    source: str  # "generation": from the generation's metrics; "evaluation": the same, empty when not evaluated;
+    # "host": measured around the program ("trial", and the wall-clock columns)
+    wall_clock: bool = False  # depends on the machine's speed or on the other trials, not on the seed
+
+
+METRICS = (
+    Column("generation", int, "generation"),
+    Column("trial", int, "host"),
+    Column("timesteps", int, "generation"),
+    Column("fitness_mean", float, "generation"),
+    Column("fitness_max", float, "generation"),
+    Column("eval_return", float, "evaluation"),
+    Column("steps_per_second", float, "host", wall_clock=True),
+    Column("wall_seconds", float, "host", wall_clock=True),
+    Column("fitness_min", float, "generation"),
+    Column("episode_length_mean", float, "generation"),
+    Column("eval_length", float, "evaluation"),
+    Column("generation_timesteps", int, "generation"),
+    # the steps the whole program stepped: the longest episode of any trial
+    Column("steps_run", int, "generation", wall_clock=True),
+    Column("epsilon", float, "generation"),
+    Column("eval_distance", float, "evaluation"),
+)
+"""The schema of metrics.csv, in column order; `metrics_rows` builds its rows and experiment scripts import it."""
+METRIC_COLUMNS = tuple(c.name for c in METRICS)
+"""Columns of metrics.csv."""
+WALL_CLOCK_COLUMNS = tuple(c.name for c in METRICS if c.wall_clock)
+"""Columns that depend on the machine's speed, or on the other trials of the program, rather than on the seed."""
+
+
 def metrics_rows(metrics: dict[str, Any], seconds: float, wall: float) -> list[dict]:
     """The host-side rows of one generation, one per trial still training: the columns of metrics.csv, in order.
 
@@ -209,37 +280,12 @@ def metrics_rows(metrics: dict[str, Any], seconds: float, wall: float) -> list[d
     rate = float(np.sum(metrics["generation_timesteps"][metrics["active"]])) / max(seconds, 1e-9)
     rows = []
     for trial in np.flatnonzero(metrics["active"]):
-        value = lambda name: metrics[name][trial]
-        evaluated = bool(value("evaluated"))
-        rows.append({
-            "generation": int(value("generation")),
-            "trial": int(trial),
-            "timesteps": int(value("timesteps")),
-            "fitness_mean": float(value("fitness_mean")),
-            "fitness_max": float(value("fitness_max")),
-            "eval_return": float(value("eval_return")) if evaluated else None,
-            "steps_per_second": rate,
-            "wall_seconds": wall,
-            "fitness_min": float(value("fitness_min")),
-            "episode_length_mean": float(value("episode_length_mean")),
-            "eval_length": float(value("eval_length")) if evaluated else None,
-            "generation_timesteps": int(value("generation_timesteps")),
-            "steps_run": int(value("steps_run")),
-            "epsilon": float(value("epsilon")),
-            "eval_distance": float(value("eval_distance")) if evaluated else None,
-        })
+        host = {"trial": int(trial), "steps_per_second": rate, "wall_seconds": wall}
+        evaluated = bool(metrics["evaluated"][trial])
+        rows.append({c.name: host[c.name] if c.source == "host" else
+                     None if c.source == "evaluation" and not evaluated else c.kind(metrics[c.name][trial])
+                     for c in METRICS})
     return rows
-
-
-METRIC_COLUMNS = (
-    "generation", "trial", "timesteps", "fitness_mean", "fitness_max", "eval_return", "steps_per_second",
-    "wall_seconds", "fitness_min", "episode_length_mean", "eval_length", "generation_timesteps", "steps_run",
-    "epsilon", "eval_distance",
-)
-"""Columns of metrics.csv."""
-WALL_CLOCK_COLUMNS = ("steps_per_second", "wall_seconds", "steps_run")
-"""Columns that depend on the machine's speed, or on the other trials of the program, rather than on the seed
-(`steps_run` counts the steps the whole program stepped, the longest episode of any trial)."""
 
 
 def compile_generation(setup: Setup, state: TrainState):

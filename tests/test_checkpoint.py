@@ -11,7 +11,8 @@ import jax
 import numpy as np
 import pytest
 
-from rcnjax import from_args, make_setup, train
+from rcnjax import from_args, make_setup
+from rcnjax.trainer import train
 from rcnjax.checkpoint import Checkpoints
 from rcnjax.train import main
 from rcnjax.trainer import WALL_CLOCK_COLUMNS

@@ -11,7 +11,7 @@ import pytest
 from rcnjax import config as config_lib
 from rcnjax.config import ConfigError, from_args
 from rcnjax.train import main
-from rcnjax.trainer import METRIC_COLUMNS
+from rcnjax.trainer import METRIC_COLUMNS, WALL_CLOCK_COLUMNS
 
 REQUIRED_COLUMNS = ["generation", "timesteps", "fitness_mean", "fitness_max", "eval_return", "steps_per_second",
                     "wall_seconds"]
@@ -128,14 +128,26 @@ def test_short_run_writes_config_and_metrics(tmp_path, capsys):
     assert [int(r["generation"]) for r in rows] == list(range(1, len(rows) + 1))
 
 
-def test_rcnjax_train_stays_callable_after_the_cli_module_is_imported():
+def test_the_python_run_layer_writes_the_cli_folder_and_resumes_exactly(tmp_path, capsys):
     import rcnjax
-    import rcnjax.train as cli_module
+    import rcnjax.train  # noqa: F401  (the CLI module no longer hides a function of the package)
 
-    assert rcnjax.train is cli_module and callable(rcnjax.train)
-    result = rcnjax.train(from_args(["env=inverted_pendulum", "population=4", "eval_episodes=2",
-                                     "episode_length=20", "chunk_length=20", "timesteps=50"]))
-    assert result.metrics and result.param_count == 1188
+    words = ["env=inverted_pendulum", "physics=mjx", "population=4", "eval_episodes=2", "episode_length=40",
+             "chunk_length=20", "timesteps=600", "checkpoint_every=2"]
+    assert main([*words, f"run_dir={tmp_path / 'cli'}"]) == 0
+    config = from_args(words)
+    generations = []
+    stopped = rcnjax.run(config, tmp_path / "py", on_generation=lambda rows, state: generations.append(rows),
+                         should_stop=lambda: len(generations) >= 3)
+    assert stopped.stopped and not (tmp_path / "py" / "summary.csv").exists()
+    finished = rcnjax.resume(tmp_path / "py")
+    assert not finished.stopped and finished.final_eval_return is not None
+    names = lambda d: sorted(p.name for p in d.iterdir())
+    assert names(tmp_path / "py") == names(tmp_path / "cli")
+    strip = lambda d: [{k: v for k, v in r.items() if k not in WALL_CLOCK_COLUMNS}
+                       for r in csv.DictReader(open(d / "metrics.csv"))]
+    assert strip(tmp_path / "py") == strip(tmp_path / "cli")
+    assert (tmp_path / "py" / "summary.csv").read_text() == (tmp_path / "cli" / "summary.csv").read_text()
 
 
 def test_a_population_that_cannot_split_over_the_devices_is_refused(tmp_path, capsys):

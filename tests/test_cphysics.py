@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax import from_args, train
+from rcnjax import from_args
+from rcnjax.trainer import train
 from rcnjax.envs import make_env
 
 BATCH, STEPS = 4, 30

@@ -80,3 +80,34 @@ def test_sgd_learning_rate_decays_per_update():
         updates, state = optimizer.update(-jnp.ones(1), state, params)
         steps.append(float(updates[0]))
     np.testing.assert_allclose(steps, [1.0, 0.5, 0.25])
+
+
+NOISE = jnp.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+FITNESS = jnp.array([1.0, 2.0, 3.0, 4.0])
+
+
+def test_tell_against_hand_computed_values():
+    # z-scores of 1..4: (f - 2.5) / sqrt(1.25); the estimate is (w0 - w2, w1 - w3) / (4 sigma) = -2/sqrt(5) each
+    # with sigma 0.5, and SGD at lr 0.1 ascends it: 0.1 * -2/sqrt(5) = -0.0894427.
+    optimizer = es.make_optimizer("sgd", 0.1)
+    params = {"w": jnp.zeros(2)}
+    new, _, fitness = es.tell(params, optimizer.init(params), NOISE, FITNESS, optimizer, 0.5, "zscore", 4)
+    np.testing.assert_allclose(new["w"], [-0.2 / np.sqrt(5)] * 2, rtol=1e-6)
+    np.testing.assert_array_equal(fitness, FITNESS)
+
+
+def test_tell_split_over_two_devices_equals_the_whole():
+    from jax.sharding import Mesh, PartitionSpec
+
+    from rcnjax.mesh import AXIS, OVER_MESH
+
+    optimizer = es.make_optimizer("adam", 0.01)
+    params = {"w": jnp.array([0.3, -0.2])}
+    whole = es.tell(params, optimizer.init(params), NOISE, FITNESS, optimizer, 0.02, "centered_rank", 4)
+    mesh = Mesh(np.asarray(jax.devices()[:2]), (AXIS,))
+    share = lambda noise, fitness: es.tell(params, optimizer.init(params), noise, fitness, optimizer, 0.02,
+                                           "centered_rank", 4, OVER_MESH)
+    split = jax.shard_map(share, mesh=mesh, in_specs=(PartitionSpec(AXIS), PartitionSpec(AXIS)),
+                          out_specs=PartitionSpec(), check_vma=False)(NOISE, FITNESS)
+    for a, b in zip(jax.tree_util.tree_leaves(whole), jax.tree_util.tree_leaves(split)):
+        np.testing.assert_allclose(a, b, rtol=1e-6)

@@ -2,6 +2,8 @@
 
 import json
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -17,8 +19,18 @@ SMALL = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("runs") / "small"
-    assert train_main([*SMALL, "timesteps=3000", f"run_dir={run_dir}"]) == 0
+    assert train_main([*SMALL, "timesteps=3000", "devices=2", f"run_dir={run_dir}"]) == 0
     return run_dir
+
+
+def test_a_run_trained_on_two_devices_evaluates_on_one(run_dir, tmp_path):
+    assert eval_cli.main([f"run={run_dir}", "episodes=2", f"out={tmp_path / 'two.json'}"]) == 0
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1"}
+    done = subprocess.run([sys.executable, "-m", "rcnjax.eval", f"run={run_dir}", "episodes=2",
+                           f"out={tmp_path / 'one.json'}"], env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    returns = lambda name: json.loads((tmp_path / name).read_text())["returns"]
+    assert returns("one.json") == returns("two.json")
 
 
 def test_eval_writes_finite_returns(run_dir, capsys):

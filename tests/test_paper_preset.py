@@ -6,7 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax import from_args, make_policy, train
+from rcnjax import from_args, make_policy
+from rcnjax.trainer import train
 from rcnjax.envs import make_env
 from rcnjax.normalize import init_stats, normalize
 from rcnjax.policies import init_params

@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax import Config, from_args, make_setup, train
+from rcnjax import Config, from_args, make_setup
+from rcnjax.trainer import train
 from rcnjax.trainer import WALL_CLOCK_COLUMNS
 
 SMALL = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]

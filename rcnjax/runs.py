@@ -1,0 +1,314 @@
+"""Run folders: training into a folder that holds everything a run needs to be continued, plotted and evaluated.
+
+The one run layer behind `python -m rcnjax.train` and `rcnjax.run(...)` from Python. A run folder holds
+config.json, metrics.csv (one row per trial and generation), summary.csv (statistics across trials), TensorBoard
+events (tb/), checkpoints/ (the whole state, the newest few generations) and best/ (each trial's best evaluated
+policy). `run(..., resume=True)` continues a folder exactly where its newest readable checkpoint left it.
+Under several processes every process computes; process 0 writes the files (orbax coordinates the checkpoints).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import pathlib
+from typing import Any, Callable, NamedTuple
+
+import jax
+import numpy as np
+
+from rcnjax import config as config_lib
+from rcnjax import mesh
+from rcnjax.checkpoint import CheckpointError, Checkpoints
+from rcnjax.cli_args import write_atomic
+from rcnjax.trainer import METRIC_COLUMNS, TrainResult, make_setup, train
+from rcnjax.trials import SUMMARY_COLUMNS, median_trials_mean, summarize
+
+
+class RunError(ValueError):
+    """A run folder that cannot be used as asked (missing, already used, or saved with other shapes)."""
+
+
+class Best(NamedTuple):
+    """Each trial's best evaluation so far and the policy that made it."""
+
+    eval_return: np.ndarray  # (trials,) float, -inf before the first evaluation
+    generation: list[int]
+    policy: Any  # {"params", "obs_stats"} with a leading trial axis (numpy), or None before the first
+
+
+def no_best(trials: int) -> Best:
+    return Best(np.full(trials, -np.inf), [0] * trials, None)
+
+
+def pick_best(best: Best, rows: list[dict], policy: Callable[[], Any]) -> tuple[Best, list[int]]:
+    """The best policies after a generation's metrics `rows`: a trial whose eval_return beats its best takes the
+    current policy (`policy()`: every trial's, leading trial axis; read only when some trial improved).
+    Returns the new Best and the trials that improved."""
+    improved = [r["trial"] for r in rows if r["eval_return"] is not None and r["eval_return"] > best.eval_return[r["trial"]]]
+    if not improved:
+        return best, []
+    current = policy()
+    mask = np.isin(np.arange(len(best.eval_return)), improved)
+    old = current if best.policy is None else best.policy
+    chosen = jax.tree_util.tree_map(
+        lambda new, kept: np.where(mask.reshape((-1,) + (1,) * (np.ndim(new) - 1)), new, kept), current, old)
+    eval_return, generation = best.eval_return.copy(), list(best.generation)
+    for r in rows:
+        if r["trial"] in improved:
+            eval_return[r["trial"]], generation[r["trial"]] = r["eval_return"], r["generation"]
+    return Best(eval_return, generation, chosen), improved
+
+
+class RunResult(NamedTuple):
+    """What `run` returns."""
+
+    result: TrainResult  # the final states and the metrics of the generations run in this call
+    run_dir: pathlib.Path
+    stopped: bool  # should_stop (or a preemption) ended it before every trial used its budget
+    best: Best
+    final_eval_return: float | None  # the mean of the median trials' last evaluations (one trial: its last)
+
+
+def _keep_rows(path: pathlib.Path, generations) -> list[dict]:
+    """Complete rows of metrics.csv up to each trial's checkpointed generation (`generations[trial]`); a row cut
+    short by a kill, or any later row, is dropped."""
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    complete = [r for r in rows if None not in r and None not in r.values() and r.get("generation", "").isdigit()
+                and r.get("trial", "").isdigit() and int(r["trial"]) < len(generations)]
+    # Columns added since the run started (eval_distance) are left empty.
+    return [{k: r.get(k, "") for k in METRIC_COLUMNS} for r in complete
+            if int(r["generation"]) <= generations[int(r["trial"])]]
+
+
+def resume_config(run_dir: str | pathlib.Path, overrides: dict[str, Any] | None = None) -> config_lib.Config:
+    """The config saved in `run_dir` with `overrides` applied (timesteps=, for example); overrides that would
+    change the saved state's shapes are refused."""
+    run_dir = pathlib.Path(run_dir)
+    if not (run_dir / "config.json").is_file():
+        raise RunError(f"resume={str(run_dir)!r} holds no config.json; give the folder of an earlier run")
+    saved = config_lib.from_dict(json.loads((run_dir / "config.json").read_text()))
+    # How the earlier run was launched (its processes) is not part of the run: only this command's dist.* count.
+    saved = dataclasses.replace(saved, dist=config_lib.DistConfig())
+    config = config_lib.apply_overrides(saved, {**(overrides or {}), "run_dir": str(run_dir)})
+    config_lib.validate(config)
+    old, new = config_lib.flatten(config_lib.to_dict(saved)), config_lib.flatten(config_lib.to_dict(config))
+    changed = [k for k in config_lib.SHAPE_KEYS if old[k] != new[k]]
+    if changed:
+        raise RunError(
+            f"resume cannot change {', '.join(f'{k} ({old[k]!r} -> {new[k]!r})' for k in changed)}: these set the "
+            f"shapes of the saved state; start a new run instead"
+        )
+    return config
+
+
+def _check_processes_agree(config: config_lib.Config) -> None:
+    """Every process of a multi-process run must train the same config into the same folder; otherwise orbax's
+    first collective save would wait forever."""
+    if jax.process_count() == 1:
+        return
+    from jax.experimental import multihost_utils
+
+    text = json.dumps({**config_lib.to_dict(config), "dist": None}, sort_keys=True)
+    digest = np.frombuffer(hashlib.sha256(text.encode()).digest(), np.uint8)
+    digests = np.asarray(multihost_utils.process_allgather(digest))
+    differ = [i for i in range(len(digests)) if not np.array_equal(digests[i], digests[0])]
+    if differ:
+        raise RunError(f"the processes of this run were given different settings: process(es) "
+                       f"{', '.join(map(str, differ))} differ from process 0 (run_dir= or another key); launch every "
+                       f"process with the same key=value words apart from dist.process_id")
+
+
+def run(
+    config: config_lib.Config,
+    run_dir: str | pathlib.Path | None = None,
+    *,
+    resume: bool = False,
+    on_start: Callable | None = None,
+    on_generation: Callable[[list[dict], Any], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    say: Callable[[str], None] = lambda message: print(message, flush=True),
+) -> RunResult:
+    """Trains `config` into a run folder, or continues one.
+
+    Args:
+      config: the run's config (for `resume=True`, usually `resume_config(run_dir)`).
+      run_dir: the folder; None takes config.run_dir, or makes runs/<env>-<arch>-s<seed>-<time>.
+      resume: continue `run_dir` from its newest readable checkpoint (from generation 0 when it has none); a new
+        run (False) refuses a folder that already holds files.
+      on_start, on_generation: called as by `rcnjax.trainer.train`, after the run layer's own work (rows written,
+        best policy and checkpoint saved).
+      should_stop: polled after every generation; True saves a checkpoint and returns (`stopped`). Under several
+        processes a SIGTERM to any of them stops every one at the same generation (JAX's preemption sync point).
+      say: where the run's messages go (resume and fallback notices); process 0's only.
+    """
+    if run_dir is None:
+        run_dir = config.run_dir or _default_run_dir(config)
+    run_dir = pathlib.Path(run_dir)
+    config = config_lib.apply_overrides(config, {"run_dir": str(run_dir)})
+    config_lib.validate(config)
+    mesh.initialize_distributed(config.dist)  # before JAX touches a backend
+    if not resume and run_dir.exists() and any(run_dir.iterdir()):
+        raise RunError(f"run_dir={str(run_dir)!r} already holds files; choose another run_dir=, or continue it "
+                       f"with resume={run_dir} (nothing was changed)")
+    _check_processes_agree(config)
+    main_process = mesh.is_main_process()
+    if not main_process:
+        say = lambda message: None
+    if main_process:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    checkpoints = Checkpoints(run_dir, keep=config.keep_checkpoints)
+    try:
+        return _Run(config, run_dir, checkpoints, main_process, say).train(resume, on_start, on_generation,
+                                                                          should_stop)
+    finally:
+        checkpoints.close()
+
+
+def resume(run_dir: str | pathlib.Path, overrides: dict[str, Any] | None = None, **kwargs) -> RunResult:
+    """Continues the run in `run_dir` (see `run`), with `overrides` such as {"timesteps": 2_000_000}."""
+    return run(resume_config(run_dir, overrides), run_dir, resume=True, **kwargs)
+
+
+def _default_run_dir(config: config_lib.Config) -> str:
+    import datetime
+
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return f"runs/{config.env}-{config.arch}-s{config.seed}-{stamp}"
+
+
+class _Run:
+    """The files of one run while it trains: restored state, metrics rows, best policies, writers."""
+
+    def __init__(self, config, run_dir, checkpoints, main_process, say):
+        self.config, self.run_dir, self.checkpoints = config, run_dir, checkpoints
+        self.main_process, self.say = main_process, say
+        self.setup = make_setup(config)
+
+    def restore(self, resume: bool):
+        """(state or None, kept metrics rows, wall seconds already spent) of the folder."""
+        if not resume:
+            return None, [], 0.0
+        if self.checkpoints.latest_step() is None:
+            # Killed before its first checkpoint: the seed fixes every step, so starting over is the exact resume.
+            self.say(f"resuming {self.run_dir}: no complete checkpoint yet, starting from generation 0")
+            return None, [], 0.0
+        try:
+            state, meta, _, skipped = self.checkpoints.restore_readable(self.setup.initial_state())
+        except CheckpointError as error:
+            raise RunError(f"resume={self.run_dir}: {error}") from None
+        for bad, error in skipped:
+            self.say(f"checkpoint of generation {bad} is unreadable ({error}); falling back to an older one")
+        generations = mesh.to_host(state.generation)
+        self.say(f"resuming {self.run_dir} at generation {int(generations.max())}, "
+                 f"{int(mesh.to_host(state.timesteps).sum()):,} timesteps")
+        return state, _keep_rows(self.run_dir / "metrics.csv", generations), float(meta.get("wall_seconds", 0.0))
+
+    def restore_best(self, state) -> Best:
+        saved = self.checkpoints.best_meta()
+        if saved is None:
+            return no_best(self.config.trials)
+        template = state if state is not None else self.setup.initial_state()
+        policy = self.checkpoints.restore_best({"params": template.params, "obs_stats": template.obs_stats})
+        return Best(np.asarray(saved["eval_return"], float), list(saved["generation"]), mesh.to_host(policy))
+
+    def open_writers(self, rows: list[dict], first_generation: int, resume: bool):
+        """config.json; metrics.csv rewritten whole (atomically) with the rows the checkpoint covers, then
+        appended row by row; TensorBoard events past the checkpoint purged."""
+        from tensorboardX import SummaryWriter
+
+        write_atomic(self.run_dir / "config.json", json.dumps(config_lib.to_dict(self.config), indent=2) + "\n")
+        kept = io.StringIO()
+        writer = csv.DictWriter(kept, fieldnames=METRIC_COLUMNS, lineterminator="\r\n")
+        writer.writeheader()
+        writer.writerows(rows)
+        write_atomic(self.run_dir / "metrics.csv", kept.getvalue())
+        self.csv_file = open(self.run_dir / "metrics.csv", "a", newline="")
+        self.writer = csv.DictWriter(self.csv_file, fieldnames=METRIC_COLUMNS)
+        self.board = SummaryWriter(str(self.run_dir / "tb"), purge_step=first_generation if resume else None)
+
+    def write_rows(self, rows: list[dict]) -> None:
+        for r in rows:
+            self.writer.writerow({k: ("" if r[k] is None else r[k]) for k in METRIC_COLUMNS})
+            for name, value in r.items():
+                if value is not None and name not in ("generation", "trial"):
+                    tag = name if self.config.trials == 1 else f"trial{r['trial']}/{name}"
+                    self.board.add_scalar(tag, value, r["generation"])
+        self.csv_file.flush()
+
+    def write_summary(self, rows: list[dict]) -> float | None:
+        """summary.csv from every row of the run; returns the final eval_return statistic."""
+        text = io.StringIO()
+        writer = csv.DictWriter(text, fieldnames=SUMMARY_COLUMNS)
+        writer.writeheader()
+        writer.writerows(summarize(rows))
+        write_atomic(self.run_dir / "summary.csv", text.getvalue())
+        return final_eval_return(rows)
+
+    def train(self, resume, on_start, on_generation, should_stop) -> RunResult:
+        config = self.config
+        state, rows, wall_offset = self.restore(resume)
+        best = self.restore_best(state)
+        self.say("config: " + json.dumps(config_lib.to_dict(config)))
+        if self.main_process:
+            first = int(mesh.to_host(state.generation).max()) + 1 if state is not None else 1
+            self.open_writers(rows, first, resume)
+        last = {"wall_seconds": wall_offset, "generation": None}
+        preempted = _preemption_check()
+
+        def generation_done(new_rows, new_state):
+            nonlocal best
+            best, improved = pick_best(best, new_rows, lambda: mesh.to_host(
+                {"params": new_state.params, "obs_stats": new_state.obs_stats}))
+            if improved:
+                self.checkpoints.save_best(best.policy, {"eval_return": best.eval_return.tolist(),
+                                                         "generation": best.generation})
+            generation = max(r["generation"] for r in new_rows)
+            last.update(wall_seconds=new_rows[0]["wall_seconds"], generation=generation)
+            if generation % config.checkpoint_every == 0:
+                self.checkpoints.save(new_state, {"wall_seconds": last["wall_seconds"]})
+            if self.main_process:
+                self.write_rows(new_rows)
+            if on_generation:
+                on_generation(new_rows, new_state)
+
+        def stop() -> bool:
+            asked = bool(should_stop and should_stop())
+            return preempted(last["generation"]) or asked
+
+        try:
+            result = train(config, state=state, on_start=on_start, on_generation=generation_done,
+                           should_stop=stop, wall_offset=wall_offset, setup=self.setup)
+            self.checkpoints.save(result.state, {"wall_seconds": last["wall_seconds"]})
+        finally:
+            if self.main_process:
+                self.csv_file.close()
+                self.board.close()
+        timesteps = mesh.to_host(result.state.timesteps)
+        stopped = bool(np.any(timesteps < config.timesteps))
+        final = None
+        if self.main_process and not stopped:
+            final = self.write_summary(rows + result.metrics)
+        return RunResult(result, self.run_dir, stopped, best, final)
+
+
+def final_eval_return(rows: list[dict]) -> float | None:
+    """The mean of the median trials' last evaluations in metrics rows (one trial: its last evaluation)."""
+    last = {int(r["trial"]): float(r["eval_return"]) for r in rows if r["eval_return"] not in ("", None)}
+    return median_trials_mean(list(last.values())) if last else None
+
+
+def _preemption_check() -> Callable[[int | None], bool]:
+    """Under several processes: whether every process has reached JAX's preemption sync point (a SIGTERM to
+    any of them, which JAX's preemption notifier catches); one process: never (the caller's should_stop)."""
+    if jax.process_count() == 1:
+        return lambda generation: False
+    from jax.experimental import multihost_utils
+
+    return lambda generation: generation is not None and multihost_utils.reached_preemption_sync_point(generation)
