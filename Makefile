@@ -16,13 +16,13 @@ test-slow:  ## the long learning tests
 	$(PY) -m pytest -q -m slow
 
 bench:  ## generation speed side by side: rcnjax (MJX on 1 and all devices, C), brax's ES trainer, the MuJoCo C bound
-	$(PY) -m rcnjax.bench
+	$(PY) benchmarks/bench.py
 
 bench-quick:  ## a small version of bench (hopper, P=64, T=200), a few minutes
-	$(PY) -m rcnjax.bench quick=true
+	$(PY) benchmarks/bench.py quick=true
 
 bench-train:  ## wall time and final return of a 10M-timestep hopper run, rcnjax against brax's ES trainer
-	$(PY) -m rcnjax.bench race timesteps=10000000
+	$(PY) benchmarks/bench.py race timesteps=10000000
 
 clean:
 	rm -rf $(VENV) .pytest_cache *.egg-info

@@ -18,18 +18,35 @@ import time
 
 os.environ.setdefault("XLA_FLAGS", f"--xla_force_host_platform_device_count={os.cpu_count() or 1}")
 
+import dataclasses  # noqa: E402
+
 import numpy as np  # noqa: E402
+
+from rcnjax import options as options_lib  # noqa: E402
 
 COUNTERPART = {"Hopper-v4": "hopper", "HalfCheetah-v4": "halfcheetah", "Walker2d-v4": "walker2d",
                "Swimmer-v4": "swimmer", "Ant-v4": "ant", "Humanoid-v4": "humanoid"}
-DEFAULTS = {"tasks": ",".join(COUNTERPART), "population": 256, "episode_length": 1000, "mjx_length": 50,
-            "gym_population": 64, "gym_steps": 200, "out": "experiments/bench/gym_tasks"}
+
+
+@dataclasses.dataclass(frozen=True)
+class GymBenchOptions:
+    tasks: str = ",".join(COUNTERPART)
+    """Comma-separated Gymnasium tasks."""
+    population: int = 256
+    episode_length: int = 1000
+    """Steps of a C generation."""
+    mjx_length: int = 50
+    """Steps of an MJX generation (brax's tasks on MJX: 4x this)."""
+    gym_population: int = 64
+    """Envs of gymnasium's SyncVectorEnv."""
+    gym_steps: int = 200
+    out: str = "experiments/bench/gym_tasks"
 
 
 def generation_rate(env: str, physics: str, population: int, episode_length: int, falling: bool = False) -> dict:
-    """env steps/s of the fastest timed generation, its seconds, the compile seconds (`rcnjax.bench`'s helper).
+    """env steps/s of the fastest timed generation, its seconds, the compile seconds (benchmarks/bench.py's measure).
     `falling`: termination on and every parameter 0.5 (saturated actions: hopper falls within tens of steps)."""
-    from rcnjax.bench import measure_rcnjax
+    from bench import measure_rcnjax  # benchmarks/bench.py, beside this file
 
     return measure_rcnjax(env, "rcn", physics, population, episode_length, terminate=falling, falling=falling)
 
@@ -84,13 +101,11 @@ def gymnasium_rate(task: str, population: int, steps: int, asynchronous: bool) -
 
 
 def main(argv: list[str]) -> int:
-    options = dict(DEFAULTS)
-    for word in argv:
-        key, _, value = word.partition("=")
-        if key not in options:
-            print(f"gym_tasks.py: error: unknown key {key!r}; valid keys: {', '.join(options)}", file=sys.stderr)
-            return 2
-        options[key] = type(DEFAULTS[key])(value)
+    try:
+        options = dataclasses.asdict(options_lib.parse(GymBenchOptions, argv))
+    except options_lib.OptionError as error:
+        print(f"gym_tasks.py: error: {error}", file=sys.stderr)
+        return 2
     P, T = options["population"], options["episode_length"]
     results = []
     for task in options["tasks"].split(","):
@@ -102,7 +117,7 @@ def main(argv: list[str]) -> int:
         row["gym_sync"] = gymnasium_rate(task, options["gym_population"], options["gym_steps"], False)
         row["gym_async"] = gymnasium_rate(task, 2, options["gym_steps"] * 8, True)  # 2 workers
         if COUNTERPART[task] != "humanoid":  # brax's humanoid has no C physics
-            from rcnjax.bench import measure_c_bound
+            from rcnjax.timing import c_bound as measure_c_bound
 
             row["brax_c"] = generation_rate(COUNTERPART[task], "c", P, T)
             row["brax_c_bound"] = measure_c_bound(COUNTERPART[task], P, T)["steps_per_second"]

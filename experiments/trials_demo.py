@@ -77,7 +77,7 @@ def main():
     }
     report["speedup_vs_sequential_estimate"] = report["ten_sequential_runs_estimate_seconds"] / together_wall
     # The C bound of the same model at the same solver settings (physics=c keeps brax hopper's own, 4 and 50).
-    from rcnjax.bench import measure_c_bound
+    from rcnjax.timing import c_bound as measure_c_bound
 
     bound = measure_c_bound("hopper", 256, 1000, solver=(4, 50))["steps_per_second"]
     steps = alive_steps(RUNS / "trials10")

@@ -117,7 +117,7 @@ def load_policy(run_dir: str | pathlib.Path, which: str = "best", trial: int = 0
     run_dir = pathlib.Path(run_dir)
     config = apply_overrides(from_dict(json.loads((run_dir / "config.json").read_text())), overrides or {})
     model = make_model(config)
-    checkpoints = Checkpoints(run_dir, keep=config.keep_checkpoints)
+    checkpoints = Checkpoints(run_dir)
     try:
         if checkpoints.latest_step() is None and checkpoints.best.latest_step() is None:
             raise FileNotFoundError(f"{run_dir} has no checkpoint yet")

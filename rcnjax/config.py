@@ -1,21 +1,25 @@
-"""Frozen config dataclasses, key=value overrides, presets and validation with clear messages."""
+"""The experiment's config and the launch's settings: frozen dataclasses, presets and validation.
+
+`Config` is what a run computes (config.json holds it); `Launch` is how it is launched (run folder, devices,
+processes, checkpointing, compilation cache), which never changes a result. Both are read from the same
+`key=value` words by `rcnjax.options`, which takes each field's choices and checks from its metadata.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import pathlib
-import typing
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
+from rcnjax import options
 from rcnjax.envs import ENV_NAMES, PHYSICS, check_physics, unknown_env_message
 from rcnjax.es import FITNESS_SHAPINGS, OPTIMIZERS
+from rcnjax.options import checked, choice
 from rcnjax.policies import ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE
 
-
-class ConfigError(ValueError):
+class ConfigError(options.OptionError):
     """A bad key, value or combination in a config; the message names the problem and the valid choices."""
 
 
@@ -23,29 +27,29 @@ class ConfigError(ValueError):
 class ESConfig:
     """Evolution Strategies hyperparameters; `es=openai` (the default) or `es=paper` picks a preset."""
 
-    name: str = "openai"
+    name: str = choice("openai", ("openai", "paper"))
     """Preset these values came from: openai (Salimans et al. 2017) or paper (the RCN paper's code)."""
-    sigma: float = 0.02
+    sigma: float = checked(0.02, "positive")
     """Standard deviation of the parameter perturbations."""
-    learning_rate: float = 0.01
+    learning_rate: float = checked(0.01, "positive")
     """Optimiser step size."""
-    lr_decay: float = 1.0
+    lr_decay: float = checked(1.0, "positive")
     """Learning rate multiplied by this after every update (the paper's code: 0.999)."""
-    weight_decay: float = 0.005
+    weight_decay: float = checked(0.005, "non_negative")
     """L2 coefficient on the parameters, with the meaning it has in OpenAI's ES code."""
-    optimizer: str = "adam"
+    optimizer: str = field(default="adam", metadata={"choices": OPTIMIZERS, "shape": True})
     """Update rule: adam or sgd."""
-    antithetic: bool = True
+    antithetic: bool = field(default=True, metadata={"shape": True})
     """Evaluate perturbations in +/- pairs (then population must be even)."""
-    fitness_shaping: str = "centered_rank"
+    fitness_shaping: str = choice("centered_rank", FITNESS_SHAPINGS)
     """How returns become weights: centered_rank or zscore."""
     normalize_obs: bool = True
     """Normalise observations by running mean and std over alive steps."""
-    obs_clip: float = 5.0
+    obs_clip: float = checked(5.0, "positive")
     """Normalised observations are clipped to [-obs_clip, obs_clip]."""
     zero_init: bool = False
     """Start from all-zero parameters (the paper's code) instead of Flax's initialisers."""
-    explore_timesteps: int = 0
+    explore_timesteps: int = checked(0, "non_negative")
     """Epsilon-random actions, epsilon falling linearly from 1 to 0 over this many timesteps (0: none)."""
     alive_shift: float = 0.0
     """Subtracted from every training step's reward (ARS's shift of the survival bonus; evaluations unshifted)."""
@@ -60,9 +64,9 @@ class ESConfig:
 class SolverConfig:
     """MJX constraint-solver settings; none keeps the env registry's default for the task."""
 
-    iterations: Optional[int] = None
+    iterations: Optional[int] = checked(None, "at_least_1")
     """Newton solver iterations (fewer is much faster on CPU)."""
-    ls_iterations: Optional[int] = None
+    ls_iterations: Optional[int] = checked(None, "at_least_1")
     """Line-search iterations per solver iteration."""
 
 
@@ -73,7 +77,7 @@ class DistConfig:
 
     coordinator: Optional[str] = None
     """HOST:PORT of process 0, which every process connects to."""
-    num_processes: Optional[int] = None
+    num_processes: Optional[int] = checked(None, "at_least_1")
     """Number of processes in the run."""
     process_id: Optional[int] = None
     """This process's index, 0 to num_processes - 1."""
@@ -90,54 +94,42 @@ class DistConfig:
 class Config:
     """One training run."""
 
-    env: str = "hopper"
+    env: str = field(default="hopper", metadata={"shape": True})
     """Task name."""
-    arch: str = "rcn"
+    arch: str = field(default="rcn", metadata={"choices": ARCH_NAMES, "shape": True})
     """Policy architecture."""
-    hidden_size: Optional[int] = None
+    hidden_size: Optional[int] = checked(None, "at_least_1", shape=True)
     """Hidden units; none takes the paper's size for the arch."""
-    use_bias: bool = False
+    use_bias: bool = field(default=False, metadata={"shape": True})
     """Add a bias to every affine map of the policy (the paper removes them)."""
-    action_bound: str = "tanh"
+    action_bound: str = choice("tanh", ACTION_BOUNDS)
     """Bound raw policy outputs to the action range by tanh squashing or by clipping."""
     output_tanh: bool = False
     """tanh on MLP's output layer and on SCN's nonlinear branch before the sum (the paper's original code)."""
-    population: int = 64
+    population: int = checked(64, "positive", shape=True)
     """Perturbed policies evaluated per generation."""
-    timesteps: int = 10_000_000
+    timesteps: int = checked(10_000_000, "positive")
     """Stop once this many alive env steps have been taken, evaluation episodes included."""
-    episode_length: int = 1000
+    episode_length: int = checked(1000, "positive")
     """Episodes are truncated after this many steps."""
     terminate: bool = True
     """End an episode when the task's health check fails (false: every episode runs episode_length steps)."""
-    chunk_length: int = 50
+    chunk_length: int = checked(50, "positive")
     """A generation stops stepping at the first multiple of this after every episode has ended."""
-    eval_every: int = 1
+    eval_every: int = checked(1, "positive")
     """Evaluate the unperturbed policy every this many generations."""
-    eval_episodes: int = 4
+    eval_episodes: int = checked(4, "positive", shape=True)
     """Episodes per evaluation of the unperturbed policy."""
     seed: int = 0
     """Seed of every random number in the run (trial i of trials=N uses seed + i)."""
-    trials: int = 1
+    trials: int = checked(1, "positive", shape=True)
     """Independent runs trained side by side in one program, seeds seed, seed + 1, ..."""
-    physics: str = "auto"
+    physics: str = choice("auto", PHYSICS)
     """Physics backend: mjx (JAX; GPUs, TPUs and CPUs), c (MuJoCo's C engine, CPU only), auto (c on a CPU, else mjx)."""
-    devices: Optional[int] = None
-    """Devices the population is sharded over; none: all devices of all processes (one per process for c)."""
-    run_dir: Optional[str] = None
-    """Output folder; none makes runs/<env>-<arch>-s<seed>-<time>."""
-    checkpoint_every: int = 10
-    """Save the whole training state every this many generations (and at the end)."""
-    keep_checkpoints: int = 3
-    """Number of newest checkpoints kept (the best policy is kept apart)."""
-    compile_cache: Optional[str] = None
-    """Folder of JAX's persistent compilation cache; none: the user's cache folder (~/.cache/rcnjax/jax); off."""
     es: ESConfig = field(default_factory=ESConfig)
     """Evolution Strategies settings."""
     solver: SolverConfig = field(default_factory=SolverConfig)
     """MJX solver settings."""
-    dist: DistConfig = field(default_factory=DistConfig)
-    """Multi-process settings."""
 
     @property
     def resolved_physics(self) -> str:
@@ -150,6 +142,25 @@ class Config:
     def resolved_hidden_size(self) -> int:
         """The hidden size actually used."""
         return DEFAULT_HIDDEN_SIZE[self.arch] if self.hidden_size is None else self.hidden_size
+
+
+@dataclass(frozen=True)
+class Launch:
+    """How a run is launched: where it writes, what it runs on, how often it saves. None of it changes a result,
+    and config.json leaves it out (give it again when resuming, where it differs from the default)."""
+
+    devices: Optional[int] = checked(None, "at_least_1")
+    """Devices the population is sharded over; none: all devices of all processes (one per process for c)."""
+    run_dir: Optional[str] = None
+    """Output folder; none makes runs/<env>-<arch>-s<seed>-<time>."""
+    checkpoint_every: int = checked(10, "positive")
+    """Save the whole training state every this many generations (and at the end)."""
+    keep_checkpoints: int = checked(3, "positive")
+    """Number of newest checkpoints kept (the best policy is kept apart)."""
+    compile_cache: Optional[str] = None
+    """Folder of JAX's persistent compilation cache; none: the user's cache folder (~/.cache/rcnjax/jax); off."""
+    dist: DistConfig = field(default_factory=DistConfig)
+    """Multi-process settings."""
 
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -174,122 +185,34 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
 }
 
-_CHOICES = {
-    "env": ENV_NAMES,
-    "arch": ARCH_NAMES,
-    "action_bound": ACTION_BOUNDS,
-    "physics": PHYSICS,
-    "es.name": tuple(PRESETS),
-    "es.optimizer": OPTIMIZERS,
-    "es.fitness_shaping": FITNESS_SHAPINGS,
-}
-
-
-SHAPE_KEYS = ("env", "arch", "hidden_size", "use_bias", "population", "eval_episodes", "trials", "es.optimizer",
-              "es.antithetic")
+SHAPE_KEYS = tuple(k for k, (f, _) in options.leaves(Config).items() if f.metadata.get("shape"))
 """Keys a resumed run may not change: they set the shapes of the saved state or of a generation."""
 
+KEYS = tuple(options.leaves(Config))
+"""Every key of the experiment's config."""
+LAUNCH_KEYS = tuple(options.leaves(Launch))
+"""Every key of the launch's settings."""
 
-def _fields(cls) -> dict[str, tuple[Any, Any]]:
-    """Dotted key -> (owning dataclass, resolved type) for every leaf field."""
-    hints = typing.get_type_hints(cls)
-    out = {}
-    for f in dataclasses.fields(cls):
-        kind = hints[f.name]
-        if dataclasses.is_dataclass(kind):
-            out.update({f"{f.name}.{k}": v for k, v in _fields(kind).items()})
-        else:
-            out[f.name] = (cls, kind)
-    return out
-
-
-KEYS = tuple(_fields(Config))
-"""Every key a `key=value` override may set."""
-
-
-def _coerce(key: str, value: Any, kind: Any) -> Any:
-    optional = typing.get_origin(kind) is typing.Union and type(None) in typing.get_args(kind)
-    base = next(a for a in typing.get_args(kind) if a is not type(None)) if optional else kind
-    text = str(value).strip()
-    if optional and (value is None or text.lower() in ("none", "null", "")):
-        return None
-    expected = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}[base]
-    if base is bool:
-        if isinstance(value, bool):
-            return value
-        if text.lower() in ("true", "1", "yes", "on"):
-            return True
-        if text.lower() in ("false", "0", "no", "off"):
-            return False
-    elif base is int:
-        try:
-            number = float(text)  # accepts 1e7 and 10_000_000
-            if math.isfinite(number) and number == int(number) and not isinstance(value, bool):
-                return int(number)
-        except ValueError:
-            pass
-    elif base is float:
-        try:
-            number = float(text)
-            if math.isfinite(number) and not isinstance(value, bool):
-                return number
-        except ValueError:
-            pass
-    else:
-        return text
-    raise ConfigError(f"{key}={value!r} is not valid: expected {expected}")
-
-
-def flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
-    """Nested dict -> flat dict with dotted keys."""
-    out = {}
-    for k, v in tree.items():
-        if isinstance(v, dict):
-            out.update(flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
-def _with(config: Config, key: str, value: Any) -> Config:
-    head, _, rest = key.partition(".")
-    if rest:
-        return dataclasses.replace(config, **{head: _with(getattr(config, head), rest, value)})
-    return dataclasses.replace(config, **{head: value})
+flatten = options.flatten
 
 
 def apply_overrides(config: Config, overrides: dict[str, Any]) -> Config:
     """Returns `config` with dotted-key overrides applied; `es=NAME` first applies that preset's values."""
     overrides = dict(overrides)
-    leaves = _fields(Config)
     if "es" in overrides:
         preset = str(overrides.pop("es"))
         if preset not in PRESETS:
             raise ConfigError(f"es={preset!r} is not a preset; valid choices: {', '.join(PRESETS)}")
-        config = apply_overrides(dataclasses.replace(config, es=ESConfig()), {**PRESETS[preset]})
-    for key, value in overrides.items():
-        if key not in leaves:
-            raise ConfigError(f"unknown key {key!r}; valid keys: {', '.join(KEYS)}, es, config")
-        config = _with(config, key, _coerce(key, value, leaves[key][1]))
-    return config
+        config = options.apply(dataclasses.replace(config, es=ESConfig()), PRESETS[preset])
+    try:
+        return options.apply(config, overrides, extra_keys=(*LAUNCH_KEYS, "es", "config"))
+    except options.OptionError as error:
+        raise ConfigError(str(error)) from None
 
 
-def field_docs(cls=None, prefix: str = "") -> dict[str, str]:
-    """Dotted key -> the one-line docstring written under that field (read from the source, for --help)."""
-    import ast
-    import inspect
-
-    cls = Config if cls is None else cls
-    docs = {}
-    body = ast.parse(inspect.getsource(cls)).body[0].body
-    for node, after in zip(body, body[1:]):
-        if isinstance(node, ast.AnnAssign) and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant):
-            docs[f"{prefix}{node.target.id}"] = after.value.value
-    for f in dataclasses.fields(cls):
-        kind = typing.get_type_hints(cls)[f.name]
-        if dataclasses.is_dataclass(kind):
-            docs.update(field_docs(kind, f"{prefix}{f.name}."))
-    return docs
+def field_docs() -> dict[str, str]:
+    """Dotted key -> its one-line docstring, for the config's keys and the launch's (for --help)."""
+    return {**options.field_docs(Config), **options.field_docs(Launch)}
 
 
 def load_file(path: str) -> dict[str, Any]:
@@ -314,29 +237,51 @@ def load_file(path: str) -> dict[str, Any]:
 
 def parse_args(args: list[str]) -> dict[str, str]:
     """Splits `key=value` words into an ordered dict; anything else is an error."""
-    pairs = {}
-    for word in args:
-        key, sep, value = word.partition("=")
-        if not sep or not key:
-            raise ConfigError(f"expected key=value, got {word!r} (for example env=hopper arch=rcn)")
-        pairs[key.strip()] = value
-    return pairs
+    try:
+        return options.split_words(args)
+    except options.OptionError as error:
+        raise ConfigError(str(error)) from None
+
+
+def split_launch(overrides: dict[str, Any]) -> tuple[dict[str, Any], Launch]:
+    """(the experiment's overrides, the launch built from the rest): launch keys are taken out of `overrides`."""
+    launch = {k: v for k, v in overrides.items() if k in LAUNCH_KEYS}
+    try:
+        result = options.apply(Launch(), launch)
+        options.check(result)
+    except options.OptionError as error:
+        raise ConfigError(str(error)) from None
+    validate_launch(result)
+    return {k: v for k, v in overrides.items() if k not in LAUNCH_KEYS}, result
 
 
 def from_args(args: list[str], base: Config | None = None) -> Config:
-    """Builds and validates a config from `key=value` words; `config=FILE` loads a saved config first."""
-    overrides = parse_args(args)
-    config = base or Config()
-    if "config" in overrides:
-        config = apply_overrides(config, load_file(overrides.pop("config")))
-    config = apply_overrides(config, overrides)
-    validate(config)
+    """Builds and validates a config from `key=value` words; `config=FILE` loads a saved config first. Launch
+    keys (run_dir=, devices=, ...) are refused here: `from_words` reads both."""
+    config, launch = from_words(args, base)
+    given = [k for k in parse_args(args) if k in LAUNCH_KEYS]
+    if given:
+        raise ConfigError(f"{', '.join(given)} set how a run is launched, not the config; read them with "
+                          f"rcnjax.config.from_words (config, launch), or pass a Launch")
     return config
 
 
+def from_words(args: list[str], base: Config | None = None) -> tuple[Config, Launch]:
+    """The config and the launch of a command line's `key=value` words (`config=FILE` loads a file first; a
+    file's launch keys, written by older versions into config.json, are read as launch keys too)."""
+    overrides = parse_args(args)
+    loaded = load_file(overrides.pop("config")) if "config" in overrides else {}
+    experiment, launch = split_launch({**loaded, **overrides})
+    config = apply_overrides(base or Config(), experiment)
+    validate(config)
+    return config, launch
+
+
 def from_dict(tree: dict[str, Any]) -> Config:
-    """Rebuilds a config from `to_dict`'s output (for example a run's config.json)."""
-    config = apply_overrides(Config(), flatten(tree))
+    """Rebuilds a config from `to_dict`'s output (for example a run's config.json; launch keys that older
+    versions wrote there are ignored)."""
+    flat = {k: v for k, v in flatten(tree).items() if k not in LAUNCH_KEYS}
+    config = apply_overrides(Config(), flat)
     validate(config)
     return config
 
@@ -346,32 +291,14 @@ def to_dict(config: Config) -> dict[str, Any]:
     return dataclasses.asdict(config)
 
 
-_INT32_MAX = 2**31 - 1
-"""Counts live in int32 arrays inside the generation."""
-
-
 def validate(config: Config) -> None:
     """Raises ConfigError naming the first invalid value and what would be valid."""
-    flat = flatten(to_dict(config))
     if config.env not in ENV_NAMES:
         raise ConfigError(f"env={config.env!r} is not valid: {unknown_env_message(config.env).split('; ', 1)[1]}")
-    for key, choices in _CHOICES.items():
-        if flat[key] not in choices:
-            raise ConfigError(f"{key}={flat[key]!r} is not valid; valid choices: {', '.join(choices)}")
-    positive = ["population", "trials", "timesteps", "checkpoint_every", "keep_checkpoints", "episode_length", "chunk_length", "eval_every", "eval_episodes",
-                "es.sigma", "es.learning_rate", "es.obs_clip", "es.lr_decay"]
-    for key, value in flat.items():
-        if isinstance(value, int) and not isinstance(value, bool) and abs(value) > _INT32_MAX:
-            raise ConfigError(f"{key}={value} is not valid: it must be at most {_INT32_MAX:,}")
-    for key in positive:
-        if not flat[key] > 0:
-            raise ConfigError(f"{key}={flat[key]!r} is not valid: it must be positive")
-    for key in ("hidden_size", "solver.iterations", "solver.ls_iterations", "devices", "dist.num_processes"):
-        if flat[key] is not None and flat[key] < 1:
-            raise ConfigError(f"{key}={flat[key]!r} is not valid: it must be at least 1 (or none)")
-    for key in ("es.weight_decay", "es.explore_timesteps"):
-        if flat[key] < 0:
-            raise ConfigError(f"{key}={flat[key]!r} is not valid: it must not be negative")
+    try:
+        options.check(config)
+    except options.OptionError as error:
+        raise ConfigError(str(error)) from None
     if config.population < 2:
         raise ConfigError(f"population={config.population} is not valid: ES needs at least 2")
     try:
@@ -383,7 +310,11 @@ def validate(config: Config) -> None:
             f"population={config.population} is not valid: antithetic pairs need an even population "
             f"(for example {config.population + 1}), or set es.antithetic=false"
         )
-    dist = config.dist
+
+
+def validate_launch(launch: Launch) -> None:
+    """Raises ConfigError where the multi-process settings do not fit together."""
+    dist = launch.dist
     if dist.coordinator is not None:
         if dist.num_processes is None or dist.process_id is None:
             raise ConfigError("dist.coordinator is set: give dist.num_processes=N and dist.process_id=I too "

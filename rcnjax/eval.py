@@ -12,19 +12,54 @@ a Gymnasium task (`pip install rcnjax[gym]`), a check of our returns against the
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import pathlib
 import sys
+from dataclasses import dataclass, field
+from typing import Optional
 
-from rcnjax.cli_args import ArgError, parse, write_atomic
+from rcnjax import options as options_lib
+from rcnjax.config import SolverConfig
+from rcnjax.envs import PHYSICS
+from rcnjax.files import write_atomic
+from rcnjax.options import OptionError, checked, choice
 
-DEFAULTS = {"run": "", "episodes": 10, "checkpoint": "best", "trial": 0, "video": False, "seed": 0, "width": 480,
-            "height": 360, "physics": "", "solver.iterations": 0, "solver.ls_iterations": 0, "backend": "rcnjax",
-            "out": ""}
-CHOICES = {"checkpoint": ("best", "last"), "physics": ("auto", "mjx", "c"), "backend": ("rcnjax", "gymnasium")}
-OVERRIDES = ("physics", "solver.iterations", "solver.ls_iterations")
-"""Options that replace the run's own physics settings when given."""
+
+@dataclass(frozen=True)
+class EvalOptions:
+    """`python -m rcnjax.eval`'s keys."""
+
+    run: str = ""
+    """The run folder."""
+    episodes: int = checked(10, "positive")
+    """Deterministic episodes."""
+    checkpoint: str = choice("best", ("best", "last"))
+    """Which policy: each trial's best evaluated one, or the last checkpoint's."""
+    trial: int = 0
+    """Which trial of a trials=N run."""
+    video: bool = False
+    """Also render one episode to RUN/episode.mp4."""
+    seed: int = 0
+    """Seed of the resets."""
+    width: int = checked(480, "positive")
+    """Video width in pixels."""
+    height: int = checked(360, "positive")
+    """Video height in pixels."""
+    physics: Optional[str] = choice(None, PHYSICS)
+    """Physics to evaluate on; none: the run's own."""
+    solver: SolverConfig = field(default_factory=SolverConfig)
+    """Solver settings to evaluate with; none: the run's own."""
+    backend: str = choice("rcnjax", ("rcnjax", "gymnasium"))
+    """rcnjax's env, or gymnasium's own (Gymnasium tasks)."""
+    out: str = ""
+    """Where eval.json goes; empty: RUN/eval.json."""
+
+    def overrides(self) -> dict:
+        """The physics settings that replace the run's own."""
+        given = {"physics": self.physics, **options_lib.flatten({"solver": dataclasses.asdict(self.solver)})}
+        return {key: value for key, value in given.items() if value is not None}
 
 
 class RenderError(RuntimeError):
@@ -157,28 +192,26 @@ def main(argv: list[str] | None = None) -> int:
     """Runs the CLI; returns the exit status."""
     args = sys.argv[1:] if argv is None else argv
     try:
-        options = parse(args, DEFAULTS, CHOICES)
-        run_dir = pathlib.Path(options["run"])
-        if not options["run"] or not (run_dir / "config.json").is_file():
-            raise ArgError(f"run={options['run']!r} is not a run folder (it needs config.json); "
-                           f"for example run=runs/hopper-rcn-s0-...")
-        if options["episodes"] < 1:
-            raise ArgError(f"episodes={options['episodes']} is not valid: it must be at least 1")
-    except ArgError as error:
+        options = options_lib.parse(EvalOptions, args)
+        run_dir = pathlib.Path(options.run)
+        if not options.run or not (run_dir / "config.json").is_file():
+            raise OptionError(f"run={options.run!r} is not a run folder (it needs config.json); "
+                              f"for example run=runs/hopper-rcn-s0-...")
+    except OptionError as error:
         print(f"rcnjax.eval: error: {error}", file=sys.stderr)
         return 2
     try:
-        overrides = {key: options[key] for key in OVERRIDES if options[key]}
-        episodes = 1 if options["backend"] == "gymnasium" else options["episodes"]
-        model, params, obs_stats, summary = evaluate(run_dir, episodes, options["checkpoint"], options["seed"],
-                                                     options["trial"], overrides)
-        if options["backend"] == "gymnasium":
+        overrides = options.overrides()
+        episodes = 1 if options.backend == "gymnasium" else options.episodes
+        model, params, obs_stats, summary = evaluate(run_dir, episodes, options.checkpoint, options.seed,
+                                                     options.trial, overrides)
+        if options.backend == "gymnasium":
             summary = {**{k: v for k, v in summary.items() if k not in ("physics", "solver")},
-                       **evaluate_in_gymnasium(model, params, obs_stats, options["episodes"], options["seed"])}
+                       **evaluate_in_gymnasium(model, params, obs_stats, options.episodes, options.seed)}
     except (FileNotFoundError, ValueError) as error:
         print(f"rcnjax.eval: error: {error}", file=sys.stderr)
         return 2
-    where = ("gymnasium's own env" if options["backend"] == "gymnasium" else
+    where = ("gymnasium's own env" if options.backend == "gymnasium" else
              f"{summary['physics']} physics, solver {summary['solver']['iterations']}/"
              f"{summary['solver']['ls_iterations']}")
     print(f"{run_dir} ({summary['checkpoint']} policy of trial {summary['trial']}, generation "
@@ -187,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{summary['distance_mean']:.2f} m, over {len(summary['returns'])} episodes on {where}; lengths "
           f"{summary['lengths']}")
     status = 0
-    if options["video"]:
+    if options.video:
         import jax
         import numpy as np
 
@@ -195,10 +228,10 @@ def main(argv: list[str] | None = None) -> int:
 
         config = model.config
         trace = jax.jit(make_trace(model.env, model.policy, config.episode_length, config.es.input_clip))
-        records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(options["seed"])))
+        records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(options.seed)))
         qpos = np.asarray(records["qpos"])[np.asarray(records["alive"])]
         try:
-            frames = render_frames(model.env.sys.mj_model, qpos, options["width"], options["height"])
+            frames = render_frames(model.env.sys.mj_model, qpos, options.width, options.height)
             path = write_video(frames, run_dir / "episode", fps=1.0 / float(model.env.dt))
             summary["video"] = {"path": str(path), "frames": len(frames), "length": int(records["alive"].sum()),
                                 "return": float(records["reward"].sum())}
@@ -206,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
         except RenderError as error:
             print(f"rcnjax.eval: error: video=true: {error}", file=sys.stderr)
             status = 1
-    out = pathlib.Path(options["out"]) if options["out"] else run_dir / "eval.json"
+    out = pathlib.Path(options.out) if options.out else run_dir / "eval.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(out, json.dumps(summary, indent=2) + "\n")
     print(f"wrote {out}")

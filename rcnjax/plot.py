@@ -18,7 +18,35 @@ import pathlib
 import sys
 from collections import defaultdict
 
-from rcnjax.cli_args import ArgError, parse, write_atomic
+from dataclasses import dataclass
+
+from rcnjax import options as options_lib
+from rcnjax.files import write_atomic
+from rcnjax.options import OptionError, checked, choice
+
+
+@dataclass(frozen=True)
+class RhythmOptions:
+    """`python -m rcnjax.plot rhythm`'s keys."""
+
+    run: str = ""
+    """The run folder."""
+    checkpoint: str = choice("best", ("best", "last"))
+    """Which policy: each trial's best evaluated one, or the last checkpoint's."""
+    trial: int = checked(0, "non_negative")
+    """Which trial of a trials=N run."""
+    seed: int = 0
+    """Seed of the episode's reset."""
+    out: str = ""
+    """The PNG (its numbers go beside it as JSON); empty: RUN/rhythm.png."""
+
+
+@dataclass(frozen=True)
+class CurveOptions:
+    """`python -m rcnjax.plot RUN ...`'s keys."""
+
+    out: str = "curves.png"
+    """The PNG."""
 
 
 def _pyplot():
@@ -72,7 +100,7 @@ def learning_curves(run_dirs: list[pathlib.Path], out: pathlib.Path) -> dict:
         for points in trials.values():
             groups[config["env"]][group_label(config)].append(np.asarray(points, dtype=float))
     if not groups:
-        raise ArgError("none of the runs has an evaluated generation yet")
+        raise OptionError("none of the runs has an evaluated generation yet")
     plt = _pyplot()
     envs = sorted(groups)
     fig, axes = plt.subplots(1, len(envs), figsize=(6 * len(envs), 4.2), squeeze=False)
@@ -151,13 +179,12 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     try:
         if args[:1] == ["rhythm"]:
-            options = parse(args[1:], {"run": "", "checkpoint": "best", "trial": 0, "seed": 0, "out": ""},
-                            {"checkpoint": ("best", "last")})
-            run_dir = pathlib.Path(options["run"])
+            options = options_lib.parse(RhythmOptions, args[1:])
+            run_dir = pathlib.Path(options.run)
             if not (run_dir / "config.json").is_file():
-                raise ArgError(f"run={options['run']!r} is not a run folder (it needs config.json)")
-            out = pathlib.Path(options["out"] or run_dir / "rhythm.png")
-            numbers = rhythm(run_dir, options["checkpoint"], options["seed"], out, options["trial"])
+                raise OptionError(f"run={options.run!r} is not a run folder (it needs config.json)")
+            out = pathlib.Path(options.out or run_dir / "rhythm.png")
+            numbers = rhythm(run_dir, options.checkpoint, options.seed, out, options.trial)
             json_path = out.with_suffix(".json")
             write_atomic(json_path, json.dumps(numbers, indent=2) + "\n")
             summary = ", ".join(f"{p['period_seconds']:.3f}s" if p["period_seconds"] else "none"
@@ -165,17 +192,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"wrote {out} and {json_path}; dominant action periods: {summary}")
             return 0
         runs = [pathlib.Path(a) for a in args if "=" not in a]
-        options = parse([a for a in args if "=" in a], {"out": "curves.png"})
+        options = options_lib.parse(CurveOptions, [a for a in args if "=" in a])
         if not runs:
-            raise ArgError("give one or more run folders, for example: python -m rcnjax.plot runs/a runs/b")
+            raise OptionError("give one or more run folders, for example: python -m rcnjax.plot runs/a runs/b")
         missing = [str(r) for r in runs if not (r / "metrics.csv").is_file() or not (r / "config.json").is_file()]
         if missing:
-            raise ArgError(f"not a run folder (needs config.json and metrics.csv): {', '.join(missing)}")
-        groups = learning_curves(runs, pathlib.Path(options["out"]))
+            raise OptionError(f"not a run folder (needs config.json and metrics.csv): {', '.join(missing)}")
+        groups = learning_curves(runs, pathlib.Path(options.out))
         print(f"wrote {options['out']}: " + "; ".join(
             f"{env}: " + ", ".join(f"{label} x{n}" for label, n in labels.items()) for env, labels in groups.items()))
         return 0
-    except (ArgError, FileNotFoundError, ValueError) as error:
+    except (OptionError, FileNotFoundError, ValueError) as error:
         print(f"rcnjax.plot: error: {error}", file=sys.stderr)
         return 2
 

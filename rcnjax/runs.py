@@ -23,7 +23,7 @@ import numpy as np
 from rcnjax import config as config_lib
 from rcnjax import mesh
 from rcnjax.checkpoint import CheckpointError, Checkpoints
-from rcnjax.cli_args import write_atomic
+from rcnjax.files import write_atomic
 from rcnjax.trainer import METRIC_COLUMNS, TrainResult, make_setup, train
 from rcnjax.trials import SUMMARY_COLUMNS, median_trials_mean, summarize
 
@@ -94,9 +94,7 @@ def resume_config(run_dir: str | pathlib.Path, overrides: dict[str, Any] | None 
     if not (run_dir / "config.json").is_file():
         raise RunError(f"resume={str(run_dir)!r} holds no config.json; give the folder of an earlier run")
     saved = config_lib.from_dict(json.loads((run_dir / "config.json").read_text()))
-    # How the earlier run was launched (its processes) is not part of the run: only this command's dist.* count.
-    saved = dataclasses.replace(saved, dist=config_lib.DistConfig())
-    config = config_lib.apply_overrides(saved, {**(overrides or {}), "run_dir": str(run_dir)})
+    config = config_lib.apply_overrides(saved, overrides or {})
     config_lib.validate(config)
     old, new = config_lib.flatten(config_lib.to_dict(saved)), config_lib.flatten(config_lib.to_dict(config))
     changed = [k for k in config_lib.SHAPE_KEYS if old[k] != new[k]]
@@ -108,14 +106,15 @@ def resume_config(run_dir: str | pathlib.Path, overrides: dict[str, Any] | None 
     return config
 
 
-def _check_processes_agree(config: config_lib.Config) -> None:
+def _check_processes_agree(config: config_lib.Config, launch: config_lib.Launch) -> None:
     """Every process of a multi-process run must train the same config into the same folder; otherwise orbax's
     first collective save would wait forever."""
     if jax.process_count() == 1:
         return
     from jax.experimental import multihost_utils
 
-    text = json.dumps({**config_lib.to_dict(config), "dist": None}, sort_keys=True)
+    settings = {**dataclasses.asdict(launch), "dist": None, "run_dir": str(pathlib.Path(launch.run_dir).resolve())}
+    text = json.dumps([config_lib.to_dict(config), settings], sort_keys=True)
     digest = np.frombuffer(hashlib.sha256(text.encode()).digest(), np.uint8)
     digests = np.asarray(multihost_utils.process_allgather(digest))
     differ = [i for i in range(len(digests)) if not np.array_equal(digests[i], digests[0])]
@@ -129,6 +128,7 @@ def run(
     config: config_lib.Config,
     run_dir: str | pathlib.Path | None = None,
     *,
+    launch: config_lib.Launch | None = None,
     resume: bool = False,
     on_start: Callable | None = None,
     on_generation: Callable[[list[dict], Any], None] | None = None,
@@ -139,7 +139,8 @@ def run(
 
     Args:
       config: the run's config (for `resume=True`, usually `resume_config(run_dir)`).
-      run_dir: the folder; None takes config.run_dir, or makes runs/<env>-<arch>-s<seed>-<time>.
+      run_dir: the folder; None takes launch.run_dir, or makes runs/<env>-<arch>-s<seed>-<time>.
+      launch: devices, processes, checkpointing and compilation cache (`rcnjax.config.Launch`); None: defaults.
       resume: continue `run_dir` from its newest readable checkpoint (from generation 0 when it has none); a new
         run (False) refuses a folder that already holds files.
       on_start, on_generation: called as by `rcnjax.trainer.train`, after the run layer's own work (rows written,
@@ -148,24 +149,23 @@ def run(
         processes a SIGTERM to any of them stops every one at the same generation (JAX's preemption sync point).
       say: where the run's messages go (resume and fallback notices); process 0's only.
     """
-    if run_dir is None:
-        run_dir = config.run_dir or _default_run_dir(config)
-    run_dir = pathlib.Path(run_dir)
-    config = config_lib.apply_overrides(config, {"run_dir": str(run_dir)})
+    launch = launch or config_lib.Launch()
+    run_dir = pathlib.Path(run_dir or launch.run_dir or _default_run_dir(config))
+    launch = dataclasses.replace(launch, run_dir=str(run_dir))
     config_lib.validate(config)
-    mesh.initialize_distributed(config.dist)  # before JAX touches a backend
+    mesh.initialize_distributed(launch.dist)  # before JAX touches a backend
     if not resume and run_dir.exists() and any(run_dir.iterdir()):
         raise RunError(f"run_dir={str(run_dir)!r} already holds files; choose another run_dir=, or continue it "
                        f"with resume={run_dir} (nothing was changed)")
-    _check_processes_agree(config)
+    _check_processes_agree(config, launch)
     main_process = mesh.is_main_process()
     if not main_process:
         say = lambda message: None
     if main_process:
         run_dir.mkdir(parents=True, exist_ok=True)
-    checkpoints = Checkpoints(run_dir, keep=config.keep_checkpoints)
+    checkpoints = Checkpoints(run_dir, keep=launch.keep_checkpoints)
     try:
-        return _Run(config, run_dir, checkpoints, main_process, say).train(resume, on_start, on_generation,
+        return _Run(config, launch, checkpoints, main_process, say).train(resume, on_start, on_generation,
                                                                           should_stop)
     finally:
         checkpoints.close()
@@ -186,10 +186,11 @@ def _default_run_dir(config: config_lib.Config) -> str:
 class _Run:
     """The files of one run while it trains: restored state, metrics rows, best policies, writers."""
 
-    def __init__(self, config, run_dir, checkpoints, main_process, say):
-        self.config, self.run_dir, self.checkpoints = config, run_dir, checkpoints
+    def __init__(self, config, launch, checkpoints, main_process, say):
+        self.config, self.launch, self.checkpoints = config, launch, checkpoints
+        self.run_dir = pathlib.Path(launch.run_dir)
         self.main_process, self.say = main_process, say
-        self.setup = make_setup(config)
+        self.setup = make_setup(config, launch)
 
     def restore(self, resume: bool):
         """(state or None, kept metrics rows, wall seconds already spent) of the folder."""
@@ -271,7 +272,7 @@ class _Run:
                                                          "generation": best.generation})
             generation = max(r["generation"] for r in new_rows)
             last.update(wall_seconds=new_rows[0]["wall_seconds"], generation=generation)
-            if generation % config.checkpoint_every == 0:
+            if generation % self.launch.checkpoint_every == 0:
                 self.checkpoints.save(new_state, {"wall_seconds": last["wall_seconds"]})
             if self.main_process:
                 self.write_rows(new_rows)

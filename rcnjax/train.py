@@ -33,11 +33,17 @@ def _fail(message: str) -> int:
 
 
 def _help() -> str:
+    import dataclasses
+
     docs = config_lib.field_docs()
-    defaults = config_lib.flatten(config_lib.to_dict(config_lib.Config()))
-    lines = [USAGE, "keys (default):"]
-    for key in config_lib.KEYS:
-        lines.append(f"  {key}={defaults[key]}".ljust(40) + f" {docs.get(key, '')}")
+    lines = [USAGE]
+    for title, keys, defaults in (
+            ("the experiment's keys (default), saved in config.json:", config_lib.KEYS, config_lib.Config()),
+            ("the launch's keys (default), not saved: give them again on resume:", config_lib.LAUNCH_KEYS,
+             config_lib.Launch())):
+        values = config_lib.flatten(dataclasses.asdict(defaults))
+        lines.append(title)
+        lines.extend(f"  {key}={values[key]}".ljust(40) + f" {docs.get(key, '')}" for key in keys)
     return "\n".join(lines)
 
 
@@ -93,16 +99,17 @@ def main(argv: list[str] | None = None) -> int:
         if resume is not None:
             if "run_dir" in overrides or "config" in overrides:
                 raise RunError("resume= continues the run in its own folder; drop run_dir= and config=")
+            overrides, launch = config_lib.split_launch({**overrides, "run_dir": resume})
             config = resume_config(resume, overrides)
         else:
-            config = config_lib.from_args(args)
+            config, launch = config_lib.from_words(args)
     except (config_lib.ConfigError, RunError) as error:
         return _fail(str(error))
     expose_cpu_cores()
     import jax
 
     try:
-        return _train(config, resuming=resume is not None)
+        return _train(config, launch, resuming=resume is not None)
     except (MeshError, RunError) as error:
         return _fail(str(error))
     except jax.errors.JaxRuntimeError as error:
@@ -113,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
                      f"machine has ({detail}); choose a smaller population= or trials=")
 
 
-def _train(config: config_lib.Config, resuming: bool) -> int:
+def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool) -> int:
     """The run, with Ctrl-C and SIGTERM as a clean stop and the progress line on the terminal."""
     import jax
 
@@ -131,7 +138,7 @@ def _train(config: config_lib.Config, resuming: bool) -> int:
     previous = {signal.SIGINT: signal.signal(signal.SIGINT, request_stop)}
     # SIGTERM (what SLURM and other schedulers send before preemption) stops a run as Ctrl-C does; under several
     # processes JAX's preemption notifier takes it and the run layer stops every process at one generation.
-    if not config.dist.enabled:
+    if not launch.dist.enabled:
         previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, request_stop)
     printing = {"tty": False}
 
@@ -145,7 +152,7 @@ def _train(config: config_lib.Config, resuming: bool) -> int:
             _print_progress(_overview(rows), config.timesteps, printing["tty"])
 
     try:
-        outcome = runs.run(config, config.run_dir, resume=resuming, on_start=on_start, on_generation=on_generation,
+        outcome = runs.run(config, launch=launch, resume=resuming, on_start=on_start, on_generation=on_generation,
                            should_stop=lambda: stop["requested"])
     finally:
         for signum, handler in previous.items():

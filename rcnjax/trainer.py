@@ -14,7 +14,7 @@ from jax.flatten_util import ravel_pytree
 
 from rcnjax import compile_cache, es, normalize
 from rcnjax import mesh as mesh_lib
-from rcnjax.config import Config, validate
+from rcnjax.config import Config, Launch, validate
 from rcnjax.envs import action_bounds, make_env
 from rcnjax.policies import init_params, make_policy, param_count
 from rcnjax.rollout import make_rollout
@@ -123,17 +123,19 @@ def make_model(config: Config) -> Model:
     return Model(config, env, policy, optimizer)
 
 
-def make_setup(config: Config) -> Setup:
-    """Builds the env, policy, optimiser, and the pure `init` and `generation` functions of a config."""
+def make_setup(config: Config, launch: Launch | None = None) -> Setup:
+    """Builds the env, policy, optimiser, and the pure `init` and `generation` functions of a config, over the
+    devices `launch` asks for (default: all of them)."""
     validate(config)
-    compile_cache.enable(config.compile_cache)  # before the first compilation of this process
+    launch = launch or Launch()
+    compile_cache.enable(launch.compile_cache)  # before the first compilation of this process
     model = make_model(config)
     env, policy, optimizer, init = model.env, model.policy, model.optimizer, model.init
     cfg = config.es
     explore = cfg.explore_timesteps > 0
     rollout = make_rollout(env, policy, config.episode_length, config.chunk_length, cfg.input_clip, explore=explore)
     population, evals = config.population, config.eval_episodes
-    mesh = mesh_lib.population_mesh(population, cfg.antithetic, config.resolved_physics, config.devices)
+    mesh = mesh_lib.population_mesh(population, cfg.antithetic, config.resolved_physics, launch.devices)
     shards = mesh.size
     # Each device rolls out its share of the perturbed members and of the evaluation episodes.
     local_pop, local_evals = population // shards, -(-evals // shards)
@@ -305,6 +307,7 @@ def train(
     should_stop: Callable[[], bool] | None = None,
     wall_offset: float = 0.0,
     setup: Setup | None = None,
+    launch: Launch | None = None,
 ) -> TrainResult:
     """Trains `config.trials` policies with ES until each has taken `config.timesteps` alive steps.
 
@@ -317,7 +320,8 @@ def train(
         still training) and the new state.
       should_stop: polled after every generation; True ends the loop early (the CLI's Ctrl-C).
       wall_offset: seconds already spent by the run before `state` (continues the wall_seconds column).
-      setup: `make_setup(config)`, when the caller has built it already.
+      setup: `make_setup(config, launch)`, when the caller has built it already.
+      launch: the devices (and compilation cache) to run on; None: all devices.
 
     Returns:
       The final states and the metrics of the generations run here.
@@ -327,7 +331,7 @@ def train(
     fold_in(key, g), so a run continued from a checkpoint takes exactly the steps it would have taken
     uninterrupted, and trial i takes the steps of a single run with seed + i.
     """
-    setup = setup or make_setup(config)
+    setup = setup or make_setup(config, launch)
     start = time.perf_counter()
     if state is None:
         state = setup.initial_state()

@@ -1,13 +1,31 @@
-"""`python -m rcnjax.bench` end to end at a tiny size: every column measured, the table and JSON written."""
+"""The benchmarks (benchmarks/bench.py) and the library's timing helper."""
 
 import json
+import pathlib
 import subprocess
 import sys
 
+import pytest
 
+from rcnjax.config import from_args
+from rcnjax.timing import time_generation
+
+BENCH = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "bench.py"
+
+
+def test_time_generation_counts_the_steps_of_a_compiled_generation():
+    config = from_args(["env=inverted_pendulum", "physics=c", "population=4", "eval_episodes=1", "episode_length=20",
+                        "chunk_length=20", "terminate=false", "eval_every=1000"])
+    result = time_generation(config, repeats=2)
+    assert result["steps_run"] == 20 and len(result["generation_seconds_all"]) == 2
+    assert result["steps_per_second"] == pytest.approx(4 * 20 / result["generation_seconds"])
+    assert result["generation_seconds"] == min(result["generation_seconds_all"]) > 0
+
+
+@pytest.mark.slow
 def test_bench_smoke(tmp_path):
     out = tmp_path / "bench"
-    done = subprocess.run([sys.executable, "-m", "rcnjax.bench", "envs=hopper", "archs=rcn", "population=4",
+    done = subprocess.run([sys.executable, str(BENCH), "envs=hopper", "archs=rcn", "population=4",
                            "episode_length=20", "brax=false", f"out={out}"], capture_output=True, text=True,
                           timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
@@ -25,6 +43,6 @@ def test_bench_smoke(tmp_path):
 
 
 def test_bench_rejects_an_unknown_env():
-    done = subprocess.run([sys.executable, "-m", "rcnjax.bench", "envs=hoper"], capture_output=True, text=True)
+    done = subprocess.run([sys.executable, str(BENCH), "envs=hoper"], capture_output=True, text=True)
     assert done.returncode == 2
     assert "unknown hoper; valid choices: hopper" in done.stderr and "Traceback" not in done.stderr

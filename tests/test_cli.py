@@ -99,7 +99,7 @@ def test_a_second_launch_reads_its_program_from_the_compilation_cache(tmp_path):
 def test_help_lists_every_key_with_its_docstring(capsys):
     assert main(["--help"]) == 0
     out = capsys.readouterr().out
-    for key in config_lib.KEYS:
+    for key in (*config_lib.KEYS, *config_lib.LAUNCH_KEYS):
         assert f"  {key}=" in out
     assert "Standard deviation of the parameter perturbations." in out
 
@@ -119,7 +119,8 @@ def test_short_run_writes_config_and_metrics(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "1472" not in out and "parameters" in out and "done:" in out and "gen     1 |" in out
     saved = json.loads((run_dir / "config.json").read_text())
-    assert config_lib.from_dict(saved) == from_args(args)
+    assert config_lib.from_dict(saved) == config_lib.from_words(args)[0]
+    assert "run_dir" not in saved and "devices" not in saved  # the launch is not part of the config
     with open(run_dir / "metrics.csv") as f:
         rows = list(csv.DictReader(f))
     assert list(rows[0]) == list(METRIC_COLUMNS) and set(REQUIRED_COLUMNS) <= set(rows[0])
@@ -133,14 +134,15 @@ def test_the_python_run_layer_writes_the_cli_folder_and_resumes_exactly(tmp_path
     import rcnjax.train  # noqa: F401  (the CLI module no longer hides a function of the package)
 
     words = ["env=inverted_pendulum", "physics=mjx", "population=4", "eval_episodes=2", "episode_length=40",
-             "chunk_length=20", "timesteps=600", "checkpoint_every=2"]
-    assert main([*words, f"run_dir={tmp_path / 'cli'}"]) == 0
-    config = from_args(words)
+             "chunk_length=20", "timesteps=600"]
+    assert main([*words, "checkpoint_every=2", f"run_dir={tmp_path / 'cli'}"]) == 0
+    config, launch = from_args(words), rcnjax.Launch(checkpoint_every=2)
     generations = []
-    stopped = rcnjax.run(config, tmp_path / "py", on_generation=lambda rows, state: generations.append(rows),
+    stopped = rcnjax.run(config, tmp_path / "py", launch=launch,
+                         on_generation=lambda rows, state: generations.append(rows),
                          should_stop=lambda: len(generations) >= 3)
     assert stopped.stopped and not (tmp_path / "py" / "summary.csv").exists()
-    finished = rcnjax.resume(tmp_path / "py")
+    finished = rcnjax.resume(tmp_path / "py", launch=launch)
     assert not finished.stopped and finished.final_eval_return is not None
     names = lambda d: sorted(p.name for p in d.iterdir())
     assert names(tmp_path / "py") == names(tmp_path / "cli")

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from rcnjax import Config, from_args, make_setup
+from rcnjax.config import Launch
 from rcnjax.trainer import train
 from rcnjax.trainer import WALL_CLOCK_COLUMNS
 
@@ -64,7 +65,7 @@ def test_sharded_generation_equals_single_device():
     """The same key gives the same run on one device and split over two (the sums cross devices in another
     order, hence a float tolerance)."""
     args = [*SMALL, "timesteps=3000", "seed=5"]
-    one, two = train(from_args([*args, "devices=1"])), train(from_args([*args, "devices=2"]))
+    one, two = (train(from_args(args), launch=Launch(devices=n)) for n in (1, 2))
     assert_rows_close(one.metrics, two.metrics, rtol=1e-4)
     for x, y in zip(jax.tree_util.tree_leaves(one.params), jax.tree_util.tree_leaves(two.params)):
         np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-5)

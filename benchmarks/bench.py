@@ -1,4 +1,4 @@
-"""`python -m rcnjax.bench [quick=true] [envs=hopper,...] [archs=mlp,rcn] [population=256] [episode_length=1000]
+"""`python benchmarks/bench.py [quick=true] [envs=hopper,...] [archs=mlp,rcn] [population=256] [episode_length=1000]
 [out=experiments/bench]`: generation speed side by side with brax's ES trainer and the MuJoCo C bound.
 
 Every measurement runs in its own process (so that its device count is set before JAX starts, and its peak RSS
@@ -17,11 +17,46 @@ import subprocess
 import sys
 import time
 
-from rcnjax.cli_args import ArgError, parse, write_atomic
+import dataclasses
+from dataclasses import dataclass
+
+from rcnjax import options as options_lib
+from rcnjax.files import write_atomic
+from rcnjax.options import OptionError
 
 ENVS = ("hopper", "halfcheetah", "walker2d", "ant", "swimmer", "humanoid")
-DEFAULTS = {"quick": False, "envs": ",".join(ENVS), "archs": "mlp,rcn", "population": 256, "episode_length": 1000,
-            "out": "experiments/bench", "brax": True, "brax_defaults": "hopper", "one_device": True, "timeout": 1800}
+
+
+@dataclass(frozen=True)
+class BenchOptions:
+    quick: bool = False
+    """A small version: see QUICK."""
+    envs: str = ",".join(ENVS)
+    """Comma-separated brax tasks."""
+    archs: str = "mlp,rcn"
+    """Comma-separated policies."""
+    population: int = 256
+    episode_length: int = 1000
+    out: str = "experiments/bench"
+    brax: bool = True
+    """Measure brax's ES trainer too."""
+    brax_defaults: str = "hopper"
+    """Tasks where brax's trainer also runs at its own default physics."""
+    one_device: bool = True
+    """MJX on one device as well as on all."""
+    timeout: int = 1800
+    """Seconds one measurement may take."""
+
+
+@dataclass(frozen=True)
+class RaceOptions:
+    env: str = "hopper"
+    timesteps: int = 10_000_000
+    population: int = 256
+    out: str = "experiments/bench"
+    timeout: int = 7200
+
+
 QUICK = {"envs": "hopper", "archs": "rcn", "population": 64, "episode_length": 200, "out": "experiments/bench/quick",
          "brax_defaults": "", "one_device": False}
 """quick=true: hopper only, small, MJX on all devices only, and brax's trainer at the same physics only (its own
@@ -39,68 +74,26 @@ def _peak_rss_gb() -> float:
 
 def measure_rcnjax(env: str, arch: str, physics: str, population: int, episode_length: int,
                    terminate: bool = False, falling: bool = False, solver: tuple | None = None) -> dict:
-    """Compile seconds and the seconds of one generation (the fastest of REPEATS runs after the first run of the
-    compiled program). `falling` sets every parameter to 0.5: saturated actions that make hopper fall within a
-    few dozen steps."""
+    """`rcnjax.timing.time_generation` of one bench configuration: no evaluation episodes to speak of, no
+    persistent compilation cache (compile times are measured)."""
     import jax
 
     from rcnjax.config import Config, SolverConfig
-    from rcnjax.trainer import compile_generation, make_setup
+    from rcnjax.timing import time_generation
 
     jax.config.update("jax_enable_compilation_cache", False)
     iterations, ls_iterations = solver or (None, None)
     config = Config(env=env, arch=arch, physics=physics, population=population, episode_length=episode_length,
                     chunk_length=50 if episode_length % 50 == 0 else episode_length, terminate=terminate,
                     eval_every=10**9, eval_episodes=1, solver=SolverConfig(iterations, ls_iterations))
-    setup = make_setup(config)
-    state = setup.initial_state()
-    if falling:
-        state = state.replace(params=jax.tree_util.tree_map(lambda x: jax.numpy.full_like(x, 0.5), state.params))
-    start = time.perf_counter()
-    step = compile_generation(setup, state)
-    compile_seconds = time.perf_counter() - start
-    times = []
-    for _ in range(1 + REPEATS):
-        tick = time.perf_counter()
-        state, metrics = step(state)
-        metrics = jax.device_get(metrics)
-        times.append(time.perf_counter() - tick)
-    steps = population * int(metrics["steps_run"][0])
-    best = min(times[1:])
-    return {"compile_seconds": compile_seconds, "generation_seconds": best, "steps_per_second": steps / best,
-            "generation_seconds_all": times[1:], "steps_run": int(metrics["steps_run"][0]),
-            "episode_length_mean": float(metrics["episode_length_mean"][0]), "devices": setup.mesh.size}
+    return time_generation(config, REPEATS, falling)
 
 
 def measure_c_bound(env: str, population: int, episode_length: int, solver: tuple | None = None) -> dict:
-    """MuJoCo C through `mujoco.rollout`, one thread per core: `population` trajectories of episode_length
-    control steps (n_frames physics steps each) under uniform random controls, in one call."""
-    import mujoco
-    import numpy as np
-    from mujoco import rollout
+    """`rcnjax.timing.c_bound` (MuJoCo C through mujoco.rollout, one thread per core)."""
+    from rcnjax.timing import c_bound
 
-    from rcnjax.cphysics import CPhysics
-    from rcnjax.envs import asset_path, make_env
-    from rcnjax.mesh import cpu_count
-
-    iterations, ls_iterations = solver or (None, None)
-    # The solver settings physics=c runs with (the model's own unless given), not MJX's lowered ones.
-    brax_env = make_env(env, iterations=iterations, ls_iterations=ls_iterations, physics="c").unwrapped
-    physics = CPhysics(brax_env, asset_path(env), nthread=cpu_count())
-    model, frames = physics.model, physics.n_frames
-    rng = np.random.default_rng(0)
-    low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
-    controls = np.repeat(rng.uniform(low, high, (population, episode_length, model.nu)), frames, axis=1)
-    qpos = model.qpos0 + rng.uniform(-0.005, 0.005, (population, model.nq))
-    state = physics.full_states(qpos, np.zeros((population, model.nv)), np.zeros((population, model.na)))
-    runner = rollout.Rollout(nthread=cpu_count())
-    datas = [mujoco.MjData(model) for _ in range(cpu_count())]
-    start = time.perf_counter()
-    out, _ = runner.rollout(model, datas, state, controls)
-    seconds = time.perf_counter() - start
-    blown = int(np.sum(~np.all(np.isfinite(out[:, -1]), axis=-1)))
-    return {"generation_seconds": seconds, "steps_per_second": population * episode_length / seconds,
-            "threads": cpu_count(), "non_finite_trajectories": blown}
+    return c_bound(env, population, episode_length, solver)
 
 
 def measure_brax_es(env: str, population: int, episode_length: int, solver: tuple | None = None) -> dict:
@@ -179,7 +172,7 @@ MEASURES = {"rcnjax": measure_rcnjax, "c_bound": measure_c_bound, "brax_es": mea
 
 
 def race(options: dict) -> int:
-    """`python -m rcnjax.bench race [timesteps=10000000] [population=256] [env=hopper]`: whole training runs of
+    """`python benchmarks/bench.py race [timesteps=10000000] [population=256] [env=hopper]`: whole training runs of
     rcnjax and of brax's ES trainer, one after the other, on all CPU devices; writes OUT/train.json."""
     from rcnjax.mesh import cpu_count
 
@@ -217,7 +210,7 @@ def run_measure(spec: dict, timeout: float) -> dict:
 
     env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={spec.get('devices', cpu_count())}"}
     try:
-        done = subprocess.run([sys.executable, "-m", "rcnjax.bench", "measure", json.dumps(spec)], env=env,
+        done = subprocess.run([sys.executable, __file__, "measure", json.dumps(spec)], env=env,
                               capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {**spec, "error": f"timed out after {timeout:.0f}s"}
@@ -316,24 +309,23 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args[:1] == ["race"]:
         try:
-            options = parse(args[1:], {"env": "hopper", "timesteps": 10_000_000, "population": 256,
-                                       "out": "experiments/bench", "timeout": 7200})
-        except ArgError as error:
-            print(f"rcnjax.bench: error: {error}", file=sys.stderr)
+            options = dataclasses.asdict(options_lib.parse(RaceOptions, args[1:]))
+        except OptionError as error:
+            print(f"bench: error: {error}", file=sys.stderr)
             return 2
         return race(options)
     try:
-        options = parse(args, DEFAULTS)
+        options = dataclasses.asdict(options_lib.parse(BenchOptions, args))
         if options["quick"]:
             options = {**options, **{k: v for k, v in QUICK.items() if f"{k}=" not in " ".join(args)}}
             os.environ["RCNJAX_BENCH_REPEATS"] = "1"
         envs = [e for e in str(options["envs"]).split(",") if e]
         unknown = [e for e in envs if e not in ENVS]
         if unknown:
-            raise ArgError(f"envs: unknown {', '.join(unknown)}; valid choices: {', '.join(ENVS)}")
+            raise OptionError(f"envs: unknown {', '.join(unknown)}; valid choices: {', '.join(ENVS)}")
         archs = [a for a in str(options["archs"]).split(",") if a]
-    except ArgError as error:
-        print(f"rcnjax.bench: error: {error}", file=sys.stderr)
+    except OptionError as error:
+        print(f"bench: error: {error}", file=sys.stderr)
         return 2
     specs = plan(envs, archs, int(options["population"]), int(options["episode_length"]), bool(options["brax"]),
                  brax_defaults=str(options["brax_defaults"]).split(","), one_device=bool(options["one_device"]))
@@ -351,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
               flush=True)
     out = pathlib.Path(options["out"])
     out.mkdir(parents=True, exist_ok=True)
-    command = "python -m rcnjax.bench " + " ".join(args)
+    command = "python benchmarks/bench.py " + " ".join(args)
     markdown = f"Command: `{command.strip()}`\n\n" + table(results) + "\n"
     write_atomic(out / "results.json", json.dumps({"command": command.strip(), "results": results}, indent=2) + "\n")
     write_atomic(out / "results.md", markdown)

@@ -1,0 +1,158 @@
+"""key=value options for every entry point: one parser over frozen dataclasses.
+
+A field's type says how its value is read (bool: true/false/yes/no/on/off/1/0; int: 1e7 and 10_000_000 too;
+float; str; Optional: none/null also), its metadata says what is valid (`choices`, `check`), and the string
+literal written under it is its help. Nested dataclasses give dotted keys (`es.sigma`).
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import inspect
+import math
+import typing
+from dataclasses import field
+from typing import Any
+
+
+class OptionError(ValueError):
+    """A bad key or value; the message names it and what would be valid."""
+
+
+def choice(default: Any, choices) -> Any:
+    """A field that takes one of `choices`."""
+    return field(default=default, metadata={"choices": tuple(choices)})
+
+
+def checked(default: Any, check: str, **metadata) -> Any:
+    """A field whose value must pass `check`: positive, at_least_1 (none allowed) or non_negative."""
+    return field(default=default, metadata={"check": check, **metadata})
+
+
+_CHECKS = {
+    "positive": (lambda v: v > 0, "it must be positive"),
+    "at_least_1": (lambda v: v is None or v >= 1, "it must be at least 1 (or none)"),
+    "non_negative": (lambda v: v >= 0, "it must not be negative"),
+}
+_INT32_MAX = 2**31 - 1
+"""Counts live in int32 arrays inside the generation."""
+
+
+def leaves(cls) -> dict[str, tuple[dataclasses.Field, Any]]:
+    """Dotted key -> (dataclass field, its resolved type), for every leaf field of `cls` (nested dataclasses
+    flattened)."""
+    hints = typing.get_type_hints(cls)
+    out = {}
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(hints[f.name]):
+            out.update({f"{f.name}.{k}": v for k, v in leaves(hints[f.name]).items()})
+        else:
+            out[f.name] = (f, hints[f.name])
+    return out
+
+
+def coerce(key: str, value: Any, kind: Any) -> Any:
+    """`value` (a string from the command line, or a value from a file) read as type `kind`."""
+    optional = typing.get_origin(kind) is typing.Union and type(None) in typing.get_args(kind)
+    base = next(a for a in typing.get_args(kind) if a is not type(None)) if optional else kind
+    text = str(value).strip()
+    if optional and (value is None or text.lower() in ("none", "null", "")):
+        return None
+    expected = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}[base]
+    if base is bool:
+        if isinstance(value, bool):
+            return value
+        if text.lower() in ("true", "1", "yes", "on"):
+            return True
+        if text.lower() in ("false", "0", "no", "off"):
+            return False
+    elif base in (int, float) and not isinstance(value, bool):
+        try:
+            number = float(text)  # accepts 1e7 and 10_000_000
+        except ValueError:
+            number = math.nan
+        if math.isfinite(number) and base is float:
+            return number
+        if math.isfinite(number) and number == int(number):
+            return int(number)
+    else:
+        return text
+    raise OptionError(f"{key}={value!r} is not valid: expected {expected}")
+
+
+def split_words(words: list[str]) -> dict[str, str]:
+    """`key=value` words as an ordered dict; anything else is an error."""
+    pairs = {}
+    for word in words:
+        key, sep, value = word.partition("=")
+        if not sep or not key:
+            raise OptionError(f"expected key=value, got {word!r} (for example env=hopper arch=rcn)")
+        pairs[key.strip()] = value
+    return pairs
+
+
+def _with(instance, key: str, value: Any):
+    head, _, rest = key.partition(".")
+    if rest:
+        return dataclasses.replace(instance, **{head: _with(getattr(instance, head), rest, value)})
+    return dataclasses.replace(instance, **{head: value})
+
+
+def apply(instance, overrides: dict[str, Any], extra_keys: tuple[str, ...] = ()):
+    """`instance` with dotted-key overrides applied (values read by their field's type); unknown keys are an
+    error that lists the valid ones (with `extra_keys`, keys the caller handles itself)."""
+    fields = leaves(type(instance))
+    for key, value in overrides.items():
+        if key not in fields:
+            raise OptionError(f"unknown key {key!r}; valid keys: {', '.join([*fields, *extra_keys])}")
+        instance = _with(instance, key, coerce(key, value, fields[key][1]))
+    return instance
+
+
+def flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
+    """Nested dict -> flat dict with dotted keys."""
+    out = {}
+    for k, v in tree.items():
+        if isinstance(v, dict):
+            out.update(flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def check(instance) -> None:
+    """Raises OptionError naming the first value that its field's metadata (choices, check) or int32 refuses."""
+    values = flatten(dataclasses.asdict(instance))
+    for key, (f, _) in leaves(type(instance)).items():
+        value = values[key]
+        if isinstance(value, int) and not isinstance(value, bool) and abs(value) > _INT32_MAX:
+            raise OptionError(f"{key}={value} is not valid: it must be at most {_INT32_MAX:,}")
+        choices = f.metadata.get("choices")
+        if choices is not None and value is not None and value not in choices:
+            raise OptionError(f"{key}={value!r} is not valid; valid choices: {', '.join(map(str, choices))}")
+        if "check" in f.metadata:
+            ok, message = _CHECKS[f.metadata["check"]]
+            if not ok(value):
+                raise OptionError(f"{key}={value!r} is not valid: {message}")
+
+
+def parse(cls, words: list[str]):
+    """An instance of the options dataclass `cls` from `key=value` words, checked."""
+    instance = apply(cls(), split_words(words))
+    check(instance)
+    return instance
+
+
+def field_docs(cls, prefix: str = "") -> dict[str, str]:
+    """Dotted key -> the one-line docstring written under that field (read from the source, for --help)."""
+    docs = {}
+    body = ast.parse(inspect.getsource(cls)).body[0].body
+    for node, after in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant):
+            docs[f"{prefix}{node.target.id}"] = after.value.value
+    for f in dataclasses.fields(cls):
+        kind = typing.get_type_hints(cls)[f.name]
+        if dataclasses.is_dataclass(kind):
+            docs.update(field_docs(kind, f"{prefix}{f.name}."))
+    return docs
