@@ -199,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
         if missing:
             raise OptionError(f"not a run folder (needs config.json and metrics.csv): {', '.join(missing)}")
         groups = learning_curves(runs, pathlib.Path(options.out))
-        print(f"wrote {options['out']}: " + "; ".join(
+        print(f"wrote {options.out}: " + "; ".join(
             f"{env}: " + ", ".join(f"{label} x{n}" for label, n in labels.items()) for env, labels in groups.items()))
         return 0
     except (OptionError, FileNotFoundError, ValueError) as error:

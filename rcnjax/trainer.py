@@ -123,26 +123,25 @@ def make_model(config: Config) -> Model:
     return Model(config, env, policy, optimizer)
 
 
-def make_setup(config: Config, launch: Launch | None = None) -> Setup:
-    """Builds the env, policy, optimiser, and the pure `init` and `generation` functions of a config, over the
-    devices `launch` asks for (default: all of them)."""
-    validate(config)
-    launch = launch or Launch()
-    compile_cache.enable(launch.compile_cache)  # before the first compilation of this process
-    model = make_model(config)
-    env, policy, optimizer, init = model.env, model.policy, model.optimizer, model.init
-    cfg = config.es
-    explore = cfg.explore_timesteps > 0
-    rollout = make_rollout(env, policy, config.episode_length, config.chunk_length, cfg.input_clip, explore=explore)
-    population, evals = config.population, config.eval_episodes
-    mesh = mesh_lib.population_mesh(population, cfg.antithetic, config.resolved_physics, launch.devices)
-    shards = mesh.size
-    # Each device rolls out its share of the perturbed members and of the evaluation episodes.
-    local_pop, local_evals = population // shards, -(-evals // shards)
+class Generation:
+    """One ES generation of one trial on one device's share of the population, as small named steps: `perturb`,
+    roll out, `es.tell` (fitness shaping, gradient, optimiser), observation statistics, holding a trial that has
+    used its budget, `metrics`. Its only cross-device operations are the `comm` it is called with
+    (`rcnjax.mesh.OVER_MESH` inside `over_mesh`, `rcnjax.mesh.LOCAL` for one undivided share)."""
 
-    def perturb(state: TrainState, comm):
+    def __init__(self, config: Config, model: Model, shares: int):
+        self.config, self.model = config, model
+        cfg = config.es
+        self.explore = cfg.explore_timesteps > 0
+        self.rollout = make_rollout(model.env, model.policy, config.episode_length, config.chunk_length,
+                                    cfg.input_clip, explore=self.explore)
+        # Each device rolls out its share of the perturbed members and of the evaluation episodes.
+        self.local_pop, self.local_evals = config.population // shares, -(-config.eval_episodes // shares)
+
+    def perturb(self, state: TrainState, comm: mesh_lib.Collectives) -> Members:
         """This share's members: its perturbations of the mean, then its evaluation episodes of the mean itself,
-        with their ids (a member's rollout key), exploration epsilons and whether each starts alive."""
+        with their rollout keys, exploration epsilons and whether each starts alive."""
+        config, cfg, local_pop, local_evals = self.config, self.config.es, self.local_pop, self.local_evals
         key = jax.random.fold_in(state.key, state.generation)
         evaluate = (state.generation + 1) % config.eval_every == 0
         noise_key, rollout_key = jax.random.split(key)
@@ -154,9 +153,10 @@ def make_setup(config: Config, launch: Launch | None = None) -> Setup:
         # accrue nothing and never extend the loop.
         members = jnp.concatenate([mean + cfg.sigma * noise, jnp.broadcast_to(mean, (local_evals, mean.shape[0]))])
         eval_ids = shard * local_evals + jnp.arange(local_evals)
-        member_ids = jnp.concatenate([shard * local_pop + jnp.arange(local_pop), population + eval_ids])
-        eval_alive = evaluate & (eval_ids < evals)
-        epsilon = (jnp.clip(1.0 - state.timesteps / cfg.explore_timesteps, 0.0, 1.0) if explore else jnp.zeros(()))
+        member_ids = jnp.concatenate([shard * local_pop + jnp.arange(local_pop), config.population + eval_ids])
+        eval_alive = evaluate & (eval_ids < config.eval_episodes)
+        epsilon = (jnp.clip(1.0 - state.timesteps / cfg.explore_timesteps, 0.0, 1.0) if self.explore
+                   else jnp.zeros(()))
         return Members(
             noise=noise, params=jax.vmap(unravel)(members),
             keys=jax.vmap(jax.random.fold_in, (None, 0))(rollout_key, member_ids),
@@ -164,9 +164,11 @@ def make_setup(config: Config, launch: Launch | None = None) -> Setup:
             alive=jnp.concatenate([jnp.ones((local_pop,), bool), eval_alive]), evaluate=evaluate,
             eval_alive=eval_alive, epsilon=epsilon)
 
-    def generation_metrics(state, new_state, batch, result, fitness, active, comm):
-        """The generation's row of metrics for one trial (the columns of METRICS that come from the program)."""
-        evaluated_mean = lambda x: comm.sum(jnp.sum(jnp.where(batch.eval_alive, x[local_pop:], 0))) / evals
+    def metrics(self, state, new_state, batch: Members, result, fitness, active, comm) -> dict[str, jax.Array]:
+        """The generation's metrics for one trial: the columns of METRICS that come from the program."""
+        local_pop = self.local_pop
+        evaluated_mean = (lambda x: comm.sum(jnp.sum(jnp.where(batch.eval_alive, x[local_pop:], 0)))
+                          / self.config.eval_episodes)
         return {
             "generation": new_state.generation,
             "timesteps": new_state.timesteps,
@@ -174,7 +176,7 @@ def make_setup(config: Config, launch: Launch | None = None) -> Setup:
             "fitness_mean": jnp.mean(fitness),
             "fitness_max": jnp.max(fitness),
             "fitness_min": jnp.min(fitness),
-            "episode_length_mean": comm.sum(jnp.sum(result.lengths[:local_pop])) / population,
+            "episode_length_mean": comm.sum(jnp.sum(result.lengths[:local_pop])) / self.config.population,
             "eval_return": evaluated_mean(result.returns),
             "eval_length": evaluated_mean(result.lengths),
             "eval_distance": evaluated_mean(result.distances),
@@ -184,16 +186,16 @@ def make_setup(config: Config, launch: Launch | None = None) -> Setup:
             "epsilon": batch.epsilon,
         }
 
-    def trial_generation(state: TrainState, comm=mesh_lib.OVER_MESH):
-        """One ES generation of one trial, run on every device of the mesh for its share of the population:
-        perturb, roll out perturbed and unperturbed policies together, tell the ES their fitness, update the
-        observation statistics, hold a trial that has used its budget, report metrics."""
-        batch = perturb(state, comm)
-        result = rollout(batch.params, state.obs_stats, batch.keys, batch.epsilons, batch.alive)
+    def __call__(self, state: TrainState, comm: mesh_lib.Collectives = mesh_lib.OVER_MESH):
+        """(the trial's new state, its metrics)."""
+        cfg, local_pop = self.config.es, self.local_pop
+        batch = self.perturb(state, comm)
+        result = self.rollout(batch.params, state.obs_stats, batch.keys, batch.epsilons, batch.alive)
         # ARS's alive shift: the survival bonus lowered in training only, so standing still stops paying.
         shifted = result.returns[:local_pop] - cfg.alive_shift * result.lengths[:local_pop]
-        params, opt_state, fitness = es.tell(state.params, state.opt_state, batch.noise, shifted, optimizer,
-                                             cfg.sigma, cfg.fitness_shaping, population, comm)
+        params, opt_state, fitness = es.tell(state.params, state.opt_state, batch.noise, shifted,
+                                             self.model.optimizer, cfg.sigma, cfg.fitness_shaping,
+                                             self.config.population, comm)
         obs_stats = state.obs_stats
         if cfg.normalize_obs:
             obs_stats = normalize.update(obs_stats, comm.sum(result.moments), state.obs_stats.mean)
@@ -201,21 +203,37 @@ def make_setup(config: Config, launch: Launch | None = None) -> Setup:
                                   generation=state.generation + 1,
                                   timesteps=state.timesteps + comm.sum(jnp.sum(result.lengths)))
         # A trial that has used its budget stands still while the others finish (its metrics are not reported).
-        active = state.timesteps < config.timesteps
+        active = state.timesteps < self.config.timesteps
         new_state = jax.tree_util.tree_map(lambda new, old: jnp.where(active, new, old), new_state, state)
-        return new_state, generation_metrics(state, new_state, batch, result, fitness, active, comm)
+        return new_state, self.metrics(state, new_state, batch, result, fitness, active, comm)
 
+
+def over_mesh(trial_generation: Callable, mesh: jax.sharding.Mesh, trials: int) -> Callable:
+    """The generation of every trial (leading trial axis) as one program over `mesh`: each device runs its share
+    of every trial with the mesh's collectives. The state and metrics are replicated: every device holds them
+    whole and computes the same update."""
     spec = jax.sharding.PartitionSpec()
-    # The state and metrics are replicated: every device holds them whole and computes the same update.
-    if config.trials == 1:  # a vmap over one trial would only add a unit axis to every array of the rollout
+    if trials == 1:  # a vmap over one trial would only add a unit axis to every array of the rollout
         squeeze = lambda tree: jax.tree_util.tree_map(lambda x: x[0], tree)
         expand = lambda tree: jax.tree_util.tree_map(lambda x: x[None], tree)
-        per_device = lambda states: expand(trial_generation(squeeze(states)))
+        per_device = lambda states: expand(trial_generation(squeeze(states), mesh_lib.OVER_MESH))
     else:
-        per_device = jax.vmap(trial_generation)
-    generation = jax.shard_map(per_device, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
-    params = jax.eval_shape(lambda: init_params(policy, jax.random.PRNGKey(0), env.observation_size))
-    return Setup(config, env, policy, optimizer, init, generation, param_count(params), mesh)
+        per_device = jax.vmap(lambda state: trial_generation(state, mesh_lib.OVER_MESH))
+    return jax.shard_map(per_device, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
+
+
+def make_setup(config: Config, launch: Launch | None = None) -> Setup:
+    """Builds the env, policy, optimiser, and the pure `init` and `generation` functions of a config, over the
+    devices `launch` asks for (default: all of them)."""
+    validate(config)
+    launch = launch or Launch()
+    compile_cache.enable(launch.compile_cache)  # before the first compilation of this process
+    model = make_model(config)
+    mesh = mesh_lib.population_mesh(config.population, config.es.antithetic, config.resolved_physics,
+                                    launch.devices)
+    generation = over_mesh(Generation(config, model, mesh.size), mesh, config.trials)
+    params = jax.eval_shape(lambda: init_params(model.policy, jax.random.PRNGKey(0), model.env.observation_size))
+    return Setup(config, model.env, model.policy, model.optimizer, model.init, generation, param_count(params), mesh)
 
 
 class TrainResult(NamedTuple):

@@ -3,6 +3,7 @@ process with two devices, and only process 0 writes the run's files."""
 
 import csv
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -66,3 +67,46 @@ def test_two_processes_equal_one_process_with_two_devices(tmp_path):
     assert resumed.wait(timeout=LIMIT) == 0, resumed.stderr.read()[-3000:]
     rows = comparable(dist_dir)
     assert rows[:len(expected)] == expected and int(rows[-1]["timesteps"]) >= 4000
+
+
+def launch_pair(args, run_dirs):
+    coordinator = f"127.0.0.1:{free_port()}"
+    return [launch([*args, f"run_dir={run_dir}", f"dist.coordinator={coordinator}", "dist.num_processes=2",
+                    f"dist.process_id={i}"], devices=1) for i, run_dir in enumerate(run_dirs)]
+
+
+def test_sigterm_stops_both_processes_at_one_generation_and_the_run_resumes_exactly(tmp_path):
+    args = [*RUN, "timesteps=60000", "checkpoint_every=1000"]
+    reference = launch([*args, f"run_dir={tmp_path / 'reference'}"], devices=2)
+    processes = launch_pair(args, [tmp_path / "stopped"] * 2)
+    try:
+        for line in processes[0].stdout:  # wait for the run to be under way
+            if line.startswith("gen     3 |"):
+                break
+        processes[1].send_signal(signal.SIGTERM)  # what a scheduler sends one host before preemption
+        outputs = [p.communicate(timeout=LIMIT) for p in processes]
+    finally:
+        for p in processes:
+            p.kill()
+    assert [p.returncode for p in processes] == [130, 130], [err[-2000:] for _, err in outputs]
+    assert "checkpoint saved" in outputs[0][0]
+    assert reference.wait(timeout=LIMIT) == 0, reference.stderr.read()[-3000:]
+    expected = comparable(tmp_path / "reference")
+    stopped = comparable(tmp_path / "stopped")
+    assert 3 <= len(stopped) < len(expected) and stopped == expected[:len(stopped)]
+
+    resumed = launch([f"resume={tmp_path / 'stopped'}"], devices=2)
+    assert resumed.wait(timeout=LIMIT) == 0, resumed.stderr.read()[-3000:]
+    assert comparable(tmp_path / "stopped") == expected
+
+
+def test_processes_given_different_run_folders_exit_with_one_line(tmp_path):
+    processes = launch_pair(RUN, [tmp_path / "a", tmp_path / "b"])
+    try:
+        outputs = [p.communicate(timeout=LIMIT) for p in processes]
+    finally:
+        for p in processes:
+            p.kill()
+    assert [p.returncode for p in processes] == [2, 2]
+    for _, err in outputs:
+        assert "the processes of this run were given different settings" in err and "Traceback" not in err
