@@ -201,7 +201,7 @@ class _Run:
             self.say(f"resuming {self.run_dir}: no complete checkpoint yet, starting from generation 0")
             return None, [], 0.0
         try:
-            state, meta, _, skipped = self.checkpoints.restore_readable(self.setup.initial_state())
+            state, meta, _, skipped = self.checkpoints.restore_readable(self.setup.state_template())
         except CheckpointError as error:
             raise RunError(f"resume={self.run_dir}: {error}") from None
         for bad, error in skipped:
@@ -215,7 +215,7 @@ class _Run:
         saved = self.checkpoints.best_meta()
         if saved is None:
             return no_best(self.config.trials)
-        template = state if state is not None else self.setup.initial_state()
+        template = state if state is not None else self.setup.state_template()
         policy = self.checkpoints.restore_best({"params": template.params, "obs_stats": template.obs_stats})
         return Best(np.asarray(saved["eval_return"], float), list(saved["generation"]), mesh.to_host(policy))
 

@@ -54,6 +54,11 @@ class Setup(NamedTuple):
         init = jax.vmap(lambda seed: self.init(jax.random.PRNGKey(seed)))
         return jax.jit(init, out_shardings=mesh_lib.replicated(self.mesh))(seeds)
 
+    def state_template(self) -> TrainState:
+        """The abstract state of every trial, replicated over the mesh: what a checkpoint is restored into."""
+        model = Model(self.config, self.env, self.policy, self.optimizer)
+        return model.state_template(mesh_lib.replicated(self.mesh))
+
 
 class Members(NamedTuple):
     """One device's share of a generation's batch: perturbed members first, then evaluation episodes."""
@@ -91,13 +96,13 @@ class Model(NamedTuple):
             timesteps=jnp.zeros((), jnp.int32),
         )
 
-    def state_template(self) -> TrainState:
-        """The shapes and dtypes of every trial's state (leading trial axis) on this process's first device,
-        computed without running anything: the template a checkpoint is restored into."""
+    def state_template(self, sharding: jax.sharding.Sharding | None = None) -> TrainState:
+        """The shapes and dtypes of every trial's state (leading trial axis), placed by `sharding` (default:
+        this process's first device), computed without running anything: what a checkpoint is restored into."""
         seeds = jnp.arange(self.config.trials)
         shapes = jax.eval_shape(jax.vmap(lambda seed: self.init(jax.random.PRNGKey(seed))), seeds)
-        device = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
-        return jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=device), shapes)
+        sharding = sharding or jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+        return jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding), shapes)
 
 
 def make_model(config: Config) -> Model:
