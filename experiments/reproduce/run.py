@@ -8,14 +8,18 @@ runs/reproduce/ (not committed).
 
 from __future__ import annotations
 
+import dataclasses
 import pathlib
 import shutil
 import subprocess
 import sys
 import time
+from typing import Optional
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from manifest import CONFIGS, PROTOCOLS, TASKS, cells  # noqa: E402
+
+from rcnjax import options as options_lib  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
 KEPT = ("config.json", "metrics.csv", "summary.csv")
@@ -54,23 +58,32 @@ def commit(cell, repo: pathlib.Path) -> None:
         time.sleep(5)
 
 
+@dataclasses.dataclass(frozen=True)
+class ReproduceOptions:
+    cells: str = ""
+    """Comma-separated cell names; empty: all of the protocol's."""
+    protocol: Optional[str] = options_lib.choice(None, PROTOCOLS)
+    """full or quick; none: each cell at the protocol the manifest gives it."""
+    runs: str = "runs/reproduce"
+    """Where the run folders go."""
+    commit: bool = False
+    """Commit each finished cell's kept files in `repo`."""
+    repo: str = str(HERE.parents[1])
+    """The checkout the kept files are copied to."""
+
+
 def main(argv: list[str]) -> int:
-    options = {"cells": "", "protocol": "", "runs": "runs/reproduce", "commit": "false", "repo": str(HERE.parents[1])}
-    extra = []
-    for word in argv:
-        key, sep, value = word.partition("=")
-        if not sep:
-            print(f"run.py: error: expected key=value, got {word!r}", file=sys.stderr)
-            return 2
-        if key in options:
-            options[key] = value
-        else:
-            extra.append(word)  # passed to train.py (for example population=4 episode_length=20 in tests)
-    if options["protocol"] and options["protocol"] not in PROTOCOLS:
-        print(f"run.py: error: protocol={options['protocol']!r} is not valid; valid choices: "
-              f"{', '.join(PROTOCOLS)}", file=sys.stderr)
+    fields = {f.name for f in dataclasses.fields(ReproduceOptions)}
+    # Other words go to rcnjax.train (for example population=4 episode_length=20 in tests).
+    extra = [w for w in argv if w.partition("=")[0] not in fields]
+    try:
+        parsed = options_lib.parse(ReproduceOptions, [w for w in argv if w.partition("=")[0] in fields])
+        options_lib.split_words(extra)
+    except options_lib.OptionError as error:
+        print(f"run.py: error: {error}", file=sys.stderr)
         return 2
-    chosen = cells(options["protocol"] or None)
+    options = dataclasses.asdict(parsed)
+    chosen = cells(options["protocol"])
     if options["cells"]:
         wanted = options["cells"].split(",")
         names = {c.name for c in chosen}
@@ -88,7 +101,7 @@ def main(argv: list[str]) -> int:
         status = run_cell(cell, pathlib.Path(options["runs"]), repo, extra)
         if status != 0:
             return status
-        if options["commit"] == "true":
+        if options["commit"]:
             commit(cell, repo)
     return 0
 
