@@ -252,51 +252,48 @@ class _Run:
         write_atomic(self.run_dir / "summary.csv", text.getvalue())
         return final_eval_return(rows)
 
+    def generation_done(self, rows: list[dict], state) -> None:
+        """After each generation: the best policies, the periodic checkpoint, the rows."""
+        self.best, improved = pick_best(self.best, rows, lambda: mesh.to_host(
+            {"params": state.params, "obs_stats": state.obs_stats}))
+        if improved:
+            self.checkpoints.save_best(self.best.policy, {"eval_return": self.best.eval_return.tolist(),
+                                                          "generation": self.best.generation})
+        self.generation, self.wall_seconds = max(r["generation"] for r in rows), rows[0]["wall_seconds"]
+        if self.generation % self.launch.checkpoint_every == 0:
+            self.checkpoints.save(state, {"wall_seconds": self.wall_seconds})
+        if self.main_process:
+            self.write_rows(rows)
+
     def train(self, resume, on_start, on_generation, should_stop) -> RunResult:
         config = self.config
-        state, rows, wall_offset = self.restore(resume)
-        best = self.restore_best(state)
+        state, rows, self.wall_seconds = self.restore(resume)
+        self.best, self.generation = self.restore_best(state), None
         self.say("config: " + json.dumps(config_lib.to_dict(config)))
         if self.main_process:
             first = int(mesh.to_host(state.generation).max()) + 1 if state is not None else 1
             self.open_writers(rows, first, resume)
-        last = {"wall_seconds": wall_offset, "generation": None}
         preempted = _preemption_check()
 
-        def generation_done(new_rows, new_state):
-            nonlocal best
-            best, improved = pick_best(best, new_rows, lambda: mesh.to_host(
-                {"params": new_state.params, "obs_stats": new_state.obs_stats}))
-            if improved:
-                self.checkpoints.save_best(best.policy, {"eval_return": best.eval_return.tolist(),
-                                                         "generation": best.generation})
-            generation = max(r["generation"] for r in new_rows)
-            last.update(wall_seconds=new_rows[0]["wall_seconds"], generation=generation)
-            if generation % self.launch.checkpoint_every == 0:
-                self.checkpoints.save(new_state, {"wall_seconds": last["wall_seconds"]})
-            if self.main_process:
-                self.write_rows(new_rows)
+        def after_generation(new_rows, new_state):
+            self.generation_done(new_rows, new_state)
             if on_generation:
                 on_generation(new_rows, new_state)
 
-        def stop() -> bool:
-            asked = bool(should_stop and should_stop())
-            return preempted(last["generation"]) or asked
+        def stop() -> bool:  # every process asks the preemption sync point at every generation
+            return preempted(self.generation) | bool(should_stop and should_stop())
 
         try:
-            result = train(config, state=state, on_start=on_start, on_generation=generation_done,
-                           should_stop=stop, wall_offset=wall_offset, setup=self.setup)
-            self.checkpoints.save(result.state, {"wall_seconds": last["wall_seconds"]})
+            result = train(config, state=state, on_start=on_start, on_generation=after_generation,
+                           should_stop=stop, wall_offset=self.wall_seconds, setup=self.setup)
+            self.checkpoints.save(result.state, {"wall_seconds": self.wall_seconds})
         finally:
             if self.main_process:
                 self.csv_file.close()
                 self.board.close()
-        timesteps = mesh.to_host(result.state.timesteps)
-        stopped = bool(np.any(timesteps < config.timesteps))
-        final = None
-        if self.main_process and not stopped:
-            final = self.write_summary(rows + result.metrics)
-        return RunResult(result, self.run_dir, stopped, best, final)
+        stopped = bool(np.any(mesh.to_host(result.state.timesteps) < config.timesteps))
+        final = self.write_summary(rows + result.metrics) if self.main_process and not stopped else None
+        return RunResult(result, self.run_dir, stopped, self.best, final)
 
 
 def final_eval_return(rows: list[dict]) -> float | None:
