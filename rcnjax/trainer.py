@@ -143,9 +143,10 @@ class Generation:
         # Each device rolls out its share of the perturbed members and of the evaluation episodes.
         self.local_pop, self.local_evals = config.population // shares, -(-config.eval_episodes // shares)
 
-    def perturb(self, state: TrainState, comm: mesh_lib.Collectives) -> Members:
+    def perturb(self, state: TrainState, active: jax.Array, comm: mesh_lib.Collectives) -> Members:
         """This share's members: its perturbations of the mean, then its evaluation episodes of the mean itself,
-        with their rollout keys, exploration epsilons and whether each starts alive."""
+        with their rollout keys, exploration epsilons and whether each starts alive (none of a trial that has
+        used its budget: `active` false; on C physics they then cost nothing)."""
         config, cfg, local_pop, local_evals = self.config, self.config.es, self.local_pop, self.local_evals
         key = jax.random.fold_in(state.key, state.generation)
         evaluate = (state.generation + 1) % config.eval_every == 0
@@ -159,14 +160,14 @@ class Generation:
         members = jnp.concatenate([mean + cfg.sigma * noise, jnp.broadcast_to(mean, (local_evals, mean.shape[0]))])
         eval_ids = shard * local_evals + jnp.arange(local_evals)
         member_ids = jnp.concatenate([shard * local_pop + jnp.arange(local_pop), config.population + eval_ids])
-        eval_alive = evaluate & (eval_ids < config.eval_episodes)
+        eval_alive = active & evaluate & (eval_ids < config.eval_episodes)
         epsilon = (jnp.clip(1.0 - state.timesteps / cfg.explore_timesteps, 0.0, 1.0) if self.explore
                    else jnp.zeros(()))
         return Members(
             noise=noise, params=jax.vmap(unravel)(members),
             keys=jax.vmap(jax.random.fold_in, (None, 0))(rollout_key, member_ids),
             epsilons=jnp.concatenate([jnp.full((local_pop,), epsilon), jnp.zeros((local_evals,))]),
-            alive=jnp.concatenate([jnp.ones((local_pop,), bool), eval_alive]), evaluate=evaluate,
+            alive=jnp.concatenate([jnp.full((local_pop,), active), eval_alive]), evaluate=evaluate,
             eval_alive=eval_alive, epsilon=epsilon)
 
     def metrics(self, state, new_state, batch: Members, result, fitness, active, comm) -> dict[str, jax.Array]:
@@ -194,7 +195,10 @@ class Generation:
     def __call__(self, state: TrainState, comm: mesh_lib.Collectives = mesh_lib.OVER_MESH):
         """(the trial's new state, its metrics)."""
         cfg, local_pop = self.config.es, self.local_pop
-        batch = self.perturb(state, comm)
+        # A trial that has used its budget stands still while the others finish: its members start dead, and its
+        # state is kept (its metrics are not reported).
+        active = state.timesteps < self.config.timesteps
+        batch = self.perturb(state, active, comm)
         result = self.rollout(batch.params, state.obs_stats, batch.keys, batch.epsilons, batch.alive)
         # ARS's alive shift: the survival bonus lowered in training only, so standing still stops paying.
         shifted = result.returns[:local_pop] - cfg.alive_shift * result.lengths[:local_pop]
@@ -207,8 +211,6 @@ class Generation:
         new_state = state.replace(params=params, opt_state=opt_state, obs_stats=obs_stats,
                                   generation=state.generation + 1,
                                   timesteps=state.timesteps + comm.sum(jnp.sum(result.lengths)))
-        # A trial that has used its budget stands still while the others finish (its metrics are not reported).
-        active = state.timesteps < self.config.timesteps
         new_state = jax.tree_util.tree_map(lambda new, old: jnp.where(active, new, old), new_state, state)
         return new_state, self.metrics(state, new_state, batch, result, fitness, active, comm)
 

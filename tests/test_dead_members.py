@@ -54,3 +54,22 @@ def test_alive_only_stepping_matches_stepping_everyone(name, monkeypatch):
     assert np.array_equal(alive_only.moments.sumsq, everyone.moments.sumsq)
     # Only alive members were stepped: the alive steps (plus the steps of the reset call on hopper's C physics).
     assert skipped_count < sum(stepped) and int(alive_only.lengths.sum()) <= skipped_count
+
+
+def test_a_trial_that_has_used_its_budget_steps_no_member():
+    from rcnjax.config import Launch, from_args
+    from rcnjax.trainer import make_setup
+
+    config = from_args(["env=Hopper-v4", "physics=c", "population=4", "eval_episodes=1", "episode_length=40",
+                        "chunk_length=20", "trials=2", "timesteps=1000"])
+    setup = make_setup(config, Launch(devices=1))
+    start = setup.initial_state()
+    generation = jax.jit(setup.generation)
+    both, both_metrics = jax.device_get(generation(start))
+    finished = start.replace(timesteps=start.timesteps.at[0].set(config.timesteps))
+    one, one_metrics = jax.device_get(generation(finished))
+    assert not one_metrics["active"][0] and one_metrics["steps_run"][0] == 0  # its batch never stepped
+    jax.tree_util.tree_map(lambda a, b: np.testing.assert_array_equal(a[0], b[0]), one, jax.device_get(finished))
+    # The other trial's generation is the same as when both train.
+    jax.tree_util.tree_map(lambda a, b: np.testing.assert_array_equal(a[1], b[1]), one, both)
+    assert one_metrics["eval_return"][1] == both_metrics["eval_return"][1]
