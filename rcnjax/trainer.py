@@ -67,7 +67,7 @@ class Members(NamedTuple):
     params: Any  # every member's parameters (leading batch axis)
     keys: jax.Array  # every member's rollout key
     epsilons: jax.Array  # every member's exploration probability
-    alive: jax.Array  # whether each member starts alive (evaluation episodes only when evaluating)
+    alive: jax.Array  # whether each member starts alive (evaluations only when evaluating; none once finished)
     evaluate: jax.Array  # () bool, whether this generation evaluates the mean
     eval_alive: jax.Array  # (local evals,) which evaluation episodes run
     epsilon: jax.Array  # () the exploration probability of the perturbed members
