@@ -1,7 +1,6 @@
 """Checkpoints: round trip, exact resume, SIGKILL and SIGINT, refusal of incompatible resumes."""
 
 import csv
-import os
 import signal
 import subprocess
 import sys

@@ -1,7 +1,6 @@
 """The jitted generation and the outer loop, on inverted_pendulum (cheap to compile and step)."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
