@@ -68,7 +68,7 @@ class RunResult(NamedTuple):
 
     result: TrainResult  # the final states and the metrics of the generations run in this call
     run_dir: pathlib.Path
-    stopped: bool  # should_stop (or a preemption) ended it before every trial used its budget
+    stopped: bool  # should_stop (or a preemption) ended it, or should_stop asked during its last generation
     best: Best
     final_eval_return: float | None  # the mean of the median trials' last evaluations (one trial: its last)
 
@@ -291,7 +291,9 @@ class _Run:
             if self.main_process:
                 self.csv_file.close()
                 self.board.close()
-        stopped = bool(np.any(mesh.to_host(result.state.timesteps) < config.timesteps))
+        # Stopped: ended before the budget, or asked to stop during the last generation (no summary then either).
+        stopped = bool(np.any(mesh.to_host(result.state.timesteps) < config.timesteps)
+                       or (should_stop and should_stop()))
         final = self.write_summary(rows + result.metrics) if self.main_process and not stopped else None
         return RunResult(result, self.run_dir, stopped, self.best, final)
 
