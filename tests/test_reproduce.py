@@ -31,7 +31,8 @@ def test_cells_are_named_and_ordered_by_value():
     assert {c.protocol for c in cells[:11]} == {"full"} and {c.protocol for c in cells[11:]} == {"quick"}
 
 
-TINY = ["population=4", "episode_length=20", "trials=2", "timesteps=6000", "checkpoint_every=5"]
+# Long enough (about 200 generations) that the interruption below lands while the cell is still training.
+TINY = ["population=4", "episode_length=20", "trials=2", "timesteps=20000", "checkpoint_every=5"]
 
 
 def _run(repo, runs, *extra):
