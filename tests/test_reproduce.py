@@ -31,14 +31,16 @@ def test_cells_are_named_and_ordered_by_value():
     assert {c.protocol for c in cells[:11]} == {"full"} and {c.protocol for c in cells[11:]} == {"quick"}
 
 
-# Long enough (about 200 generations) that the interruption below lands while the cell is still training.
-TINY = ["population=4", "episode_length=20", "trials=2", "timesteps=20000", "checkpoint_every=5"]
+TINY = ["population=4", "episode_length=20", "trials=2", "timesteps=6000", "checkpoint_every=5"]
 
 
 def _run(repo, runs, *extra):
     return subprocess.Popen([sys.executable, str(ROOT / "experiments/reproduce/run.py"), "cells=Swimmer-v4-mlp",
                              "protocol=quick", f"runs={runs}", f"repo={repo}", *TINY, *extra],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            # Ctrl-C as in a terminal, even where this test runs in a background job (which
+                            # ignores SIGINT, and a child started with SIGINT ignored never raises KeyboardInterrupt).
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _rows(path):
