@@ -19,8 +19,8 @@ from rcnjax.es import FITNESS_SHAPINGS, OPTIMIZERS
 from rcnjax.options import checked, choice
 from rcnjax.policies import ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE
 
-class ConfigError(options.OptionError):
-    """A bad key, value or combination in a config; the message names the problem and the valid choices."""
+ConfigError = options.OptionError
+"""A bad key, value or combination in a config; the message names the problem and the valid choices."""
 
 
 @dataclass(frozen=True)
@@ -204,10 +204,7 @@ def apply_overrides(config: Config, overrides: dict[str, Any]) -> Config:
         if preset not in PRESETS:
             raise ConfigError(f"es={preset!r} is not a preset; valid choices: {', '.join(PRESETS)}")
         config = options.apply(dataclasses.replace(config, es=ESConfig()), PRESETS[preset])
-    try:
-        return options.apply(config, overrides, extra_keys=(*LAUNCH_KEYS, "es", "config"))
-    except options.OptionError as error:
-        raise ConfigError(str(error)) from None
+    return options.apply(config, overrides, extra_keys=(*LAUNCH_KEYS, "es", "config"))
 
 
 def field_docs() -> dict[str, str]:
@@ -237,20 +234,14 @@ def load_file(path: str) -> dict[str, Any]:
 
 def parse_args(args: list[str]) -> dict[str, str]:
     """Splits `key=value` words into an ordered dict; anything else is an error."""
-    try:
-        return options.split_words(args)
-    except options.OptionError as error:
-        raise ConfigError(str(error)) from None
+    return options.split_words(args)
 
 
 def split_launch(overrides: dict[str, Any]) -> tuple[dict[str, Any], Launch]:
     """(the experiment's overrides, the launch built from the rest): launch keys are taken out of `overrides`."""
     launch = {k: v for k, v in overrides.items() if k in LAUNCH_KEYS}
-    try:
-        result = options.apply(Launch(), launch)
-        options.check(result)
-    except options.OptionError as error:
-        raise ConfigError(str(error)) from None
+    result = options.apply(Launch(), launch)
+    options.check(result)
     validate_launch(result)
     return {k: v for k, v in overrides.items() if k not in LAUNCH_KEYS}, result
 
@@ -295,10 +286,7 @@ def validate(config: Config) -> None:
     """Raises ConfigError naming the first invalid value and what would be valid."""
     if config.env not in ENV_NAMES:
         raise ConfigError(f"env={config.env!r} is not valid: {unknown_env_message(config.env).split('; ', 1)[1]}")
-    try:
-        options.check(config)
-    except options.OptionError as error:
-        raise ConfigError(str(error)) from None
+    options.check(config)
     if config.population < 2:
         raise ConfigError(f"population={config.population} is not valid: ES needs at least 2")
     try:

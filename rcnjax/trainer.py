@@ -232,7 +232,6 @@ def over_mesh(trial_generation: Callable, mesh: jax.sharding.Mesh, trials: int) 
 def make_setup(config: Config, launch: Launch | None = None) -> Setup:
     """Builds the env, policy, optimiser, and the pure `init` and `generation` functions of a config, over the
     devices `launch` asks for (default: all of them)."""
-    validate(config)
     launch = launch or Launch()
     compile_cache.enable(launch.compile_cache)  # before the first compilation of this process
     model = make_model(config)
