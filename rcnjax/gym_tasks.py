@@ -22,7 +22,7 @@ import dataclasses
 import pathlib
 import threading
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import jax
 import jax.numpy as jnp
@@ -271,14 +271,12 @@ class CStepper:
         self._copied = tuple(f for f in env.task.fields if f not in ("qpos", "qvel"))
 
     # Host side: numpy arrays with a leading batch axis.
-    def _members(self, count: int, work: Callable[[mujoco.MjData, int], None]) -> None:
-        chunks = np.array_split(np.arange(count), self.nthread)
-
-        def run(data, members):
-            for i in members:
-                work(data, int(i))
-
-        list(self._pool.map(run, self._datas, chunks))
+    def _share(self, members: np.ndarray, run: Callable[[mujoco.MjData, Iterator[int]], None]) -> None:
+        """`run(data, queue)` on each thread with its own data: each takes its next member from one shared queue,
+        so members of unequal cost (contacts, falls) balance out across the threads (measured against equal
+        shares: 0.78-0.87x of `mujoco.rollout` instead of 0.56-0.71x on Hopper, HalfCheetah and Walker2d-v4)."""
+        queue = iter(members.tolist())  # a list iterator's next() is atomic under the GIL
+        list(self._pool.map(run, self._datas, [queue] * self.nthread))
 
     def _read(self, data, i, state, fields):
         mujoco.mj_getState(self.model, data, state[i], self.SPEC)
@@ -301,15 +299,16 @@ class CStepper:
         batch = noise_q.shape[0]
         state, fields = np.empty((batch, self.nstate)), self._empty_fields(batch)
 
-        def work(data, i):
-            mujoco.mj_resetData(self.model, data)
-            data.qpos[:] = self.model.qpos0 + noise_q[i]
-            data.qvel[:] = noise_v[i]
-            mujoco.mj_forward(self.model, data)
-            self._read(data, i, state, fields)
+        def run(data, members):
+            for i in members:
+                mujoco.mj_resetData(self.model, data)
+                data.qpos[:] = self.model.qpos0 + noise_q[i]
+                data.qvel[:] = noise_v[i]
+                mujoco.mj_forward(self.model, data)
+                self._read(data, i, state, fields)
 
         with self._lock:
-            self._members(batch, work)
+            self._share(np.arange(batch), run)
         self._state_fields(state, fields)
         x = self.env.x_position(np, fields)
         obs = self.env.task.observation(np, fields)
@@ -342,7 +341,7 @@ class CStepper:
                     fields[name][i] = getattr(data, name)
 
         with self._lock:
-            list(self._pool.map(run, self._datas, np.array_split(todo, self.nthread)))
+            self._share(todo, run)
         self._state_fields(state, fields)
         obs, reward, done, x_after = self.env.outcome(np, fields, action, x_before)
         # Skipped members keep their state; their outputs are discarded by `GymEnv.step`.
