@@ -2,7 +2,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-train solver-compare trials-demo two-process reproduce reproduce-report
+.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-train solver-compare trials-demo two-process reproduce reproduce-report
 
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
@@ -49,6 +49,9 @@ two-process:  ## hopper RCN on two processes on localhost against one process wi
 
 bench-gym:  ## Gymnasium's tasks on C and MJX beside the C bound, gymnasium's vector envs and the brax tasks
 	$(PY) benchmarks/gym_tasks.py
+
+bench-c-split:  ## physics=c: a generation's C steps inside and outside JAX against mujoco.rollout on the same trajectories
+	$(PY) benchmarks/c_split.py
 
 reproduce:  ## the paper's Figures 3-5 on Gymnasium's v4 tasks (es=paper, physics=c), resumable; CELLS=a,b PROTOCOL=quick
 	$(PY) experiments/reproduce/run.py $(if $(CELLS),cells=$(CELLS)) $(if $(PROTOCOL),protocol=$(PROTOCOL))

@@ -1,7 +1,7 @@
 """`python benchmarks/gym_tasks.py [tasks=Hopper-v4,...] [population=256] [episode_length=1000] [mjx_length=50]
 [out=experiments/bench/gym_tasks]`: the speed of Gymnasium's v4 tasks, side by side in one run.
 
-For each task, env steps per second of: an rcnjax generation on physics=c (RCN-32, P members, full-length
+For each task, env steps per second of: an rcnjax generation on physics=c (MLP-64, P members, full-length
 episodes: termination off) and on MJX (a shorter episode, MJX being slow on these models on a CPU); MuJoCo's C
 bound (`mujoco.rollout`, one thread per core, random controls, the same P and T); gymnasium's own
 `SyncVectorEnv` (P=64) and `AsyncVectorEnv` (2 workers, one env each) stepping the task with an MLP-64 evaluated in numpy (P=64, what a
@@ -40,6 +40,8 @@ class GymBenchOptions:
     gym_population: int = 64
     """Envs of gymnasium's SyncVectorEnv."""
     gym_steps: int = 200
+    mjx: bool = True
+    """Measure the MJX columns too (minutes of compiling per task on a CPU)."""
     out: str = "experiments/bench/gym_tasks"
 
 
@@ -48,7 +50,7 @@ def generation_rate(env: str, physics: str, population: int, episode_length: int
     `falling`: termination on and every parameter 0.5 (saturated actions: hopper falls within tens of steps)."""
     from bench import measure_rcnjax  # benchmarks/bench.py, beside this file
 
-    return measure_rcnjax(env, "rcn", physics, population, episode_length, terminate=falling, falling=falling)
+    return measure_rcnjax(env, "mlp", physics, population, episode_length, terminate=falling, falling=falling)
 
 
 def c_bound(task: str, population: int, episode_length: int) -> float:
@@ -75,10 +77,13 @@ def c_bound(task: str, population: int, episode_length: int) -> float:
 
 
 def gymnasium_rate(task: str, population: int, steps: int, asynchronous: bool) -> float:
-    """gymnasium's vector env stepping `task` with an MLP-64 (tanh, random weights) in numpy, env steps/s."""
+    """gymnasium's vector env stepping `task` with an MLP-64 (tanh, random weights) in numpy, env steps/s. As in
+    rcnjax's generations here, an unhealthy body does not end its episode (`terminate_when_unhealthy=False` where
+    the task has it): both step the same fallen bodies, whose contacts cost more than a standing one's."""
     import gymnasium
 
-    make = lambda: gymnasium.make(task)
+    kwargs = {} if task in ("HalfCheetah-v4", "Swimmer-v4") else {"terminate_when_unhealthy": False}
+    make = lambda: gymnasium.make(task, **kwargs)
     if asynchronous:
         envs = gymnasium.vector.AsyncVectorEnv([make] * population, context="fork")  # a worker process per env
     else:
@@ -112,7 +117,7 @@ def main(argv: list[str]) -> int:
         row = {"task": task, "brax": COUNTERPART[task]}
         row["c"] = generation_rate(task, "c", P, T)
         row["c_bound"] = c_bound(task, P, T)
-        if task != "Humanoid-v4":  # Humanoid-v4 on MJX: minutes per generation on a CPU
+        if options["mjx"] and task != "Humanoid-v4":  # Humanoid-v4 on MJX: minutes per generation on a CPU
             row["mjx"] = generation_rate(task, "mjx", P, options["mjx_length"])
         row["gym_sync"] = gymnasium_rate(task, options["gym_population"], options["gym_steps"], False)
         row["gym_async"] = gymnasium_rate(task, 2, options["gym_steps"] * 8, True)  # 2 workers
@@ -123,7 +128,8 @@ def main(argv: list[str]) -> int:
             row["brax_c_bound"] = measure_c_bound(COUNTERPART[task], P, T)["steps_per_second"]
         if task == "Hopper-v4":  # a generation whose episodes all end early, against a full-length one
             row["early_exit"] = generation_rate(task, "c", P, T, falling=True)
-        row["brax_mjx"] = generation_rate(COUNTERPART[task], "mjx", P, options["mjx_length"] * 4)
+        if options["mjx"]:
+            row["brax_mjx"] = generation_rate(COUNTERPART[task], "mjx", P, options["mjx_length"] * 4)
         results.append(row)
         print(json.dumps(row), flush=True)
     out = pathlib.Path(options["out"])
