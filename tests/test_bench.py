@@ -46,3 +46,17 @@ def test_bench_rejects_an_unknown_env():
     done = subprocess.run([sys.executable, str(BENCH), "envs=hoper"], capture_output=True, text=True)
     assert done.returncode == 2
     assert "unknown hoper; valid choices: hopper" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_c_split_times_a_generation_against_the_bound_on_its_own_trajectories(tmp_path):
+    out = tmp_path / "split"
+    script = BENCH.with_name("c_split.py")
+    done = subprocess.run([sys.executable, str(script), "tasks=Swimmer-v4", "population=4", "episode_length=20",
+                           "repeats=1", f"out={out}"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    median = json.loads(out.with_suffix(".json").read_text())["results"]["Swimmer-v4"]["median"]
+    assert set(median) == {"generation_ms", "c_steps_in_generation_ms", "c_steps_replayed_ms",
+                           "rollout_same_actions_ms"}
+    assert all(value > 0 for value in median.values())
+    assert median["c_steps_in_generation_ms"] < median["generation_ms"]  # the C steps are part of the generation
+    assert "| Swimmer-v4 |" in out.with_suffix(".md").read_text()
