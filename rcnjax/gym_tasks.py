@@ -273,8 +273,8 @@ class CStepper:
     # Host side: numpy arrays with a leading batch axis.
     def _share(self, members: np.ndarray, run: Callable[[mujoco.MjData, Iterator[int]], None]) -> None:
         """`run(data, queue)` on each thread with its own data: each takes its next member from one shared queue,
-        so members of unequal cost (contacts, falls) balance out across the threads (measured against equal
-        shares: 0.78-0.87x of `mujoco.rollout` instead of 0.56-0.71x on Hopper, HalfCheetah and Walker2d-v4)."""
+        so members of unequal cost (contacts, falls) balance out across the threads (measured side by side with
+        equal shares per thread on Hopper, HalfCheetah and Walker2d-v4: 5-25% faster)."""
         queue = iter(members.tolist())  # a list iterator's next() is atomic under the GIL
         list(self._pool.map(run, self._datas, [queue] * self.nthread))
 
