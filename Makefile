@@ -53,8 +53,8 @@ bench-gym:  ## Gymnasium's tasks on C and MJX beside the C bound, gymnasium's ve
 bench-c-split:  ## physics=c: a generation's C steps inside and outside JAX against mujoco.rollout on the same trajectories
 	$(PY) benchmarks/c_split.py
 
-reproduce:  ## the paper's Figures 3-5 on Gymnasium's v4 tasks (es=paper, physics=c), resumable; CELLS=a,b PROTOCOL=quick
-	$(PY) experiments/reproduce/run.py $(if $(CELLS),cells=$(CELLS)) $(if $(PROTOCOL),protocol=$(PROTOCOL))
+reproduce:  ## the paper's Figures 3-5 on Gymnasium's v4 tasks (es=paper, physics=c), resumable; CELLS=a,b PROTOCOL=quick JOBS=2
+	$(PY) experiments/reproduce/run.py $(if $(CELLS),cells=$(CELLS)) $(if $(PROTOCOL),protocol=$(PROTOCOL)) $(if $(JOBS),jobs=$(JOBS))
 
 reproduce-report:  ## figures and experiments/reproduce/report.md from the finished cells
 	$(PY) experiments/reproduce/report.py

@@ -2,12 +2,14 @@
 
 import csv
 import json
+import os
 import pathlib
 import signal
 import subprocess
 import sys
 import time
 
+import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "experiments" / "reproduce"))
@@ -34,8 +36,8 @@ def test_cells_are_named_and_ordered_by_value():
 TINY = ["population=4", "episode_length=20", "trials=2", "timesteps=6000", "checkpoint_every=5"]
 
 
-def _run(repo, runs, *extra):
-    return subprocess.Popen([sys.executable, str(ROOT / "experiments/reproduce/run.py"), "cells=Swimmer-v4-mlp",
+def _run(repo, runs, *extra, cells="Swimmer-v4-mlp"):
+    return subprocess.Popen([sys.executable, str(ROOT / "experiments/reproduce/run.py"), f"cells={cells}",
                              "protocol=quick", f"runs={runs}", f"repo={repo}", *TINY, *extra],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             # Ctrl-C as in a terminal, even where this test runs in a background job (which
@@ -68,6 +70,24 @@ def test_an_interrupted_cell_resumes_and_a_finished_one_is_skipped(tmp_path):
     stamp = (done / "metrics.csv").stat().st_mtime
     assert _run(tmp_path, tmp_path / "runs").wait(60) == 0
     assert (done / "metrics.csv").stat().st_mtime == stamp
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two cores")
+def test_two_jobs_train_two_cells_at_once_each_on_its_own_core(tmp_path):
+    assert _run(tmp_path / "one", tmp_path / "runs-one").wait(300) == 0
+    two = _run(tmp_path / "two", tmp_path / "runs-two", "jobs=2", cells="Swimmer-v4-mlp,Swimmer-v4-scn")
+    assert two.wait(300) == 0
+    cells = tmp_path / "two/experiments/reproduce/cells/quick"
+    assert (cells / "Swimmer-v4-scn/summary.csv").is_file()
+    # Pinned to one core, a cell trains exactly as it does on all of them.
+    assert _rows(cells / "Swimmer-v4-mlp/metrics.csv") == _rows(
+        tmp_path / "one/experiments/reproduce/cells/quick/Swimmer-v4-mlp/metrics.csv")
+
+
+def test_more_jobs_than_cores_is_refused():
+    done = subprocess.run([sys.executable, str(ROOT / "experiments/reproduce/run.py"), "jobs=999"],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and "jobs=999" in done.stderr and "Traceback" not in done.stderr
 
 
 def test_median_trials_mean_and_its_interval():

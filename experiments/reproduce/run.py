@@ -1,5 +1,10 @@
-"""`python experiments/reproduce/run.py [cells=A,B] [protocol=full|quick] [runs=DIR] [repo=DIR] [commit=true]`: runs the
-reproduction's cells in order, skipping finished ones and resuming an interrupted one from its checkpoint.
+"""`python experiments/reproduce/run.py [cells=A,B] [protocol=full|quick] [jobs=N] [runs=DIR] [repo=DIR] [commit=true]`:
+runs the reproduction's cells in order, skipping finished ones and resuming an interrupted one from its checkpoint.
+
+`jobs=N` trains N cells at once, each on its own core (its process pinned there): on physics=c one process per
+core gets more env steps out of the machine than one process stepping on every core through Python threads
+(measured on 2 cores, HalfCheetah-v4: a generation on 1 core takes 1.33x the time it takes on 2, so two at once
+give 1.5x the throughput).
 
 Each finished cell's config.json, metrics.csv and summary.csv are copied to experiments/reproduce/cells/PROTOCOL/
 CELL/ of `repo` (this checkout unless given; committed there with commit=true, so nothing computed is lost if the machine stops); run folders stay in
@@ -11,8 +16,10 @@ from __future__ import annotations
 import dataclasses
 import pathlib
 import shutil
+import os
 import subprocess
 import sys
+import threading
 import time
 from typing import Optional
 
@@ -29,15 +36,20 @@ def result_dir(cell, repo: pathlib.Path) -> pathlib.Path:
     return repo / "experiments" / "reproduce" / "cells" / cell.protocol / cell.name
 
 
-def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = ()) -> int:
-    """Trains (or resumes) one cell; copies its kept files when it finishes. Returns the train exit status."""
+def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = (), core: int | None = None) -> int:
+    """Trains (or resumes) one cell, on `core` alone where given; copies its kept files when it finishes. Returns
+    the train exit status."""
     run_dir = runs / cell.protocol / cell.name
     if (run_dir / "checkpoints").is_dir() and any((run_dir / "checkpoints").iterdir()):
         command = [sys.executable, "-m", "rcnjax.train", f"resume={run_dir}"]
     else:
         command = [sys.executable, "-m", "rcnjax.train", *(f"{k}={v}" for k, v in cell.overrides().items()),
                    f"run_dir={run_dir}", *extra]
-    print(f"[reproduce] {cell.name} ({cell.protocol}): {' '.join(command[1:])}", flush=True)
+    where = "" if core is None else f" on core {core}"
+    print(f"[reproduce] {cell.name} ({cell.protocol}){where}: {' '.join(command[1:])}", flush=True)
+    if core is not None:  # pinned before it starts: its C stepping and XLA see one core
+        command[1:1] = ["-c", f"import os, sys; os.sched_setaffinity(0, {{{core}}}); "
+                              "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])"]
     status = subprocess.call(command)
     if status == 0:
         out = result_dir(cell, repo)
@@ -70,6 +82,8 @@ class ReproduceOptions:
     """Commit each finished cell's kept files in `repo`."""
     repo: str = str(HERE.parents[1])
     """The checkout the kept files are copied to."""
+    jobs: int = options_lib.checked(1, "at_least_1")
+    """Cells trained at once, each pinned to its own core (at most one per core this process may use)."""
 
 
 def main(argv: list[str]) -> int:
@@ -93,17 +107,38 @@ def main(argv: list[str]) -> int:
                   f"{', '.join(TASKS)} and CONFIG one of {', '.join(CONFIGS)}", file=sys.stderr)
             return 2
         chosen = [c for c in chosen if c.name in wanted]
-    for cell in chosen:
-        repo = pathlib.Path(options["repo"]).resolve()
-        if (result_dir(cell, repo) / "summary.csv").is_file():
-            print(f"[reproduce] {cell.name} ({cell.protocol}): done, skipped", flush=True)
-            continue
-        status = run_cell(cell, pathlib.Path(options["runs"]), repo, extra)
-        if status != 0:
-            return status
-        if options["commit"]:
-            commit(cell, repo)
-    return 0
+    cores = sorted(os.sched_getaffinity(0))
+    if options["jobs"] > len(cores):
+        print(f"run.py: error: jobs={options['jobs']} but this process may use {len(cores)} core(s); give jobs=1 to "
+              f"{len(cores)}", file=sys.stderr)
+        return 2
+    repo = pathlib.Path(options["repo"]).resolve()
+    queue, failures, committing = iter(chosen), [], threading.Lock()
+
+    def work(core):  # one job: the next cell not yet taken, until none is left or one fails
+        for cell in queue:  # a list iterator's next() is atomic under the GIL: each cell goes to one job
+            if failures:
+                return
+            if (result_dir(cell, repo) / "summary.csv").is_file():
+                print(f"[reproduce] {cell.name} ({cell.protocol}): done, skipped", flush=True)
+                continue
+            status = run_cell(cell, pathlib.Path(options["runs"]), repo, extra, core)
+            if status != 0:
+                failures.append(status)
+                return
+            if options["commit"]:
+                with committing:
+                    commit(cell, repo)
+
+    if options["jobs"] == 1:
+        work(None)
+    else:
+        jobs = [threading.Thread(target=work, args=(core,)) for core in cores[:options["jobs"]]]
+        for job in jobs:
+            job.start()
+        for job in jobs:
+            job.join()
+    return failures[0] if failures else 0
 
 
 if __name__ == "__main__":
