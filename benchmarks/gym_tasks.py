@@ -145,9 +145,10 @@ def main(argv: list[str]) -> int:
     for r in results:
         c = r["c"]["steps_per_second"]
         brax_ratio = (f"{r['brax_c']['steps_per_second'] / r['brax_c_bound']:.2f}" if "brax_c_bound" in r else "-")
+        brax_bound = f"{r['brax_c_bound']:,.0f}" if "brax_c_bound" in r else "-"
         lines.append(f"| {r['task']} | {c:,.0f} | {r['c_bound']:,.0f} | {c / r['c_bound']:.2f} | {rate(r, 'mjx')} | "
                      f"{r['gym_sync']:,.0f} | {r['gym_async']:,.0f} | {c / r['gym_sync']:.2f} | "
-                     f"{rate(r, 'brax_c')} | {f"{r['brax_c_bound']:,.0f}" if 'brax_c_bound' in r else '-'} | {brax_ratio} | "
+                     f"{rate(r, 'brax_c')} | {brax_bound} | {brax_ratio} | "
                      f"{rate(r, 'brax_mjx')} |")
     for r in results:
         if "early_exit" in r:

@@ -60,3 +60,15 @@ def test_c_split_times_a_generation_against_the_bound_on_its_own_trajectories(tm
     assert all(value > 0 for value in median.values())
     assert median["c_steps_in_generation_ms"] < median["generation_ms"]  # the C steps are part of the generation
     assert "| Swimmer-v4 |" in out.with_suffix(".md").read_text()
+
+
+def test_gym_bench_smoke_without_mjx(tmp_path):
+    out = tmp_path / "gym"
+    done = subprocess.run([sys.executable, str(BENCH.with_name("gym_tasks.py")), "tasks=Swimmer-v4", "population=4",
+                           "episode_length=20", "mjx=false", "gym_population=2", "gym_steps=5", f"out={out}"],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    (row,) = json.loads(out.with_suffix(".json").read_text())["results"]
+    assert row["c"]["steps_per_second"] > 0 and row["gym_sync"] > 0 and row["brax_c_bound"] > 0
+    assert "mjx" not in row and "brax_mjx" not in row
+    assert "| Swimmer-v4 |" in out.with_suffix(".md").read_text()
