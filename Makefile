@@ -2,7 +2,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-train solver-compare trials-demo two-process reproduce reproduce-report
+.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-train solver-compare trials-demo two-process two-process-c reproduce reproduce-report
 
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
@@ -46,6 +46,9 @@ trials-demo:  ## hopper RCN trials=10 at 1M timesteps in one program, against si
 
 two-process:  ## hopper RCN on two processes on localhost against one process with two devices
 	$(PY) experiments/two_process.py
+
+two-process-c:  ## physics=c: two processes pinned one per core against one process on both cores (HalfCheetah-v4)
+	$(PY) experiments/two_process.py c
 
 bench-gym:  ## Gymnasium's tasks on C and MJX beside the C bound, gymnasium's vector envs and the brax tasks
 	$(PY) benchmarks/gym_tasks.py

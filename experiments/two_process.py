@@ -1,5 +1,10 @@
 """`make two-process`: hopper RCN on two processes on localhost (one CPU device each, gloo collectives) against
-one process with two devices; writes experiments/scale/two_process.json (wall times, identical metrics or not)."""
+one process with two devices; writes experiments/scale/two_process.json (wall times, identical metrics or not).
+
+`python experiments/two_process.py c` (`make two-process-c`): the same on physics=c (HalfCheetah-v4, MLP-64,
+P=256), each of the two processes pinned to its own core, against one process stepping on both cores through its
+threads; writes experiments/scale/two_process_c.json. One process on physics=c uses one device, the two use two, so
+their metrics agree to float rounding, not bit for bit (the ES update sums in another order)."""
 
 import csv
 import json
@@ -11,15 +16,18 @@ import subprocess
 import sys
 import time
 
-RUNS = pathlib.Path("runs/two-process")
-ARGS = ["env=hopper", "arch=rcn", "timesteps=300000"]
+C_MODE = sys.argv[1:] == ["c"]
+RUNS = pathlib.Path("runs/two-process-c" if C_MODE else "runs/two-process")
+ARGS = (["env=HalfCheetah-v4", "arch=mlp", "physics=c", "population=256", "timesteps=1300000", "compile_cache=off"]
+        if C_MODE else ["env=hopper", "arch=rcn", "timesteps=300000"])
 from rcnjax.trainer import WALL_CLOCK_COLUMNS as IGNORED  # noqa: E402
 
 
-def launch(args, devices):
+def launch(args, devices, core=None):
     env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}"}
+    pin = None if core is None else (lambda: os.sched_setaffinity(0, {core}))
     return subprocess.Popen([sys.executable, "-m", "rcnjax.train", *args], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=pin)
 
 
 def rows(run_dir):
@@ -39,7 +47,8 @@ def main():
         port = s.getsockname()[1]
     start = time.perf_counter()
     processes = [launch([*ARGS, f"run_dir={RUNS / 'dist'}", f"dist.coordinator=127.0.0.1:{port}",
-                         "dist.num_processes=2", f"dist.process_id={i}"], 1) for i in range(2)]
+                         "dist.num_processes=2", f"dist.process_id={i}"], 1, i if C_MODE else None)
+                 for i in range(2)]
     outputs = [p.communicate() for p in processes]
     dist_wall = time.perf_counter() - start
     assert all(p.returncode == 0 for p in processes), outputs[0][1][-2000:] + outputs[1][1][-2000:]
@@ -49,7 +58,7 @@ def main():
               "single_done": out.strip().splitlines()[-1], "dist_done": outputs[0][0].strip().splitlines()[-1]}
     out_dir = pathlib.Path("experiments/scale")
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "two_process.json").write_text(json.dumps(report, indent=2) + "\n")
+    (out_dir / ("two_process_c.json" if C_MODE else "two_process.json")).write_text(json.dumps(report, indent=2) + "\n")
     print(json.dumps(report, indent=2))
 
 
