@@ -14,9 +14,9 @@ runs/reproduce/ (not committed).
 from __future__ import annotations
 
 import dataclasses
+import os
 import pathlib
 import shutil
-import os
 import subprocess
 import sys
 import threading
@@ -136,10 +136,19 @@ def main(argv: list[str]) -> int:
         jobs = [threading.Thread(target=work, args=(core,)) for core in cores[:options["jobs"]]]
         for job in jobs:
             job.start()
-        for job in jobs:
-            job.join()
+        try:
+            for job in jobs:
+                job.join()
+        except KeyboardInterrupt:  # no job takes another cell; each cell's process stops on the same Ctrl-C
+            failures.append(130)
+            raise
     return failures[0] if failures else 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    try:
+        sys.exit(main(sys.argv[1:]))
+    except KeyboardInterrupt:
+        print("run.py: interrupted; run it again to resume the interrupted cells from their checkpoints",
+              file=sys.stderr)
+        sys.exit(130)
