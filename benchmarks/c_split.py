@@ -2,8 +2,8 @@
 [out=experiments/bench/c_split]`: where a physics=c generation's time goes, on one Gymnasium task, against MuJoCo's
 C bound on the very same trajectories.
 
-For each task and repeat, in one process: an rcnjax generation (MLP-64, termination off) whose C steps are timed
-and whose first episode's actions are recorded; then the same C step (`CStepper.host_step`) replaying those actions
+For each task and repeat, in one process: an rcnjax generation (MLP-64, termination off; the timed one, after a
+first run of the compiled program) whose C steps are timed and whose actions are recorded; then the same C step (`CStepper.host_step`) replaying those actions
 from the same start states outside JAX; then `mujoco.rollout` (one thread per core) on the same start states and
 actions. The bench's C bound (`benchmarks/gym_tasks.py`) drives random controls instead, whose trajectories cost
 a different amount: this one compares equal work. Writes OUT.json and OUT.md (medians over repeats).
@@ -49,18 +49,16 @@ def measure(task: str, population: int, episode_length: int) -> dict:
     seen = {"actions": [], "start": None, "seconds": 0.0, "calls": 0}
 
     def timed_step(self, bits, action, skip):
-        if len(seen["actions"]) < episode_length:
-            seen["actions"].append(np.array(action).reshape(-1, action.shape[-1]))
+        seen["actions"].append(np.array(action).reshape(-1, action.shape[-1]))
         start = time.perf_counter()
         out = host_step(self, bits, action, skip)
         seen["seconds"] += time.perf_counter() - start
         seen["calls"] += 1
         return out
 
-    def recorded_reset(self, *args):
+    def recorded_reset(self, *args):  # a generation starts: keep only the last (the timed) generation's steps
         out = host_reset(self, *args)
-        if seen["start"] is None:
-            seen["start"] = np.array(out[0]).reshape(-1, out[0].shape[-1])
+        seen.update(actions=[], start=np.array(out[0]).reshape(-1, out[0].shape[-1]), seconds=0.0, calls=0)
         return out
 
     gym_tasks.CStepper.host_step, gym_tasks.CStepper.host_reset = timed_step, recorded_reset
