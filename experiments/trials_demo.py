@@ -1,8 +1,9 @@
 """`make trials-demo`: hopper RCN, trials=10 at 1M timesteps each in one program, against single runs.
 
 Runs `python -m rcnjax.train env=hopper arch=rcn trials=10 timesteps=1000000`, then the single runs of seeds
-0 and 1 (the first two trials), and writes experiments/trials/trials.json (wall times, compile times, and whether
-trials 0 and 1 equal their single runs), the per-trial metrics, summary.csv and the curves PNG.
+0 and 1 (the first two trials), then the trials again as one process per core (procs=N), and writes
+experiments/trials/trials.json (wall times, compile times, and whether trials 0 and 1 equal their single runs),
+the per-trial metrics, summary.csv and the curves PNG.
 """
 
 import csv
@@ -13,6 +14,7 @@ import subprocess
 import sys
 import time
 
+from rcnjax.procs import cores
 from rcnjax.trainer import WALL_CLOCK_COLUMNS
 
 OUT = pathlib.Path("experiments/trials")
@@ -84,6 +86,14 @@ def main():
     report.update({"trials10_alive_steps": steps, "c_bound_steps_per_second": bound,
                    "trials10_alive_steps_per_second": steps / (together_wall - together_compile)})
     report["alive_rate_over_c_bound"] = report["trials10_alive_steps_per_second"] / bound
+    # The same trials as one process per core (procs=N), past Python's lock on the C stepping.
+    procs = len(cores())
+    wall, compile_seconds, done = run([*BASE, "trials=10", f"procs={procs}"], RUNS / "trials10-procs")
+    steps = alive_steps(RUNS / "trials10-procs")
+    report.update({f"trials10_procs{procs}_wall_seconds": wall, f"trials10_procs{procs}_done": done,
+                   f"trials10_procs{procs}_alive_rate_over_c_bound": steps / (wall - compile_seconds) / bound,
+                   f"trials10_procs{procs}_speedup_vs_sequential_estimate":
+                       report["ten_sequential_runs_estimate_seconds"] / wall})
     for name in ("metrics.csv", "summary.csv"):
         shutil.copy(RUNS / "trials10" / name, OUT / f"hopper_rcn_trials10.{name}")
     subprocess.run([sys.executable, "-m", "rcnjax.plot", str(RUNS / "trials10"), f"out={OUT / 'hopper_rcn_trials10.png'}"],

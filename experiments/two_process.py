@@ -20,14 +20,15 @@ C_MODE = sys.argv[1:] == ["c"]
 RUNS = pathlib.Path("runs/two-process-c" if C_MODE else "runs/two-process")
 ARGS = (["env=HalfCheetah-v4", "arch=mlp", "physics=c", "population=256", "timesteps=1300000", "compile_cache=off"]
         if C_MODE else ["env=hopper", "arch=rcn", "timesteps=300000"])
+from rcnjax.procs import pinned  # noqa: E402
 from rcnjax.trainer import WALL_CLOCK_COLUMNS as IGNORED  # noqa: E402
 
 
 def launch(args, devices, core=None):
     env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}"}
-    pin = None if core is None else (lambda: os.sched_setaffinity(0, {core}))
-    return subprocess.Popen([sys.executable, "-m", "rcnjax.train", *args], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, preexec_fn=pin)
+    command = [sys.executable, "-m", "rcnjax.train", *args]
+    return subprocess.Popen(command if core is None else pinned(command, core), env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
 
 
 def rows(run_dir):

@@ -159,6 +159,8 @@ class Launch:
     """Number of newest checkpoints kept (the best policy is kept apart)."""
     compile_cache: Optional[str] = None
     """Folder of JAX's persistent compilation cache; none: the user's cache folder (~/.cache/rcnjax/jax); off."""
+    procs: int = checked(1, "positive")
+    """Processes the command line starts on this machine, one per core (physics=c: past Python's lock)."""
     dist: DistConfig = field(default_factory=DistConfig)
     """Multi-process settings."""
 
@@ -303,6 +305,14 @@ def validate(config: Config) -> None:
 def validate_launch(launch: Launch) -> None:
     """Raises ConfigError where the multi-process settings do not fit together."""
     dist = launch.dist
+    if launch.procs > 1:
+        from rcnjax.procs import cores
+
+        if dist.enabled:
+            raise ConfigError("procs= starts and joins its processes itself; drop the dist.* settings")
+        if launch.procs > len(cores()):
+            raise ConfigError(f"procs={launch.procs} is not valid: this machine lets the run use "
+                              f"{len(cores())} core(s), one process each; choose procs= from 1 to {len(cores())}")
     if dist.coordinator is not None:
         if dist.num_processes is None or dist.process_id is None:
             raise ConfigError("dist.coordinator is set: give dist.num_processes=N and dist.process_id=I too "

@@ -276,7 +276,10 @@ class CStepper:
         so members of unequal cost (contacts, falls) balance out across the threads (measured side by side with
         equal shares per thread on Hopper, HalfCheetah and Walker2d-v4: 8-40% faster)."""
         queue = iter(members.tolist())  # a list iterator's next() is atomic under the GIL
-        list(self._pool.map(run, self._datas, [queue] * self.nthread))
+        if self.nthread == 1:  # one core (procs=N, or a pinned process): no hand-off to a worker thread
+            run(self._datas[0], queue)
+        else:
+            list(self._pool.map(run, self._datas, [queue] * self.nthread))
 
     def _read(self, data, i, state, fields):
         mujoco.mj_getState(self.model, data, state[i], self.SPEC)

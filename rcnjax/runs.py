@@ -150,13 +150,15 @@ def run(
       say: where the run's messages go (resume and fallback notices); process 0's only.
     """
     launch = launch or config_lib.Launch()
-    run_dir = pathlib.Path(run_dir or launch.run_dir or _default_run_dir(config))
+    run_dir = pathlib.Path(run_dir or launch.run_dir or default_run_dir(config))
     launch = dataclasses.replace(launch, run_dir=str(run_dir))
     config_lib.validate(config)
     mesh.initialize_distributed(launch.dist)  # before JAX touches a backend
-    if not resume and run_dir.exists() and any(run_dir.iterdir()):
-        raise RunError(f"run_dir={str(run_dir)!r} already holds files; choose another run_dir=, or continue it "
-                       f"with resume={run_dir} (nothing was changed)")
+    if launch.procs > 1:
+        raise RunError("procs= is the command line's (python -m rcnjax.train ... procs=N); from Python, start one "
+                       "process per core with the dist.* settings")
+    if not resume:
+        check_new_run_dir(run_dir)
     _check_processes_agree(config, launch)
     main_process = mesh.is_main_process()
     if not main_process:
@@ -176,7 +178,16 @@ def resume(run_dir: str | pathlib.Path, overrides: dict[str, Any] | None = None,
     return run(resume_config(run_dir, overrides), run_dir, resume=True, **kwargs)
 
 
-def _default_run_dir(config: config_lib.Config) -> str:
+def check_new_run_dir(run_dir: str | pathlib.Path) -> None:
+    """Raises RunError if a new run may not start in `run_dir` (it holds files)."""
+    run_dir = pathlib.Path(run_dir)
+    if run_dir.exists() and any(run_dir.iterdir()):
+        raise RunError(f"run_dir={str(run_dir)!r} already holds files; choose another run_dir=, or continue it "
+                       f"with resume={run_dir} (nothing was changed)")
+
+
+def default_run_dir(config: config_lib.Config) -> str:
+    """runs/<env>-<arch>-s<seed>-<time>."""
     import datetime
 
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")

@@ -21,6 +21,7 @@ USAGE = """usage: python -m rcnjax.train [key=value ...]
   es=openai|paper            ES preset; es.KEY=VALUE adjusts one of its values
   config=FILE                load a saved config (JSON or YAML) first; later key=value words adjust it
   resume=RUN_DIR             continue RUN_DIR from its newest checkpoint (for example with a larger timesteps=)
+  procs=N                    train as N processes, one per core (on physics=c faster than one process)
 
 Writes RUN_DIR/config.json, metrics.csv, TensorBoard events (tb/), checkpoints/ and best/
 (RUN_DIR: run_dir=, or runs/<env>-<arch>-s<seed>-<time>). Ctrl-C saves a checkpoint and exits with status 130.
@@ -105,6 +106,8 @@ def main(argv: list[str] | None = None) -> int:
             config, launch = config_lib.from_words(args)
     except (config_lib.ConfigError, RunError) as error:
         return _fail(str(error))
+    if launch.procs > 1:
+        return _launch_processes(args, config, launch, resuming=resume is not None)
     expose_cpu_cores()
     import jax
 
@@ -118,6 +121,31 @@ def main(argv: list[str] | None = None) -> int:
         detail = str(error).split("RESOURCE_EXHAUSTED: ", 1)[-1].splitlines()[0]
         return _fail(f"population={config.population} with trials={config.trials} needs more memory than this "
                      f"machine has ({detail}); choose a smaller population= or trials=")
+
+
+def _launch_processes(args: list[str], config: config_lib.Config, launch: config_lib.Launch, resuming: bool) -> int:
+    """procs=N: the same words in N pinned processes (`rcnjax.procs`), after the checks whose errors every
+    process would print."""
+    from rcnjax import procs
+    from rcnjax.runs import RunError, check_new_run_dir, default_run_dir
+
+    pair = 2 if config.es.antithetic else 1
+    if config.population % (launch.procs * pair):
+        return _fail(f"population={config.population} does not split over procs={launch.procs} processes in whole "
+                     f"{'antithetic pairs' if pair == 2 else 'members'}; choose a multiple of {launch.procs * pair}, "
+                     f"or another procs=")
+    if launch.devices not in (None, launch.procs):
+        return _fail(f"devices={launch.devices} is not valid with procs={launch.procs} (one device per process): "
+                     f"leave devices= out")
+    words = [w for w in args if not w.startswith("procs=")]
+    if not resuming and launch.run_dir is None:  # every process must write to the same new folder
+        words.append(f"run_dir={default_run_dir(config)}")
+    elif not resuming:
+        try:
+            check_new_run_dir(launch.run_dir)
+        except RunError as error:
+            return _fail(str(error))
+    return procs.launch(words, launch.procs)
 
 
 def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool) -> int:

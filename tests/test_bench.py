@@ -72,3 +72,14 @@ def test_gym_bench_smoke_without_mjx(tmp_path):
     assert row["c"]["steps_per_second"] > 0 and row["gym_sync"] > 0 and row["brax_c_bound"] > 0
     assert "mjx" not in row and "brax_mjx" not in row
     assert "| Swimmer-v4 |" in out.with_suffix(".md").read_text()
+
+
+def test_procs_bench_smoke(tmp_path):
+    out = tmp_path / "procs"
+    done = subprocess.run([sys.executable, str(BENCH.with_name("procs.py")), "tasks=Swimmer-v4", "population=4",
+                           "episode_length=20", "repeats=1", f"out={out}"], capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    (row,) = json.loads(out.with_suffix(".json").read_text())["results"]
+    assert row["one_process"] > 0 and row["per_core"] > 0 and row["c_bound"] > 0 and row["gym_sync"] > 0
+    assert "| Swimmer-v4 |" in out.with_suffix(".md").read_text()

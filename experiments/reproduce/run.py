@@ -14,7 +14,6 @@ runs/reproduce/ (not committed).
 from __future__ import annotations
 
 import dataclasses
-import os
 import pathlib
 import shutil
 import subprocess
@@ -26,7 +25,7 @@ from typing import Optional
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from manifest import CONFIGS, PROTOCOLS, TASKS, cells  # noqa: E402
 
-from rcnjax import options as options_lib  # noqa: E402
+from rcnjax import options as options_lib, procs  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
 KEPT = ("config.json", "metrics.csv", "summary.csv")
@@ -48,8 +47,7 @@ def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = ()
     where = "" if core is None else f" on core {core}"
     print(f"[reproduce] {cell.name} ({cell.protocol}){where}: {' '.join(command[1:])}", flush=True)
     if core is not None:  # pinned before it starts: its C stepping and XLA see one core
-        command[1:1] = ["-c", f"import os, sys; os.sched_setaffinity(0, {{{core}}}); "
-                              "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])"]
+        command = procs.pinned(command, core)
     status = subprocess.call(command)
     if status == 0:
         out = result_dir(cell, repo)
@@ -107,7 +105,7 @@ def main(argv: list[str]) -> int:
                   f"{', '.join(TASKS)} and CONFIG one of {', '.join(CONFIGS)}", file=sys.stderr)
             return 2
         chosen = [c for c in chosen if c.name in wanted]
-    cores = sorted(os.sched_getaffinity(0))
+    cores = procs.cores()
     if options["jobs"] > len(cores):
         print(f"run.py: error: jobs={options['jobs']} but this process may use {len(cores)} core(s); give jobs=1 to "
               f"{len(cores)}", file=sys.stderr)
