@@ -1,8 +1,8 @@
 """`procs=N`: one run as N processes on this machine, each pinned to its own core, joined over localhost by
 jax.distributed (what `dist.*` sets up by hand). On physics=c one process steps MuJoCo's C engine in threads that
-take turns at Python's lock with its JAX work; N processes do not share a lock (two on two cores: 1.3-1.4x,
-experiments/scale/two_process_c.json). The run is the same as one process with N devices
-(tests/test_procs.py)."""
+take turns at Python's lock with its JAX work; N processes do not share a lock (two on two cores: 1.0-1.4x the
+env steps/s of one process on Gymnasium's tasks, experiments/bench/procs.md). The run is the same as one process
+with N devices (tests/test_procs.py)."""
 
 from __future__ import annotations
 
