@@ -15,10 +15,9 @@ AXIS = "population"
 
 def cpu_count() -> int:
     """Cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:
-        return os.cpu_count() or 1
+    from rcnjax.procs import cores
+
+    return len(cores())
 
 
 def expose_cpu_cores() -> None:
