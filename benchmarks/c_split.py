@@ -3,10 +3,13 @@
 C bound on the very same trajectories.
 
 For each task and repeat, in one process: an rcnjax generation (MLP-64, termination off; the timed one, after a
-first run of the compiled program) whose C steps are timed and whose actions are recorded; then the same C step (`CStepper.host_step`) replaying those actions
-from the same start states outside JAX; then `mujoco.rollout` (one thread per core) on the same start states and
-actions. The bench's C bound (`benchmarks/gym_tasks.py`) drives random controls instead, whose trajectories cost
-a different amount: this one compares equal work. Writes OUT.json and OUT.md (medians over repeats).
+first run of the compiled program) whose C steps are timed and whose actions are recorded; then the same C step
+(`CStepper.host_step`) replaying those actions from the same start states outside JAX; then `mujoco.rollout` (one
+thread per core) on the same start states and actions; then the generation again with its C step stubbed out (each
+call returns the first call's outputs): the JAX side alone, the callback's own cost included; then the bench's C
+bound (`benchmarks/gym_tasks.py`), which drives random controls, whose trajectories cost another amount than the
+policy's. Under `taskset -c 0` it shows one core, which is what each process of `procs=N` runs on. Writes OUT.json
+and OUT.md (medians over repeats).
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ import sys
 import time
 
 import numpy as np
+
+from gym_tasks import c_bound  # benchmarks/gym_tasks.py, beside this file
 
 from rcnjax import options as options_lib
 
@@ -34,7 +39,8 @@ class SplitOptions:
 
 def measure(task: str, population: int, episode_length: int) -> dict:
     """Milliseconds per control step of the generation, of its C steps, of the same C steps replayed outside JAX,
-    and of mujoco.rollout on the same trajectories."""
+    of mujoco.rollout on the same trajectories, of the generation with its C step stubbed out, and of
+    mujoco.rollout under random controls."""
     import jax
     import mujoco
     from mujoco import rollout
@@ -61,12 +67,19 @@ def measure(task: str, population: int, episode_length: int) -> dict:
         seen.update(actions=[], start=np.array(out[0]).reshape(-1, out[0].shape[-1]), seconds=0.0, calls=0)
         return out
 
-    gym_tasks.CStepper.host_step, gym_tasks.CStepper.host_reset = timed_step, recorded_reset
+    def stub_step(self, bits, action, skip):
+        if "stub" not in seen:
+            seen["stub"] = host_step(self, bits, action, skip)
+        return seen["stub"]
+
+    config = Config(env=task, arch="mlp", physics="c", population=population, episode_length=episode_length,
+                    chunk_length=50 if episode_length % 50 == 0 else episode_length, terminate=False,
+                    eval_every=10**9, eval_episodes=1)
     try:
-        config = Config(env=task, arch="mlp", physics="c", population=population, episode_length=episode_length,
-                        chunk_length=50 if episode_length % 50 == 0 else episode_length, terminate=False,
-                        eval_every=10**9, eval_episodes=1)
+        gym_tasks.CStepper.host_step, gym_tasks.CStepper.host_reset = timed_step, recorded_reset
         generation = time_generation(config, repeats=1)["generation_seconds"] / episode_length
+        gym_tasks.CStepper.host_step, gym_tasks.CStepper.host_reset = stub_step, host_reset
+        jax_side = time_generation(config, repeats=1)["generation_seconds"] / episode_length
     finally:
         gym_tasks.CStepper.host_step, gym_tasks.CStepper.host_reset = host_step, host_reset
 
@@ -89,10 +102,14 @@ def measure(task: str, population: int, episode_length: int) -> dict:
     runner.rollout(model, datas, states, controls)
     bound = (time.perf_counter() - tick) / episode_length
     return {"generation_ms": 1e3 * generation, "c_steps_in_generation_ms": 1e3 * seen["seconds"] / seen["calls"],
-            "c_steps_replayed_ms": 1e3 * replay, "rollout_same_actions_ms": 1e3 * bound}
+            "c_steps_replayed_ms": 1e3 * replay, "rollout_same_actions_ms": 1e3 * bound,
+            "jax_side_ms": 1e3 * jax_side,
+            "rollout_random_controls_ms": 1e3 * population / c_bound(task, population, episode_length)}
 
 
 def main(argv: list[str]) -> int:
+    from rcnjax.mesh import cpu_count
+
     try:
         options = options_lib.parse(SplitOptions, argv)
     except options_lib.OptionError as error:
@@ -110,14 +127,18 @@ def main(argv: list[str]) -> int:
                                                    indent=2) + "\n")
     lines = [f"# physics=c: where a generation's time goes (P={options.population}, T={options.episode_length}, "
              f"MLP-64, median of {options.repeats})", "", f"Command: `python benchmarks/c_split.py {' '.join(argv)}`",
-             "", "ms per control step; the bound is mujoco.rollout on the same start states and actions.", "",
-             "| task | generation | its C steps | C steps replayed | bound | generation / bound | replayed / bound |",
-             "|---|---|---|---|---|---|---|"]
+             "", f"ms per control step on {cpu_count()} core(s); the bound is mujoco.rollout on the same start states "
+             "and actions, the random bound mujoco.rollout under random controls (the bench's C bound); the JAX side is "
+             "the generation with its C step stubbed out.", "",
+             "| task | generation | its C steps | C steps replayed | bound | random bound | JAX side | generation / bound "
+             "| generation / random bound | replayed / bound |", "|---|---|---|---|---|---|---|---|---|---|"]
     for task, result in results.items():
         m = result["median"]
         lines.append(f"| {task} | {m['generation_ms']:.2f} | {m['c_steps_in_generation_ms']:.2f} | "
                      f"{m['c_steps_replayed_ms']:.2f} | {m['rollout_same_actions_ms']:.2f} | "
+                     f"{m['rollout_random_controls_ms']:.2f} | {m['jax_side_ms']:.2f} | "
                      f"{m['rollout_same_actions_ms'] / m['generation_ms']:.2f} | "
+                     f"{m['rollout_random_controls_ms'] / m['generation_ms']:.2f} | "
                      f"{m['rollout_same_actions_ms'] / m['c_steps_replayed_ms']:.2f} |")
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
