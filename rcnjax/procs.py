@@ -13,6 +13,10 @@ import subprocess
 import sys
 import time
 
+LAUNCHED = "RCNJAX_PROCS"
+"""The environment variable that tells a process `launch` started how many processes it started (for the hints
+a process prints, such as the command that resumes the run)."""
+
 _PINNED = ("import ctypes, os, signal, sys\n"
            "if hasattr(os, 'sched_setaffinity'): os.sched_setaffinity(0, {int(sys.argv[1])})\n"
            "if sys.platform == 'linux': ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # die with the launcher\n"
@@ -41,7 +45,8 @@ def launch(words: list[str], procs: int) -> int:
     returns the run's exit status. Ctrl-C or SIGTERM stops every process at one generation with a checkpoint
     (JAX's preemption sync point, as a scheduler's SIGTERM does); a second one kills them. A process that fails
     takes the others down with it (they would wait for it forever)."""
-    env = {**os.environ, "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=1"}
+    env = {**os.environ, "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=1",
+           LAUNCHED: str(procs)}
     coordinator = f"127.0.0.1:{_free_port()}"
     children = [subprocess.Popen(pinned([sys.executable, "-m", "rcnjax.train", *words,
                                          f"dist.coordinator={coordinator}", f"dist.num_processes={procs}",

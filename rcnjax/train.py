@@ -7,12 +7,14 @@ The CLI parses the words, turns Ctrl-C and SIGTERM into a clean stop and prints 
 
 from __future__ import annotations
 
+import os
 import shutil
 import signal
 import statistics
 import sys
 
 from rcnjax import config as config_lib
+from rcnjax import procs
 
 USAGE = """usage: python -m rcnjax.train [key=value ...]
        python -m rcnjax.train resume=RUN_DIR [key=value ...]
@@ -126,7 +128,6 @@ def main(argv: list[str] | None = None) -> int:
 def _launch_processes(args: list[str], config: config_lib.Config, launch: config_lib.Launch, resuming: bool) -> int:
     """procs=N: the same words in N pinned processes (`rcnjax.procs`), after the checks whose errors every
     process would print."""
-    from rcnjax import procs
     from rcnjax.runs import RunError, check_new_run_dir, default_run_dir
 
     pair = 2 if config.es.antithetic else 1
@@ -191,8 +192,10 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
         return 130 if outcome.stopped else 0
     state = outcome.result.state
     if outcome.stopped:
+        launched = os.environ.get(procs.LAUNCHED)
         print(f"stopped at generation {_generation(state)}; checkpoint saved. Resume with:\n"
-              f"  python -m rcnjax.train resume={outcome.run_dir}", flush=True)
+              f"  python -m rcnjax.train resume={outcome.run_dir}{f' procs={launched}' if launched else ''}",
+              flush=True)
         return 130
     label = "final eval_return" + (" (mean of the median trials' last evaluations)" if config.trials > 1 else "")
     final = outcome.final_eval_return

@@ -26,6 +26,7 @@ def test_procs_two_stopped_by_ctrl_c_and_resumed_equals_one_process_with_two_dev
         launcher.kill()
     assert launcher.returncode == 130, err[-3000:]
     assert "checkpoint saved" in out and "every process finishes this generation" in err
+    assert f"resume={tmp_path / 'procs'} procs=2" in out  # the hint resumes it as it ran
     assert reference.wait(timeout=LIMIT) == 0, reference.stderr.read()[-3000:]
     expected, stopped = comparable(tmp_path / "reference"), comparable(tmp_path / "procs")
     assert 3 <= len(stopped) < len(expected) and stopped == expected[:len(stopped)]
