@@ -134,3 +134,16 @@ def test_report_marks_claims_from_given_numbers(tmp_path):
     assert status[report.CLAIMS[4]] == "not held"  # gru 160 > rnn 150
     assert "| Swimmer-v4 | mlp | not yet run |" in text and "| HalfCheetah-v4 | rcn | full (4 trials) | c |" in text
     assert report.judge({})[0]["status"] == "not yet run"
+
+
+def test_remaining_cells_are_estimated_from_measured_rates(tmp_path):
+    _fixture_cell(tmp_path, "HalfCheetah-v4", "rnn", [1.0, 2.0])
+    cells = report.load_cells(tmp_path)
+    cells[("HalfCheetah-v4", "rnn")]["rate"] = 10_000.0  # env steps/s
+    rows = {row["cell"]: row for row in report.remaining(cells)}
+    assert "HalfCheetah-v4-rnn" not in rows  # finished at the full protocol
+    assert rows["HalfCheetah-v4-gru"]["hours"] == pytest.approx(1e8 / 10_000 / 3600)  # the task's mean rate
+    scale = report.C_BOUND["Walker2d-v4"] / report.C_BOUND["HalfCheetah-v4"]
+    assert rows["Walker2d-v4-rnn"]["rate"] == pytest.approx(10_000 * scale)  # HalfCheetah-v4's, scaled
+    assert len(rows) == 34 and "## What remains" in report.report(cells)
+    assert all(row["hours"] is None for row in report.remaining({}))  # nothing measured: no estimate

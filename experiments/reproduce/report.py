@@ -22,7 +22,7 @@ import numpy as np
 
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from manifest import CONFIGS, TASKS  # noqa: E402
+from manifest import CONFIGS, PROTOCOLS, TASKS  # noqa: E402
 
 from rcnjax.trials import median_trials_mean  # noqa: E402  (the paper's "average of 5 median trials from 10")
 
@@ -36,6 +36,10 @@ PAPER = {  # the original code's plots read at 10M timesteps (../shared/paper/ta
     "Walker2d-v4": {"mlp": 990, "scn": 930, "rnn": 1100, "rcn": 1095, "gru": 45, "lstm": 160, "rcn-bias": 900},
     "Hopper-v4": {},
 }
+C_BOUND = {"HalfCheetah-v4": 56_000, "Swimmer-v4": 56_000, "Walker2d-v4": 22_000, "Hopper-v4": 28_000,
+           "Humanoid-v4": 6_900}
+"""MuJoCo's C engine on this machine's two cores, env steps/s (mujoco.rollout, random controls; the speed issue's
+figures): how a cell's time on a task not yet run is scaled from HalfCheetah-v4's."""
 FIGURES = {3: ("mlp", "scn", "rnn", "rcn"), 4: ("rcn", "rcn-bias"), 5: ("rnn", "gru", "lstm")}
 CLAIMS = (
     "RNN-32 matches or beats both baselines (MLP-64, SCN-16) on every task",
@@ -93,8 +97,46 @@ def read_cell(folder: pathlib.Path) -> dict:
                    float(r["eval_return"] or 0.0)) for r in trial_rows]
         averaged = moving_average(blocks, window)
         train_by_trial[trial] = [(int(r["timesteps"]), m) for r, m in zip(trial_rows, averaged)]
+    rates = {int(r["generation"]): float(r["steps_per_second"]) for r in rows if r.get("steps_per_second")}
     return {"config": config, "eval": evals_by_trial, "train": train_by_trial,
-            "protocol": folder.parent.name, "name": folder.name}
+            "protocol": folder.parent.name, "name": folder.name,
+            "rate": float(np.median(list(rates.values()))) if rates else None}
+
+
+def remaining(cells: dict) -> list[dict]:
+    """Each (task, config) not yet run at the full protocol, with its estimated hours there: the full
+    protocol's timesteps over a measured rate (the median generation's env steps/s, so pauses and a busy machine
+    do not count): the cell's own (run at protocol=quick), else the mean of its task's cells, else
+    HalfCheetah-v4's cell of the same config (or the mean of HalfCheetah-v4's cells) scaled by the C engine's
+    speed on the task (`C_BOUND`). None where nothing was measured yet."""
+    trials, timesteps = PROTOCOLS["full"]
+    measured = {key: cell["rate"] for key, cell in cells.items() if cell.get("rate")}
+
+    def task_mean(task):
+        rates = [rate for (t, _), rate in measured.items() if t == task]
+        return float(np.mean(rates)) if rates else None
+
+    out = []
+    for task in TASKS:
+        for config in CONFIGS:
+            cell = cells.get((task, config))
+            if cell is not None and cell["protocol"] == "full":
+                continue
+            if (task, config) in measured:
+                rate, source = measured[(task, config)], "this cell (quick)"
+            elif task_mean(task):
+                rate, source = task_mean(task), f"{task}'s cells"
+            elif task_mean("HalfCheetah-v4"):
+                base, what = ((measured[("HalfCheetah-v4", config)], f"HalfCheetah-v4-{config}")
+                              if ("HalfCheetah-v4", config) in measured else
+                              (task_mean("HalfCheetah-v4"), "HalfCheetah-v4's cells"))
+                rate = base * C_BOUND[task] / C_BOUND["HalfCheetah-v4"]
+                source = f"{what} x C speed {C_BOUND[task] / C_BOUND['HalfCheetah-v4']:.2f}"
+            else:
+                rate, source = None, "nothing measured yet"
+            out.append({"cell": f"{task}-{config}", "rate": rate, "source": source,
+                        "hours": trials * timesteps / rate / 3600 if rate else None})
+    return out
 
 
 def final(cell: dict, quantity: str) -> dict:
@@ -220,7 +262,30 @@ def report(cells: dict) -> str:
         for task, held, numbers in verdict["tasks"]:
             lines.append(f"  - {task}: {'holds' if held else 'does not hold'} ({numbers})")
     lines += ["", "Figures: " + ", ".join(f"`figure{n}_{q}.png`" for n in FIGURES for q in ("train", "eval")), ""]
-    return "\n".join(lines)
+    return "\n".join(lines + _remaining_lines(cells))
+
+
+def _remaining_lines(cells: dict) -> list[str]:
+    todo = remaining(cells)
+    if not todo:
+        return []
+    hours = sum(row["hours"] or 0.0 for row in todo)
+    lines = ["## What remains", "",
+             "`make reproduce PROTOCOL=full JOBS=2` runs every cell at the full protocol (finished cells are skipped, "
+             f"an interrupted one resumes from its checkpoint). {len(todo)} cell(s) are not yet run at it: about "
+             f"{hours:.0f} cell-hours, {hours / 2:.0f} hours on this machine with two cells at once (JOBS=2), "
+             "from each cell's measured median generation rate (see `remaining` in report.py; a rate is as "
+             "measured, on the cores its cell had: both under JOBS=1, one under JOBS=2, so estimates from a "
+             "cell that ran under JOBS=1 are low):", "",
+             "| cell | env steps/s | measured from | hours at full |", "|---|---|---|---|"]
+    for row in todo:
+        rate = f"{row['rate']:,.0f}" if row["rate"] else "-"
+        time_text = f"{row['hours']:.1f}" if row["hours"] else "-"
+        lines.append(f"| {row['cell']} | {rate} | {row['source']} | {time_text} |")
+    lines += ["", "On one GPU: not measured (no GPU was lent to the sessions that ran this). There the cells would "
+              "run on MJX (`python experiments/reproduce/run.py protocol=full physics=mjx`), which has no PGS "
+              "solver: Humanoid-v4 would step with Newton instead, not Gymnasium's model.", ""]
+    return lines
 
 
 def main() -> int:
