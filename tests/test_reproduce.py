@@ -147,3 +147,14 @@ def test_remaining_cells_are_estimated_from_measured_rates(tmp_path):
     assert rows["Walker2d-v4-rnn"]["rate"] == pytest.approx(10_000 * scale)  # HalfCheetah-v4's, scaled
     assert len(rows) == 34 and "## What remains" in report.report(cells)
     assert all(row["hours"] is None for row in report.remaining({}))  # nothing measured: no estimate
+
+
+def test_differences_from_the_paper_use_our_interval():
+    finals = {("HalfCheetah-v4", "rcn"): {"value": 600, "low": 500, "high": 1200},  # paper 2230: above it
+              ("HalfCheetah-v4", "mlp"): {"value": 1700, "low": 1100, "high": 2400},  # paper 1270: inside
+              ("HalfCheetah-v4", "lstm"): {"value": 900, "low": 400, "high": 1000},  # paper 290: below it
+              ("Swimmer-v4", "mlp"): {"value": 10, "low": 5, "high": 20}}  # quick: not compared
+    protocols = {key: "full" for key in finals} | {("Swimmer-v4", "mlp"): "quick"}
+    verdicts = {row["cell"]: row["verdict"] for row in report.differences(finals, protocols)}
+    assert verdicts == {"HalfCheetah-v4-rcn": "ours lower", "HalfCheetah-v4-mlp": "agrees",
+                        "HalfCheetah-v4-lstm": "ours higher"}

@@ -143,7 +143,7 @@ def final(cell: dict, quantity: str) -> dict:
     """The cell's final reward for one quantity: the statistic, its interval and the trials' last values."""
     last = [series[-1][1] for series in cell[quantity].values() if series]
     low, high = bootstrap_interval(last)
-    return {"value": median_trials_mean(last), "low": low, "high": high, "trials": len(last),
+    return {"value": median_trials_mean(last), "low": low, "high": high, "trials": len(last), "last": sorted(last),
             "timesteps": int(np.mean([series[-1][0] for series in cell[quantity].values() if series]))}
 
 
@@ -261,8 +261,30 @@ def report(cells: dict) -> str:
         lines.append(f"- **{verdict['claim']}**: {verdict['status']}.")
         for task, held, numbers in verdict["tasks"]:
             lines.append(f"  - {task}: {'holds' if held else 'does not hold'} ({numbers})")
+    lines += ["", "## Where our results and the paper's differ", "",
+              "Each cell run at the full protocol against the original code's reading at 10M (train quantity): the "
+              "reading inside our 95% interval counts as agreeing.", ""]
+    compared = differences(finals, {key: cell["protocol"] for key, cell in cells.items()})
+    lines += [f"- {row['cell']}: {row['verdict']} (ours {row['ours']:.0f} [{row['low']:.0f}, {row['high']:.0f}], "
+              f"paper {row['paper']}; our trials' last values: {', '.join(f'{x:.0f}' for x in row['last'])})"
+              for row in compared] or ["- no cell has run at the full protocol yet"]
     lines += ["", "Figures: " + ", ".join(f"`figure{n}_{q}.png`" for n in FIGURES for q in ("train", "eval")), ""]
     return "\n".join(lines + _remaining_lines(cells))
+
+
+def differences(finals: dict, protocols: dict) -> list[dict]:
+    """Full-protocol cells with a paper reading, each marked agrees (the reading inside our interval), ours
+    higher or ours lower."""
+    rows = []
+    for (task, config), result in finals.items():
+        paper = PAPER[task].get(config)
+        if paper is None or protocols[(task, config)] != "full":
+            continue
+        verdict = ("agrees" if result["low"] <= paper <= result["high"] else
+                   "ours higher" if result["low"] > paper else "ours lower")
+        rows.append({"cell": f"{task}-{config}", "verdict": verdict, "ours": result["value"], "low": result["low"],
+                     "high": result["high"], "paper": paper, "last": result.get("last", [])})
+    return rows
 
 
 def _remaining_lines(cells: dict) -> list[str]:
