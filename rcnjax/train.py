@@ -56,14 +56,29 @@ def _duration(seconds: float) -> str:
     return f"{hours}h{rest // 60:02d}m" if hours else f"{rest // 60}m{rest % 60:02d}s"
 
 
-def _progress_line(row: dict, total: int) -> str:
+class Eta:
+    """Seconds left in a run, from the median rate of its last `window` generations: a stretch where the machine
+    was busy or the process stopped (SIGSTOP, a suspended laptop) soon drops out, where the run's average rate
+    would carry to the end (seen: pauses early in a run put its last 45 minutes at 3h23m)."""
+
+    def __init__(self, total: int, window: int = 10):
+        self.total, self.rates, self.window, self.last = total, [], window, None
+
+    def update(self, timesteps: int, wall_seconds: float) -> float:
+        if self.last is not None and wall_seconds > self.last[1]:
+            self.rates = [*self.rates, (timesteps - self.last[0]) / (wall_seconds - self.last[1])][-self.window:]
+        self.last = (timesteps, wall_seconds)
+        # Before two generations (or at a resumed run's first), the run's average rate.
+        rate = statistics.median(self.rates) if self.rates else timesteps / max(wall_seconds, 1e-9)
+        return (self.total - timesteps) / max(rate, 1e-9)
+
+
+def _progress_line(row: dict, eta: float) -> str:
     eval_text = f"{row['eval_return']:9.1f}" if row["eval_return"] is not None else " " * 9
     if row.get("eval_distance") is not None:
         eval_text += f" ({row['eval_distance']:6.2f} m)"
     else:
         eval_text += " " * 11
-    rate = row["timesteps"] / max(row["wall_seconds"], 1e-9)
-    eta = (total - row["timesteps"]) / max(rate, 1e-9)
     return (
         f"gen {row['generation']:5d} | steps {row['timesteps']:>11,} | fitness mean {row['fitness_mean']:9.1f} "
         f"max {row['fitness_max']:9.1f} | eval {eval_text} | {row['steps_per_second']:8,.0f} steps/s "
@@ -169,7 +184,7 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
     # processes JAX's preemption notifier takes it and the run layer stops every process at one generation.
     if not launch.dist.enabled:
         previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, request_stop)
-    printing = {"tty": False}
+    printing, eta = {"tty": False}, Eta(config.timesteps)
 
     def on_start(setup, compile_seconds, cached):
         printing["tty"] = jax.process_index() == 0 and sys.stdout.isatty()
@@ -178,7 +193,8 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
 
     def on_generation(rows, state):
         if jax.process_index() == 0:
-            _print_progress(_overview(rows), config.timesteps, printing["tty"])
+            row = _overview(rows)
+            _print_progress(row, config.timesteps, eta.update(row["timesteps"], row["wall_seconds"]), printing["tty"])
 
     try:
         outcome = runs.run(config, launch=launch, resume=resuming, on_start=on_start, on_generation=on_generation,
@@ -236,8 +252,8 @@ def _start_line(config, setup, compile_seconds: float, cached: bool) -> str:
     )
 
 
-def _print_progress(row: dict, total: int, tty: bool) -> None:
-    line = _progress_line(row, total)
+def _print_progress(row: dict, total: int, eta: float, tty: bool) -> None:
+    line = _progress_line(row, eta)
     if tty:  # one line redrawn in place, cut to the terminal's width so that it never wraps
         width = shutil.get_terminal_size().columns - 1
         print(f"\r{_bar(row['timesteps'] / total)} {line}"[: width + 1].ljust(width + 1), end="", flush=True)

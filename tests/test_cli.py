@@ -9,7 +9,7 @@ import pytest
 
 from rcnjax import config as config_lib
 from rcnjax.config import ConfigError, from_args
-from rcnjax.train import main
+from rcnjax.train import Eta, main
 from rcnjax.trainer import METRIC_COLUMNS, WALL_CLOCK_COLUMNS
 
 REQUIRED_COLUMNS = ["generation", "timesteps", "fitness_mean", "fitness_max", "eval_return", "steps_per_second",
@@ -164,3 +164,12 @@ def test_dist_settings_must_come_together():
         from_args(["dist.coordinator=127.0.0.1:1234"])
     with pytest.raises(ConfigError, match="dist.process_id=2 is not valid: it must be from 0 to"):
         from_args(["dist.coordinator=127.0.0.1:1234", "dist.num_processes=2", "dist.process_id=2"])
+
+
+def test_eta_follows_recent_generations_not_a_pause_long_ago():
+    eta = Eta(total=1000, window=3)
+    assert eta.update(100, 10.0) == pytest.approx(90.0)  # one generation: the run's average, 10 steps/s
+    eta.update(200, 1000.0)  # a generation that took 990 s (the process was stopped)
+    for step in range(3, 6):  # then 100 steps per 10 s again
+        left = eta.update(100 * step, 1000.0 + 10.0 * (step - 2))
+    assert left == pytest.approx(50.0)  # 500 steps left at 10 steps/s; the average rate would say 1030 s
