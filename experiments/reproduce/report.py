@@ -112,10 +112,8 @@ def remaining(cells: dict) -> list[dict]:
     trials, timesteps = PROTOCOLS["full"]
     measured = {key: cell["rate"] for key, cell in cells.items() if cell.get("rate")}
 
-    def task_mean(task):
-        rates = [rate for (t, _), rate in measured.items() if t == task]
-        return float(np.mean(rates)) if rates else None
-
+    by_task = {t: [rate for (task, _), rate in measured.items() if task == t] for t in TASKS}
+    task_mean = {t: float(np.mean(rates)) if rates else None for t, rates in by_task.items()}
     out = []
     for task in TASKS:
         for config in CONFIGS:
@@ -124,12 +122,12 @@ def remaining(cells: dict) -> list[dict]:
                 continue
             if (task, config) in measured:
                 rate, source = measured[(task, config)], "this cell (quick)"
-            elif task_mean(task):
-                rate, source = task_mean(task), f"{task}'s cells"
-            elif task_mean("HalfCheetah-v4"):
+            elif task_mean[task]:
+                rate, source = task_mean[task], f"{task}'s cells"
+            elif task_mean["HalfCheetah-v4"]:
                 base, what = ((measured[("HalfCheetah-v4", config)], f"HalfCheetah-v4-{config}")
                               if ("HalfCheetah-v4", config) in measured else
-                              (task_mean("HalfCheetah-v4"), "HalfCheetah-v4's cells"))
+                              (task_mean["HalfCheetah-v4"], "HalfCheetah-v4's cells"))
                 rate = base * C_BOUND[task] / C_BOUND["HalfCheetah-v4"]
                 source = f"{what} x C speed {C_BOUND[task] / C_BOUND['HalfCheetah-v4']:.2f}"
             else:
