@@ -136,6 +136,18 @@ def test_report_marks_claims_from_given_numbers(tmp_path):
     assert report.judge({})[0]["status"] == "not yet run"
 
 
+def test_claims_compare_cells_at_one_protocol_only():
+    finals = {("Swimmer-v4", "rnn"): {"value": 300}, ("Swimmer-v4", "mlp"): {"value": 350},  # full
+              ("Swimmer-v4", "scn"): {"value": 100, "protocol": "quick"},
+              ("Walker2d-v4", "rnn"): {"value": 90, "protocol": "quick"},
+              ("Walker2d-v4", "mlp"): {"value": 80, "protocol": "quick"},
+              ("Walker2d-v4", "scn"): {"value": 70, "protocol": "quick"}}
+    (first, *_) = report.judge(finals)
+    assert first["status"] == "held where run (not yet run: HalfCheetah-v4, Swimmer-v4 (its cells at different " \
+        "protocols), Hopper-v4, Humanoid-v4)"  # Swimmer's rnn 300 < mlp 350 would not hold, but scn is quick
+    assert first["tasks"] == [("Walker2d-v4", True, "rnn 90, mlp 80, scn 70; protocol=quick")]
+
+
 def test_remaining_cells_are_estimated_from_measured_rates(tmp_path):
     _fixture_cell(tmp_path, "HalfCheetah-v4", "rnn", [1.0, 2.0])
     cells = report.load_cells(tmp_path)
@@ -153,8 +165,7 @@ def test_differences_from_the_paper_use_our_interval():
     finals = {("HalfCheetah-v4", "rcn"): {"value": 600, "low": 500, "high": 1200},  # paper 2230: above it
               ("HalfCheetah-v4", "mlp"): {"value": 1700, "low": 1100, "high": 2400},  # paper 1270: inside
               ("HalfCheetah-v4", "lstm"): {"value": 900, "low": 400, "high": 1000},  # paper 290: below it
-              ("Swimmer-v4", "mlp"): {"value": 10, "low": 5, "high": 20}}  # quick: not compared
-    protocols = {key: "full" for key in finals} | {("Swimmer-v4", "mlp"): "quick"}
-    verdicts = {row["cell"]: row["verdict"] for row in report.differences(finals, protocols)}
+              ("Swimmer-v4", "mlp"): {"value": 10, "low": 5, "high": 20, "protocol": "quick"}}  # not compared
+    verdicts = {row["cell"]: row["verdict"] for row in report.differences(finals)}
     assert verdicts == {"HalfCheetah-v4-rcn": "ours lower", "HalfCheetah-v4-mlp": "agrees",
                         "HalfCheetah-v4-lstm": "ours higher"}

@@ -158,9 +158,14 @@ def load_cells(root: pathlib.Path) -> dict[tuple[str, str], dict]:
 
 def judge(finals: dict[tuple[str, str], dict]) -> list[dict]:
     """Each claim marked held, not held or not yet run, with the numbers that decide it, from the train
-    quantity's final rewards {(task, config): {"value": ...}} (compared only within a task)."""
+    quantity's final rewards {(task, config): {"value": ..., "protocol": ...}} (protocol full where not given).
+    Cells are compared only within a task and at one protocol: a task whose cells the claim needs ran at
+    different protocols (10M against 1M timesteps) counts as not yet run there."""
     def v(task, config):
         return finals[(task, config)]["value"] if (task, config) in finals else None
+
+    def protocol(task, config):
+        return finals[(task, config)].get("protocol", "full")
 
     checks = [
         (("rnn", "mlp", "scn"), lambda r: r["rnn"] >= max(r["mlp"], r["scn"])),
@@ -177,7 +182,11 @@ def judge(finals: dict[tuple[str, str], dict]) -> list[dict]:
             if any(x is None for x in values.values()):
                 missing.append(task)
                 continue
-            numbers = ", ".join(f"{c} {x:.0f}" for c, x in values.items())
+            protocols = {protocol(task, c) for c in needed}
+            if len(protocols) > 1:
+                missing.append(f"{task} (its cells at different protocols)")
+                continue
+            numbers = ", ".join(f"{c} {x:.0f}" for c, x in values.items()) + f"; protocol={protocols.pop()}"
             per_task.append((task, bool(test(values)), numbers))
         if not per_task:
             status = "not yet run"
@@ -233,7 +242,8 @@ def report(cells: dict) -> str:
     lines = ["# The paper reproduced: Figures 3 to 5 on Gymnasium's v4 tasks", "",
              "Made by `make reproduce-report` from the cells in `cells/` (each with its config.json, metrics.csv "
              "and summary.csv; `make reproduce` runs them). ES: `es=paper`; physics: as each cell's config.json "
-             "says. Final reward: the mean of the median trials (5 of 10; 3 of 5 at protocol=quick) of each "
+             "says. Final reward: the mean of the median trials (5 of 10; 3 of 5 at protocol=quick, 2 of 3 for "
+             "Humanoid-v4 there) of each "
              "trial's last value, with a bootstrap 95% interval over trials. **train** is the quantity the "
              "original code plotted (moving average of training-episode returns); **eval** is the unperturbed "
              "policy's return. A quick cell (1M timesteps) is not comparable with the paper's 10M readings.", "",
@@ -249,12 +259,14 @@ def report(cells: dict) -> str:
                 lines.append(f"| {task} | {config} | not yet run | | | | | {paper_text} |")
                 continue
             train, evaluation = final(cell, "train"), final(cell, "eval")
-            finals[(task, config)] = train
+            finals[(task, config)] = {**train, "protocol": cell["protocol"]}
             lines.append(f"| {task} | {config} | {cell['protocol']} ({train['trials']} trials) | "
                          f"{cell['config']['physics']} | {train['timesteps']:,} | {train['value']:.0f} "
                          f"[{train['low']:.0f}, {train['high']:.0f}] | {evaluation['value']:.0f} "
                          f"[{evaluation['low']:.0f}, {evaluation['high']:.0f}] | {paper_text} |")
-    lines += ["", "## The paper's claims (on the train quantity, within each task)", ""]
+    lines += ["", "## The paper's claims (on the train quantity, within each task, at one protocol)", "",
+              "A claim decided on quick cells (1M timesteps) says how the configurations stand early in training, "
+              "not at the paper's 10M.", ""]
     for verdict in judge(finals):
         lines.append(f"- **{verdict['claim']}**: {verdict['status']}.")
         for task, held, numbers in verdict["tasks"]:
@@ -262,7 +274,7 @@ def report(cells: dict) -> str:
     lines += ["", "## Where our results and the paper's differ", "",
               "Each cell run at the full protocol against the original code's reading at 10M (train quantity): the "
               "reading inside our 95% interval counts as agreeing.", ""]
-    compared = differences(finals, {key: cell["protocol"] for key, cell in cells.items()})
+    compared = differences(finals)
     lines += [f"- {row['cell']}: {row['verdict']} (ours {row['ours']:.0f} [{row['low']:.0f}, {row['high']:.0f}], "
               f"paper {row['paper']}; our trials' last values: {', '.join(f'{x:.0f}' for x in row['last'])})"
               for row in compared] or ["- no cell has run at the full protocol yet"]
@@ -270,13 +282,13 @@ def report(cells: dict) -> str:
     return "\n".join(lines + _remaining_lines(cells))
 
 
-def differences(finals: dict, protocols: dict) -> list[dict]:
-    """Full-protocol cells with a paper reading, each marked agrees (the reading inside our interval), ours
-    higher or ours lower."""
+def differences(finals: dict) -> list[dict]:
+    """Full-protocol cells (`judge`'s finals) with a paper reading, each marked agrees (the reading inside our
+    interval), ours higher or ours lower."""
     rows = []
     for (task, config), result in finals.items():
         paper = PAPER[task].get(config)
-        if paper is None or protocols[(task, config)] != "full":
+        if paper is None or result.get("protocol", "full") != "full":
             continue
         verdict = ("agrees" if result["low"] <= paper <= result["high"] else
                    "ours higher" if result["low"] > paper else "ours lower")
