@@ -106,8 +106,8 @@ def test_moving_average_over_episodes():
     assert report.moving_average([(2, 1.0, 0, 0.0)], 10) == [1.0]  # generations without an evaluation
 
 
-def _fixture_cell(root, task, config, finals):
-    folder = root / "full" / f"{task}-{config}"
+def _fixture_cell(root, task, config, finals, protocol="full"):
+    folder = root / protocol / f"{task}-{config}"
     folder.mkdir(parents=True)
     (folder / "config.json").write_text(json.dumps({"env": task, "population": 2, "eval_episodes": 1,
                                                     "physics": "c"}))
@@ -126,7 +126,8 @@ def test_report_marks_claims_from_given_numbers(tmp_path):
         _fixture_cell(tmp_path, "HalfCheetah-v4", config, [value] * 4)
     cells = report.load_cells(tmp_path)
     text = report.report(cells)
-    status = {v["claim"]: v["status"] for v in report.judge({k: report.final(c, "train") for k, c in cells.items()})}
+    status = {v["claim"]: v["status"] for v in report.judge({"full": {k: report.final(c, "train")
+                                                                      for k, c in cells.items()}})}
     assert status[report.CLAIMS[0]].startswith("held where run")  # rnn 150 >= mlp 100, scn 120
     assert status[report.CLAIMS[1]] == "not held"  # rcn 140 < rnn 150
     assert status[report.CLAIMS[2]].startswith("held")  # scn 120 > mlp 100
@@ -137,15 +138,29 @@ def test_report_marks_claims_from_given_numbers(tmp_path):
 
 
 def test_claims_compare_cells_at_one_protocol_only():
-    finals = {("Swimmer-v4", "rnn"): {"value": 300}, ("Swimmer-v4", "mlp"): {"value": 350},  # full
-              ("Swimmer-v4", "scn"): {"value": 100, "protocol": "quick"},
-              ("Walker2d-v4", "rnn"): {"value": 90, "protocol": "quick"},
-              ("Walker2d-v4", "mlp"): {"value": 80, "protocol": "quick"},
-              ("Walker2d-v4", "scn"): {"value": 70, "protocol": "quick"}}
-    (first, *_) = report.judge(finals)
-    assert first["status"] == "held where run (not yet run: HalfCheetah-v4, Swimmer-v4 (its cells at different " \
-        "protocols), Hopper-v4, Humanoid-v4)"  # Swimmer's rnn 300 < mlp 350 would not hold, but scn is quick
-    assert first["tasks"] == [("Walker2d-v4", True, "rnn 90, mlp 80, scn 70; protocol=quick")]
+    full = {("Swimmer-v4", "rnn"): {"value": 300}, ("Swimmer-v4", "mlp"): {"value": 350},
+            ("HalfCheetah-v4", "rnn"): {"value": 10}, ("HalfCheetah-v4", "mlp"): {"value": 20},
+            ("HalfCheetah-v4", "scn"): {"value": 30}}
+    quick = {("Swimmer-v4", "scn"): {"value": 100},  # Swimmer's rnn 300 < mlp 350 at full, but its scn is quick
+             ("Walker2d-v4", "rnn"): {"value": 90}, ("Walker2d-v4", "mlp"): {"value": 80},
+             ("Walker2d-v4", "scn"): {"value": 70},
+             ("HalfCheetah-v4", "rnn"): {"value": 90}, ("HalfCheetah-v4", "mlp"): {"value": 80},
+             ("HalfCheetah-v4", "scn"): {"value": 70}}  # full where both: HalfCheetah's does not hold
+    (first, *_) = report.judge({"full": full, "quick": quick})
+    assert first["status"] == "not held"
+    assert first["missing"] == ["Swimmer-v4", "Hopper-v4", "Humanoid-v4"]
+    assert first["tasks"] == [("HalfCheetah-v4", False, "rnn 10, mlp 20, scn 30; protocol=full"),
+                              ("Walker2d-v4", True, "rnn 90, mlp 80, scn 70; protocol=quick")]
+
+
+def test_report_judges_at_quick_a_task_whose_full_cells_are_incomplete(tmp_path):
+    _fixture_cell(tmp_path, "Swimmer-v4", "mlp", [350] * 2)
+    for config, value in {"mlp": 30, "scn": 20, "rnn": 40}.items():
+        _fixture_cell(tmp_path, "Swimmer-v4", config, [value] * 2, protocol="quick")
+    cells = report.load_cells(tmp_path)
+    assert cells[("Swimmer-v4", "mlp")]["protocol"] == "full"  # the table shows the full cell
+    text = report.report(cells, {p: report.load_cells(tmp_path, p) for p in report.PROTOCOLS})
+    assert "  - Swimmer-v4: holds (rnn 40, mlp 30, scn 20; protocol=quick)" in text
 
 
 def test_remaining_cells_are_estimated_from_measured_rates(tmp_path):

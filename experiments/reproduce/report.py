@@ -145,10 +145,10 @@ def final(cell: dict, quantity: str) -> dict:
             "timesteps": int(np.mean([series[-1][0] for series in cell[quantity].values() if series]))}
 
 
-def load_cells(root: pathlib.Path) -> dict[tuple[str, str], dict]:
-    """(task, config) -> cell, preferring the full protocol where both were run."""
+def load_cells(root: pathlib.Path, protocol: str | None = None) -> dict[tuple[str, str], dict]:
+    """(task, config) -> cell at `protocol`; without one, at the full protocol where both were run."""
     cells = {}
-    for protocol in ("quick", "full"):  # full overwrites quick
+    for protocol in (protocol,) if protocol else ("quick", "full"):  # full overwrites quick
         for folder in sorted((root / protocol).glob("*")) if (root / protocol).is_dir() else []:
             if (folder / "summary.csv").is_file():
                 task, config = next((t, folder.name[len(t) + 1:]) for t in TASKS if folder.name.startswith(t + "-"))
@@ -156,16 +156,11 @@ def load_cells(root: pathlib.Path) -> dict[tuple[str, str], dict]:
     return cells
 
 
-def judge(finals: dict[tuple[str, str], dict]) -> list[dict]:
+def judge(finals: dict[str, dict[tuple[str, str], dict]]) -> list[dict]:
     """Each claim marked held, not held or not yet run, with the numbers that decide it, from the train
-    quantity's final rewards {(task, config): {"value": ..., "protocol": ...}} (protocol full where not given).
-    Cells are compared only within a task and at one protocol: a task whose cells the claim needs ran at
-    different protocols (10M against 1M timesteps) counts as not yet run there."""
-    def v(task, config):
-        return finals[(task, config)]["value"] if (task, config) in finals else None
-
-    def protocol(task, config):
-        return finals[(task, config)].get("protocol", "full")
+    quantity's final rewards by protocol {protocol: {(task, config): {"value": ...}}}. Cells are compared only
+    within a task and at one protocol (never 10M timesteps against 1M): the full one where every cell the claim
+    needs ran at it, else the quick one; a task with neither counts as not yet run."""
 
     checks = [
         (("rnn", "mlp", "scn"), lambda r: r["rnn"] >= max(r["mlp"], r["scn"])),
@@ -178,15 +173,12 @@ def judge(finals: dict[tuple[str, str], dict]) -> list[dict]:
     for claim, (needed, test) in zip(CLAIMS, checks):
         per_task, missing = [], []
         for task in TASKS:
-            values = {c: v(task, c) for c in needed}
-            if any(x is None for x in values.values()):
+            protocol = next((p for p in PROTOCOLS if all((task, c) in finals.get(p, {}) for c in needed)), None)
+            if protocol is None:
                 missing.append(task)
                 continue
-            protocols = {protocol(task, c) for c in needed}
-            if len(protocols) > 1:
-                missing.append(f"{task} (its cells at different protocols)")
-                continue
-            numbers = ", ".join(f"{c} {x:.0f}" for c, x in values.items()) + f"; protocol={protocols.pop()}"
+            values = {c: finals[protocol][(task, c)]["value"] for c in needed}
+            numbers = ", ".join(f"{c} {x:.0f}" for c, x in values.items()) + f"; protocol={protocol}"
             per_task.append((task, bool(test(values)), numbers))
         if not per_task:
             status = "not yet run"
@@ -237,8 +229,9 @@ def draw(cells: dict, figure: int, quantity: str, out: pathlib.Path) -> None:
     plt.close(fig)
 
 
-def report(cells: dict) -> str:
-    """report.md's text."""
+def report(cells: dict, by_protocol: dict[str, dict] | None = None) -> str:
+    """report.md's text, from `load_cells`'s cells and, for the claims, the cells at each protocol (where a
+    (task, config) ran at both, `cells` holds only its full one); without them, `cells` by their protocols."""
     lines = ["# The paper reproduced: Figures 3 to 5 on Gymnasium's v4 tasks", "",
              "Made by `make reproduce-report` from the cells in `cells/` (each with its config.json, metrics.csv "
              "and summary.csv; `make reproduce` runs them). ES: `es=paper`; physics: as each cell's config.json "
@@ -267,7 +260,9 @@ def report(cells: dict) -> str:
     lines += ["", "## The paper's claims (on the train quantity, within each task, at one protocol)", "",
               "A claim decided on quick cells (1M timesteps) says how the configurations stand early in training, "
               "not at the paper's 10M.", ""]
-    for verdict in judge(finals):
+    if by_protocol is None:
+        by_protocol = {p: {k: c for k, c in cells.items() if c["protocol"] == p} for p in PROTOCOLS}
+    for verdict in judge({p: {k: final(c, "train") for k, c in at.items()} for p, at in by_protocol.items()}):
         lines.append(f"- **{verdict['claim']}**: {verdict['status']}.")
         for task, held, numbers in verdict["tasks"]:
             lines.append(f"  - {task}: {'holds' if held else 'does not hold'} ({numbers})")
@@ -325,7 +320,7 @@ def main() -> int:
     for figure in FIGURES:
         for quantity in ("train", "eval"):
             draw(cells, figure, quantity, HERE / f"figure{figure}_{quantity}.png")
-    (HERE / "report.md").write_text(report(cells))
+    (HERE / "report.md").write_text(report(cells, {p: load_cells(HERE / "cells", p) for p in PROTOCOLS}))
     print(f"report: {len(cells)} finished cell(s); wrote {HERE / 'report.md'} and figures")
     return 0
 
