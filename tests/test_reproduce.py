@@ -84,6 +84,32 @@ def test_two_jobs_train_two_cells_at_once_each_on_its_own_core(tmp_path):
         tmp_path / "one/experiments/reproduce/cells/quick/Swimmer-v4-mlp/metrics.csv")
 
 
+def _processes_naming(text: str) -> list[int]:
+    pids = []
+    for proc in pathlib.Path("/proc").iterdir():
+        try:
+            if proc.name.isdigit() and text in (proc / "cmdline").read_bytes().decode(errors="replace"):
+                pids.append(int(proc.name))
+        except OSError:  # ended meanwhile
+            pass
+    return pids
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2 or not sys.platform.startswith("linux"),
+                    reason="needs two cores and /proc")
+def test_a_stopped_campaign_stops_every_running_cell_at_a_checkpoint(tmp_path):
+    runs = tmp_path / "runs"
+    process = _run(tmp_path, runs, "jobs=2", cells="Swimmer-v4-mlp,Swimmer-v4-scn")
+    folders = [runs / "quick" / name / "checkpoints" for name in ("Swimmer-v4-mlp", "Swimmer-v4-scn")]
+    deadline = time.time() + 240
+    while not all(f.is_dir() and any(f.iterdir()) for f in folders) and time.time() < deadline:
+        time.sleep(0.2)
+    process.send_signal(signal.SIGTERM)  # as `kill` sends it: only the runner gets it, not its cells' processes
+    assert process.wait(120) == 130
+    assert _processes_naming(str(runs)) == []  # no cell trains on after the runner has gone
+    assert not (tmp_path / "experiments/reproduce/cells/quick/Swimmer-v4-mlp/summary.csv").exists()
+
+
 def test_more_jobs_than_cores_is_refused():
     done = subprocess.run([sys.executable, str(ROOT / "experiments/reproduce/run.py"), "jobs=999"],
                           capture_output=True, text=True)

@@ -6,6 +6,9 @@ core gets more env steps out of the machine than one process stepping on every c
 (measured on 2 cores, HalfCheetah-v4: a generation on 1 core takes 1.33x the time it takes on 2, so two at once
 give 1.5x the throughput).
 
+Ctrl-C or SIGTERM stops the runner and every cell it is training (each finishes its generation and saves a
+checkpoint; a second one kills them); run it again to resume them.
+
 Each finished cell's config.json, metrics.csv and summary.csv are copied to experiments/reproduce/cells/PROTOCOL/
 CELL/ of `repo` (this checkout unless given; committed there with commit=true, so nothing computed is lost if the machine stops); run folders stay in
 runs/reproduce/ (not committed).
@@ -16,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import pathlib
 import shutil
+import signal
 import subprocess
 import sys
 import threading
@@ -35,6 +39,10 @@ def result_dir(cell, repo: pathlib.Path) -> pathlib.Path:
     return repo / "experiments" / "reproduce" / "cells" / cell.protocol / cell.name
 
 
+RUNNING: set[subprocess.Popen] = set()
+"""The cells' train processes now running (each in a session of its own: a stop reaches them through `stop`)."""
+
+
 def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = (), core: int | None = None) -> int:
     """Trains (or resumes) one cell, on `core` alone where given; copies its kept files when it finishes. Returns
     the train exit status."""
@@ -48,7 +56,12 @@ def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = ()
     print(f"[reproduce] {cell.name} ({cell.protocol}){where}: {' '.join(command[1:])}", flush=True)
     if core is not None:  # pinned before it starts: its C stepping and XLA see one core
         command = procs.pinned(command, core)
-    status = subprocess.call(command)
+    process = subprocess.Popen(command, start_new_session=True)
+    RUNNING.add(process)
+    try:
+        status = process.wait()
+    finally:
+        RUNNING.discard(process)
     if status == 0:
         out = result_dir(cell, repo)
         out.mkdir(parents=True, exist_ok=True)
@@ -111,16 +124,26 @@ def main(argv: list[str]) -> int:
               f"{len(cores)}", file=sys.stderr)
         return 2
     repo = pathlib.Path(options["repo"]).resolve()
-    queue, failures, committing = iter(chosen), [], threading.Lock()
+    queue, failures, committing, stops = iter(chosen), [], threading.Lock(), []
 
-    def work(core):  # one job: the next cell not yet taken, until none is left or one fails
+    def stop(signum, frame):  # Ctrl-C or SIGTERM: each running cell saves a checkpoint and stops; twice: killed
+        stops.append(signum)
+        if len(stops) == 1:
+            print("\n[reproduce] interrupt: each running cell finishes its generation and saves a checkpoint "
+                  "(Ctrl-C again to abort)", file=sys.stderr, flush=True)
+        for process in list(RUNNING):
+            process.send_signal(signal.SIGINT if len(stops) == 1 else signal.SIGKILL)
+
+    def work(core):  # one job: the next cell not yet taken, until none is left, one fails or a stop comes
         for cell in queue:  # a list iterator's next() is atomic under the GIL: each cell goes to one job
-            if failures:
+            if failures or stops:
                 return
             if (result_dir(cell, repo) / "summary.csv").is_file():
                 print(f"[reproduce] {cell.name} ({cell.protocol}): done, skipped", flush=True)
                 continue
             status = run_cell(cell, pathlib.Path(options["runs"]), repo, extra, core)
+            if stops:
+                return
             if status != 0:
                 failures.append(status)
                 return
@@ -128,25 +151,20 @@ def main(argv: list[str]) -> int:
                 with committing:
                     commit(cell, repo)
 
-    if options["jobs"] == 1:
-        work(None)
-    else:
-        jobs = [threading.Thread(target=work, args=(core,)) for core in cores[:options["jobs"]]]
-        for job in jobs:
-            job.start()
-        try:
-            for job in jobs:
-                job.join()
-        except KeyboardInterrupt:  # no job takes another cell; each cell's process stops on the same Ctrl-C
-            failures.append(130)
-            raise
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, stop)
+    jobs = [threading.Thread(target=work, args=(core,)) for core in cores[:options["jobs"]]] if options["jobs"] > 1 \
+        else [threading.Thread(target=work, args=(None,))]
+    for job in jobs:
+        job.start()
+    for job in jobs:
+        job.join()
+    if stops:
+        print("run.py: interrupted; run it again to resume the interrupted cells from their checkpoints",
+              file=sys.stderr)
+        return 130
     return failures[0] if failures else 0
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main(sys.argv[1:]))
-    except KeyboardInterrupt:
-        print("run.py: interrupted; run it again to resume the interrupted cells from their checkpoints",
-              file=sys.stderr)
-        sys.exit(130)
+    sys.exit(main(sys.argv[1:]))
