@@ -153,8 +153,8 @@ def main(argv: list[str]) -> int:
 
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, stop)
-    jobs = [threading.Thread(target=work, args=(core,)) for core in cores[:options["jobs"]]] if options["jobs"] > 1 \
-        else [threading.Thread(target=work, args=(None,))]
+    pinned_to = cores[:options["jobs"]] if options["jobs"] > 1 else [None]  # one job: on every core
+    jobs = [threading.Thread(target=work, args=(core,)) for core in pinned_to]
     for job in jobs:
         job.start()
     for job in jobs:
