@@ -107,6 +107,9 @@ def test_a_stopped_campaign_stops_every_running_cell_at_a_checkpoint(tmp_path):
     process.send_signal(signal.SIGTERM)  # as `kill` sends it: only the runner gets it, not its cells' processes
     assert process.wait(120) == 130
     assert _processes_naming(str(runs)) == []  # no cell trains on after the runner has gone
+    for folder in folders:  # each stopped at a checkpoint of its last generation: nothing computed is lost
+        last = max(int(row["generation"]) for row in _rows(folder.parent / "metrics.csv"))
+        assert max(int(step.name) for step in folder.iterdir()) == last
     assert not (tmp_path / "experiments/reproduce/cells/quick/Swimmer-v4-mlp/summary.csv").exists()
 
 
