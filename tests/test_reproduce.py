@@ -154,7 +154,7 @@ def test_report_marks_claims_from_given_numbers(tmp_path):
     for config, value in values.items():
         _fixture_cell(tmp_path, "HalfCheetah-v4", config, [value] * 4)
     cells = report.load_cells(tmp_path)
-    text = report.report(cells)
+    text = report.report({"full": cells})
     status = {v["claim"]: v["status"] for v in report.judge({"full": {k: report.final(c, "train")
                                                                       for k, c in cells.items()}})}
     assert status[report.CLAIMS[0]].startswith("held where run")  # rnn 150 >= mlp 100, scn 120
@@ -187,9 +187,10 @@ def test_report_judges_at_quick_a_task_whose_full_cells_are_incomplete(tmp_path)
     for config, value in {"mlp": 30, "scn": 20, "rnn": 40}.items():
         _fixture_cell(tmp_path, "Swimmer-v4", config, [value] * 2, protocol="quick")
     cells = report.load_cells(tmp_path)
-    assert cells[("Swimmer-v4", "mlp")]["protocol"] == "full"  # the table shows the full cell
-    text = report.report(cells, {p: report.load_cells(tmp_path, p) for p in report.PROTOCOLS})
+    assert cells[("Swimmer-v4", "mlp")]["protocol"] == "full"  # the figures draw the full one
+    text = report.report({p: report.load_cells(tmp_path, p) for p in report.PROTOCOLS})
     assert "  - Swimmer-v4: holds (rnn 40, mlp 30, scn 20; protocol=quick)" in text
+    assert "| Swimmer-v4 | mlp | full (2 trials) |" in text and "| Swimmer-v4 | mlp | quick (2 trials) |" in text
 
 
 def test_remaining_cells_are_estimated_from_measured_rates(tmp_path):
@@ -201,7 +202,7 @@ def test_remaining_cells_are_estimated_from_measured_rates(tmp_path):
     assert rows["HalfCheetah-v4-gru"]["hours"] == pytest.approx(1e8 / 10_000 / 3600)  # the task's mean rate
     scale = report.C_BOUND["Walker2d-v4"] / report.C_BOUND["HalfCheetah-v4"]
     assert rows["Walker2d-v4-rnn"]["rate"] == pytest.approx(10_000 * scale)  # HalfCheetah-v4's, scaled
-    assert len(rows) == 34 and "## What remains" in report.report(cells)
+    assert len(rows) == 34 and "## What remains" in report.report({"full": cells})
     assert all(row["hours"] is None for row in report.remaining({}))  # nothing measured: no estimate
 
 
@@ -209,7 +210,7 @@ def test_differences_from_the_paper_use_our_interval():
     finals = {("HalfCheetah-v4", "rcn"): {"value": 600, "low": 500, "high": 1200},  # paper 2230: above it
               ("HalfCheetah-v4", "mlp"): {"value": 1700, "low": 1100, "high": 2400},  # paper 1270: inside
               ("HalfCheetah-v4", "lstm"): {"value": 900, "low": 400, "high": 1000},  # paper 290: below it
-              ("Swimmer-v4", "mlp"): {"value": 10, "low": 5, "high": 20, "protocol": "quick"}}  # not compared
+              ("Humanoid-v4", "mlp"): {"value": 450, "low": 400, "high": 500}}
     verdicts = {row["cell"]: row["verdict"] for row in report.differences(finals)}
     assert verdicts == {"HalfCheetah-v4-rcn": "ours lower", "HalfCheetah-v4-mlp": "agrees",
-                        "HalfCheetah-v4-lstm": "ours higher"}
+                        "HalfCheetah-v4-lstm": "ours higher", "Humanoid-v4-mlp": "agrees"}

@@ -229,61 +229,58 @@ def draw(cells: dict, figure: int, quantity: str, out: pathlib.Path) -> None:
     plt.close(fig)
 
 
-def report(cells: dict, by_protocol: dict[str, dict] | None = None) -> str:
-    """report.md's text, from `load_cells`'s cells and, for the claims, the cells at each protocol (where a
-    (task, config) ran at both, `cells` holds only its full one); without them, `cells` by their protocols."""
+def report(by_protocol: dict[str, dict]) -> str:
+    """report.md's text, from the finished cells at each protocol ({protocol: `load_cells(root, protocol)`})."""
     lines = ["# The paper reproduced: Figures 3 to 5 on Gymnasium's v4 tasks", "",
              "Made by `make reproduce-report` from the cells in `cells/` (each with its config.json, metrics.csv "
              "and summary.csv; `make reproduce` runs them). ES: `es=paper`; physics: as each cell's config.json "
              "says. Final reward: the mean of the median trials (5 of 10; 3 of 5 at protocol=quick, 2 of 3 for "
-             "Humanoid-v4 there) of each "
-             "trial's last value, with a bootstrap 95% interval over trials. **train** is the quantity the "
-             "original code plotted (moving average of training-episode returns); **eval** is the unperturbed "
-             "policy's return. A quick cell (1M timesteps) is not comparable with the paper's 10M readings.", "",
+             "Humanoid-v4 there) of each trial's last value, with a bootstrap 95% interval over trials. **train** "
+             "is the quantity the original code plotted (moving average of training-episode returns); **eval** is "
+             "the unperturbed policy's return. A quick cell (1M timesteps) is not comparable with the paper's 10M "
+             "readings.", "",
              "| task | config | protocol | physics | timesteps | train [95%] | eval [95%] | paper (10M) |",
              "|---|---|---|---|---|---|---|---|"]
-    finals = {}
+    finals = {p: {} for p in PROTOCOLS}  # protocol -> (task, config) -> the train quantity's final reward
     for task in TASKS:
         for config in CONFIGS:
-            cell = cells.get((task, config))
             paper = PAPER[task].get(config)
             paper_text = "-" if paper is None else f"{paper}"
-            if cell is None:
+            ran = [(p, by_protocol[p][(task, config)]) for p in PROTOCOLS if (task, config) in by_protocol.get(p, {})]
+            if not ran:
                 lines.append(f"| {task} | {config} | not yet run | | | | | {paper_text} |")
-                continue
-            train, evaluation = final(cell, "train"), final(cell, "eval")
-            finals[(task, config)] = {**train, "protocol": cell["protocol"]}
-            lines.append(f"| {task} | {config} | {cell['protocol']} ({train['trials']} trials) | "
-                         f"{cell['config']['physics']} | {train['timesteps']:,} | {train['value']:.0f} "
-                         f"[{train['low']:.0f}, {train['high']:.0f}] | {evaluation['value']:.0f} "
-                         f"[{evaluation['low']:.0f}, {evaluation['high']:.0f}] | {paper_text} |")
+            for protocol, cell in ran:
+                train, evaluation = final(cell, "train"), final(cell, "eval")
+                finals[protocol][(task, config)] = train
+                lines.append(f"| {task} | {config} | {protocol} ({train['trials']} trials) | "
+                             f"{cell['config']['physics']} | {train['timesteps']:,} | {train['value']:.0f} "
+                             f"[{train['low']:.0f}, {train['high']:.0f}] | {evaluation['value']:.0f} "
+                             f"[{evaluation['low']:.0f}, {evaluation['high']:.0f}] | {paper_text} |")
     lines += ["", "## The paper's claims (on the train quantity, within each task, at one protocol)", "",
               "A claim decided on quick cells (1M timesteps) says how the configurations stand early in training, "
               "not at the paper's 10M.", ""]
-    if by_protocol is None:
-        by_protocol = {p: {k: c for k, c in cells.items() if c["protocol"] == p} for p in PROTOCOLS}
-    for verdict in judge({p: {k: final(c, "train") for k, c in at.items()} for p, at in by_protocol.items()}):
+    for verdict in judge(finals):
         lines.append(f"- **{verdict['claim']}**: {verdict['status']}.")
         for task, held, numbers in verdict["tasks"]:
             lines.append(f"  - {task}: {'holds' if held else 'does not hold'} ({numbers})")
     lines += ["", "## Where our results and the paper's differ", "",
               "Each cell run at the full protocol against the original code's reading at 10M (train quantity): the "
               "reading inside our 95% interval counts as agreeing.", ""]
-    compared = differences(finals)
     lines += [f"- {row['cell']}: {row['verdict']} (ours {row['ours']:.0f} [{row['low']:.0f}, {row['high']:.0f}], "
               f"paper {row['paper']}; our trials' last values: {', '.join(f'{x:.0f}' for x in row['last'])})"
-              for row in compared] or ["- no cell has run at the full protocol yet"]
+              for row in differences(finals["full"])] or ["- no cell has run at the full protocol yet"]
     lines += ["", "Figures: " + ", ".join(f"`figure{n}_{q}.png`" for n in FIGURES for q in ("train", "eval")), ""]
-    return "\n".join(lines + _remaining_lines(cells))
+    preferred = {**by_protocol.get("quick", {}), **by_protocol.get("full", {})}
+    return "\n".join(lines + _remaining_lines(preferred))
 
 
 def differences(finals: dict) -> list[dict]:
-    """Full-protocol cells (`judge`'s finals) with a paper reading, each marked agrees (the reading inside our
-    interval), ours higher or ours lower."""
+    """Cells with a paper reading, from their final rewards at the full protocol {(task, config): {"value": ...,
+    "low": ..., "high": ...}}, each marked agrees (the reading inside our interval), ours higher or ours lower."""
     rows = []
     for (task, config), result in finals.items():
         paper = PAPER[task].get(config)
-        if paper is None or result.get("protocol", "full") != "full":
+        if paper is None:
             continue
         verdict = ("agrees" if result["low"] <= paper <= result["high"] else
                    "ours higher" if result["low"] > paper else "ours lower")
@@ -320,7 +317,7 @@ def main() -> int:
     for figure in FIGURES:
         for quantity in ("train", "eval"):
             draw(cells, figure, quantity, HERE / f"figure{figure}_{quantity}.png")
-    (HERE / "report.md").write_text(report(cells, {p: load_cells(HERE / "cells", p) for p in PROTOCOLS}))
+    (HERE / "report.md").write_text(report({p: load_cells(HERE / "cells", p) for p in PROTOCOLS}))
     print(f"report: {len(cells)} finished cell(s); wrote {HERE / 'report.md'} and figures")
     return 0
 
