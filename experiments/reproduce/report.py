@@ -300,7 +300,9 @@ def _remaining_lines(cells: dict) -> list[str]:
              f"{hours:.0f} cell-hours, {hours / 2:.0f} hours on this machine with two cells at once (JOBS=2), "
              "from each cell's measured median generation rate (see `remaining` in report.py; a rate is as "
              "measured, on the cores its cell had: both under JOBS=1, one under JOBS=2, so estimates from a "
-             "cell that ran under JOBS=1 are low):", "",
+             "cell that ran under JOBS=1 are low; and the machines of the campaign's sessions differed, one "
+             "stepping MuJoCo about 3.5x slower than another, so an estimate holds for a machine like the one "
+             "its rate came from):", "",
              "| cell | env steps/s | measured from | hours at full |", "|---|---|---|---|"]
     for row in todo:
         rate = f"{row['rate']:,.0f}" if row["rate"] else "-"
