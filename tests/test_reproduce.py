@@ -206,11 +206,14 @@ def test_remaining_cells_are_estimated_from_measured_rates(tmp_path):
     assert all(row["hours"] is None for row in report.remaining({}))  # nothing measured: no estimate
 
 
-def test_differences_from_the_paper_use_our_interval():
+def test_differences_from_the_paper_use_our_interval_and_the_reading_error():
     finals = {("HalfCheetah-v4", "rcn"): {"value": 600, "low": 500, "high": 1200},  # paper 2230: above it
               ("HalfCheetah-v4", "mlp"): {"value": 1700, "low": 1100, "high": 2400},  # paper 1270: inside
               ("HalfCheetah-v4", "lstm"): {"value": 900, "low": 400, "high": 1000},  # paper 290: below it
-              ("Humanoid-v4", "mlp"): {"value": 450, "low": 400, "high": 500}}
+              ("Humanoid-v4", "mlp"): {"value": 450, "low": 400, "high": 500},
+              ("Swimmer-v4", "rcn"): {"value": 349, "low": 348, "high": 350},  # paper 355, 344-366 read: meets
+              ("Swimmer-v4", "scn"): {"value": 340, "low": 338, "high": 342}}  # paper 360, 349-371 read: below
     verdicts = {row["cell"]: row["verdict"] for row in report.differences(finals)}
     assert verdicts == {"HalfCheetah-v4-rcn": "ours lower", "HalfCheetah-v4-mlp": "agrees",
-                        "HalfCheetah-v4-lstm": "ours higher", "Humanoid-v4-mlp": "agrees"}
+                        "HalfCheetah-v4-lstm": "ours higher", "Humanoid-v4-mlp": "agrees",
+                        "Swimmer-v4-rcn": "agrees", "Swimmer-v4-scn": "ours lower"}

@@ -36,6 +36,8 @@ PAPER = {  # the original code's plots read at 10M timesteps (../shared/paper/ta
     "Walker2d-v4": {"mlp": 990, "scn": 930, "rnn": 1100, "rcn": 1095, "gru": 45, "lstm": 160, "rcn-bias": 900},
     "Hopper-v4": {},
 }
+READING_ERROR = 0.03
+"""How far off a reading of the original plots may be (targets.md: about +-3%)."""
 C_BOUND = {"HalfCheetah-v4": 56_000, "Swimmer-v4": 56_000, "Walker2d-v4": 22_000, "Hopper-v4": 28_000,
            "Humanoid-v4": 6_900}
 """MuJoCo's C engine on this machine's two cores, env steps/s (mujoco.rollout, random controls; the speed issue's
@@ -265,7 +267,7 @@ def report(by_protocol: dict[str, dict]) -> str:
             lines.append(f"  - {task}: {'holds' if held else 'does not hold'} ({numbers})")
     lines += ["", "## Where our results and the paper's differ", "",
               "Each cell run at the full protocol against the original code's reading at 10M (train quantity): the "
-              "reading inside our 95% interval counts as agreeing.", ""]
+              "reading, give or take its reading error (3%), meeting our 95% interval counts as agreeing.", ""]
     lines += [f"- {row['cell']}: {row['verdict']} (ours {row['ours']:.0f} [{row['low']:.0f}, {row['high']:.0f}], "
               f"paper {row['paper']}; our trials' last values: {', '.join(f'{x:.0f}' for x in row['last'])})"
               for row in differences(finals["full"])] or ["- no cell has run at the full protocol yet"]
@@ -276,14 +278,16 @@ def report(by_protocol: dict[str, dict]) -> str:
 
 def differences(finals: dict) -> list[dict]:
     """Cells with a paper reading, from their final rewards at the full protocol {(task, config): {"value": ...,
-    "low": ..., "high": ...}}, each marked agrees (the reading inside our interval), ours higher or ours lower."""
+    "low": ..., "high": ...}}, each marked agrees (the reading, give or take its reading error, meets our
+    interval), ours higher or ours lower."""
     rows = []
     for (task, config), result in finals.items():
         paper = PAPER[task].get(config)
         if paper is None:
             continue
-        verdict = ("agrees" if result["low"] <= paper <= result["high"] else
-                   "ours higher" if result["low"] > paper else "ours lower")
+        below, above = paper * (1 - READING_ERROR), paper * (1 + READING_ERROR)
+        verdict = ("agrees" if result["low"] <= above and below <= result["high"] else
+                   "ours higher" if result["low"] > above else "ours lower")
         rows.append({"cell": f"{task}-{config}", "verdict": verdict, "ours": result["value"], "low": result["low"],
                      "high": result["high"], "paper": paper, "last": result.get("last", [])})
     return rows
