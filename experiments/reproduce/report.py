@@ -267,7 +267,8 @@ def report(by_protocol: dict[str, dict]) -> str:
             lines.append(f"  - {task}: {'holds' if held else 'does not hold'} ({numbers})")
     lines += ["", "## Where our results and the paper's differ", "",
               "Each cell run at the full protocol against the original code's reading at 10M (train quantity): the "
-              "reading, give or take its reading error (3%), meeting our 95% interval counts as agreeing.", ""]
+              f"reading, give or take its reading error ({READING_ERROR:.0%}), meeting our 95% interval counts as "
+              "agreeing.", ""]
     lines += [f"- {row['cell']}: {row['verdict']} (ours {row['ours']:.0f} [{row['low']:.0f}, {row['high']:.0f}], "
               f"paper {row['paper']}; our trials' last values: {', '.join(f'{x:.0f}' for x in row['last'])})"
               for row in differences(finals["full"])] or ["- no cell has run at the full protocol yet"]
