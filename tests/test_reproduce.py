@@ -167,19 +167,23 @@ def test_report_marks_claims_from_given_numbers(tmp_path):
 
 
 def test_claims_compare_cells_at_one_protocol_only():
-    full = {("Swimmer-v4", "rnn"): {"value": 300}, ("Swimmer-v4", "mlp"): {"value": 350},
-            ("HalfCheetah-v4", "rnn"): {"value": 10}, ("HalfCheetah-v4", "mlp"): {"value": 20},
-            ("HalfCheetah-v4", "scn"): {"value": 30}}
-    quick = {("Swimmer-v4", "scn"): {"value": 100},  # Swimmer's rnn 300 < mlp 350 at full, but its scn is quick
-             ("Walker2d-v4", "rnn"): {"value": 90}, ("Walker2d-v4", "mlp"): {"value": 80},
-             ("Walker2d-v4", "scn"): {"value": 70},
-             ("HalfCheetah-v4", "rnn"): {"value": 90}, ("HalfCheetah-v4", "mlp"): {"value": 80},
-             ("HalfCheetah-v4", "scn"): {"value": 70}}  # full where both: HalfCheetah's does not hold
+    def result(value):
+        return {"value": value, "low": value - 5, "high": value + 5}
+
+    full = {("Swimmer-v4", "rnn"): result(300), ("Swimmer-v4", "mlp"): result(350),
+            ("HalfCheetah-v4", "rnn"): result(10), ("HalfCheetah-v4", "mlp"): result(20),
+            ("HalfCheetah-v4", "scn"): result(30)}
+    quick = {("Swimmer-v4", "scn"): result(100),  # Swimmer's rnn 300 < mlp 350 at full, but its scn is quick
+             ("Walker2d-v4", "rnn"): result(90), ("Walker2d-v4", "mlp"): result(80),
+             ("Walker2d-v4", "scn"): result(70),
+             ("HalfCheetah-v4", "rnn"): result(90), ("HalfCheetah-v4", "mlp"): result(80),
+             ("HalfCheetah-v4", "scn"): result(70)}  # full where both: HalfCheetah's does not hold
     (first, *_) = report.judge({"full": full, "quick": quick})
     assert first["status"] == "not held"
     assert first["missing"] == ["Swimmer-v4", "Hopper-v4", "Humanoid-v4"]
-    assert first["tasks"] == [("HalfCheetah-v4", False, "rnn 10, mlp 20, scn 30; protocol=full"),
-                              ("Walker2d-v4", True, "rnn 90, mlp 80, scn 70; protocol=quick")]
+    assert first["tasks"] == [
+        ("HalfCheetah-v4", False, "rnn 10 [5, 15], mlp 20 [15, 25], scn 30 [25, 35]; protocol=full"),
+        ("Walker2d-v4", True, "rnn 90 [85, 95], mlp 80 [75, 85], scn 70 [65, 75]; protocol=quick")]
 
 
 def test_report_judges_at_quick_a_task_whose_full_cells_are_incomplete(tmp_path):
@@ -189,7 +193,7 @@ def test_report_judges_at_quick_a_task_whose_full_cells_are_incomplete(tmp_path)
     cells = report.load_cells(tmp_path)
     assert cells[("Swimmer-v4", "mlp")]["protocol"] == "full"  # the figures draw the full one
     text = report.report({p: report.load_cells(tmp_path, p) for p in report.PROTOCOLS})
-    assert "  - Swimmer-v4: holds (rnn 40, mlp 30, scn 20; protocol=quick)" in text
+    assert "  - Swimmer-v4: holds (rnn 40 [40, 40], mlp 30 [30, 30], scn 20 [20, 20]; protocol=quick)" in text
     assert "| Swimmer-v4 | mlp | full (2 trials) |" in text and "| Swimmer-v4 | mlp | quick (2 trials) |" in text
 
 

@@ -159,10 +159,10 @@ def load_cells(root: pathlib.Path, protocol: str | None = None) -> dict[tuple[st
 
 
 def judge(finals: dict[str, dict[tuple[str, str], dict]]) -> list[dict]:
-    """Each claim marked held, not held or not yet run, with the numbers that decide it, from the train
-    quantity's final rewards by protocol {protocol: {(task, config): {"value": ...}}}. Cells are compared only
-    within a task and at one protocol (never 10M timesteps against 1M): the full one where every cell the claim
-    needs ran at it, else the quick one; a task with neither counts as not yet run."""
+    """Each claim marked held, not held or not yet run, with the numbers that decide it (and their intervals),
+    from the train quantity's final rewards by protocol {protocol: {(task, config): {"value", "low", "high"}}}.
+    Cells are compared only within a task and at one protocol (never 10M timesteps against 1M): the full one where
+    every cell the claim needs ran at it, else the quick one; a task with neither counts as not yet run."""
 
     checks = [
         (("rnn", "mlp", "scn"), lambda r: r["rnn"] >= max(r["mlp"], r["scn"])),
@@ -179,8 +179,10 @@ def judge(finals: dict[str, dict[tuple[str, str], dict]]) -> list[dict]:
             if protocol is None:
                 missing.append(task)
                 continue
-            values = {c: finals[protocol][(task, c)]["value"] for c in needed}
-            numbers = ", ".join(f"{c} {x:.0f}" for c, x in values.items()) + f"; protocol={protocol}"
+            results = {c: finals[protocol][(task, c)] for c in needed}
+            numbers = ", ".join(f"{c} {r['value']:.0f} [{r['low']:.0f}, {r['high']:.0f}]"
+                                for c, r in results.items()) + f"; protocol={protocol}"
+            values = {c: r["value"] for c, r in results.items()}
             per_task.append((task, bool(test(values)), numbers))
         if not per_task:
             status = "not yet run"
@@ -259,8 +261,9 @@ def report(by_protocol: dict[str, dict]) -> str:
                              f"[{train['low']:.0f}, {train['high']:.0f}] | {evaluation['value']:.0f} "
                              f"[{evaluation['low']:.0f}, {evaluation['high']:.0f}] | {paper_text} |")
     lines += ["", "## The paper's claims (on the train quantity, within each task, at one protocol)", "",
-              "A claim decided on quick cells (1M timesteps) says how the configurations stand early in training, "
-              "not at the paper's 10M.", ""]
+              "A claim is decided on the final rewards; each carries its 95% interval, and where the intervals of "
+              "the numbers compared overlap, the order may not survive other seeds. A claim decided on quick cells "
+              "(1M timesteps) says how the configurations stand early in training, not at the paper's 10M.", ""]
     for verdict in judge(finals):
         lines.append(f"- **{verdict['claim']}**: {verdict['status']}.")
         for task, held, numbers in verdict["tasks"]:
