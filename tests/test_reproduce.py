@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -147,6 +148,15 @@ def _fixture_cell(root, task, config, finals, protocol="full"):
             writer.writerow({"generation": 1, "trial": trial, "timesteps": 1000, "fitness_mean": value,
                              "eval_return": value})
     (folder / "summary.csv").write_text("generation\n1\n")
+
+
+def test_curves_reach_the_timestep_every_trial_reached():
+    # trial 0 reaches 1000 timesteps in 2 generations, trial 1 in 4: the curve must still end at 1000
+    cell = {"train": {0: [(500, 1.0), (1000, 3.0)], 1: [(250, 0.0), (500, 1.0), (750, 2.0), (1000, 5.0)]}}
+    steps, centre, q25, q75 = report.curve(cell, "train", points=5)
+    np.testing.assert_allclose(steps, [0, 250, 500, 750, 1000])
+    np.testing.assert_allclose(centre, [0.0, 0.0, 1.0, 2.0, 3.0])  # of 2 trials the lower is the median one
+    assert q25[-1] == 3.5 and q75[-1] == 4.5
 
 
 def test_report_marks_claims_from_given_numbers(tmp_path):

@@ -203,6 +203,17 @@ def _pyplot():
     return plt
 
 
+def curve(cell: dict, quantity: str, points: int = 200) -> tuple[np.ndarray, ...]:
+    """(timesteps, mean of the median trials, 25th and 75th percentiles) on a grid up to the timestep every trial
+    reached. Trials pass the same timestep at different generations (episodes end early at different times), so
+    each trial is interpolated onto the grid rather than compared generation by generation."""
+    series = [s for s in cell[quantity].values() if s]
+    steps = np.linspace(0, min(s[-1][0] for s in series), points)
+    values = np.array([np.interp(steps, [t for t, _ in s], [x for _, x in s]) for s in series])
+    q25, q75 = np.percentile(values, [25, 75], axis=0)
+    return steps, np.array([median_trials_mean(col) for col in values.T]), q25, q75
+
+
 def draw(cells: dict, figure: int, quantity: str, out: pathlib.Path) -> None:
     """One figure like the paper's: a panel per task, a curve per configuration (mean of the median trials,
     interquartile band)."""
@@ -214,12 +225,7 @@ def draw(cells: dict, figure: int, quantity: str, out: pathlib.Path) -> None:
             cell = cells.get((task, config))
             if cell is None:
                 continue
-            series = [s for s in cell[quantity].values() if s]
-            length = min(len(s) for s in series)
-            steps = np.mean([[t for t, _ in s[:length]] for s in series], axis=0)
-            values = np.array([[x for _, x in s[:length]] for s in series])
-            centre = [median_trials_mean(col) for col in values.T]
-            q25, q75 = np.percentile(values, [25, 75], axis=0)
+            steps, centre, q25, q75 = curve(cell, quantity)
             (line,) = ax.plot(steps, centre, label=f"{config} ({cell['protocol']})")
             ax.fill_between(steps, q25, q75, color=line.get_color(), alpha=0.2)
         ax.set_title(task)
