@@ -158,6 +158,10 @@ def load_cells(root: pathlib.Path, protocol: str | None = None) -> dict[tuple[st
     return cells
 
 
+def _with_interval(result: dict) -> str:
+    return f"{result['value']:.0f} [{result['low']:.0f}, {result['high']:.0f}]"
+
+
 def judge(finals: dict[str, dict[tuple[str, str], dict]]) -> list[dict]:
     """Each claim marked held, not held or not yet run, with the numbers that decide it (and their intervals),
     from the train quantity's final rewards by protocol {protocol: {(task, config): {"value", "low", "high"}}}.
@@ -180,8 +184,7 @@ def judge(finals: dict[str, dict[tuple[str, str], dict]]) -> list[dict]:
                 missing.append(task)
                 continue
             results = {c: finals[protocol][(task, c)] for c in needed}
-            numbers = ", ".join(f"{c} {r['value']:.0f} [{r['low']:.0f}, {r['high']:.0f}]"
-                                for c, r in results.items()) + f"; protocol={protocol}"
+            numbers = ", ".join(f"{c} {_with_interval(r)}" for c, r in results.items()) + f"; protocol={protocol}"
             values = {c: r["value"] for c, r in results.items()}
             per_task.append((task, bool(test(values)), numbers))
         if not per_task:
@@ -263,9 +266,8 @@ def report(by_protocol: dict[str, dict]) -> str:
                 train, evaluation = final(cell, "train"), final(cell, "eval")
                 finals[protocol][(task, config)] = train
                 lines.append(f"| {task} | {config} | {protocol} ({train['trials']} trials) | "
-                             f"{cell['config']['physics']} | {train['timesteps']:,} | {train['value']:.0f} "
-                             f"[{train['low']:.0f}, {train['high']:.0f}] | {evaluation['value']:.0f} "
-                             f"[{evaluation['low']:.0f}, {evaluation['high']:.0f}] | {paper_text} |")
+                             f"{cell['config']['physics']} | {train['timesteps']:,} | {_with_interval(train)} | "
+                             f"{_with_interval(evaluation)} | {paper_text} |")
     lines += ["", "## The paper's claims (on the train quantity, within each task, at one protocol)", "",
               "A claim is decided on the final rewards; each carries its 95% interval, and where the intervals of "
               "the numbers compared overlap, the order may not survive other seeds. A claim decided on quick cells "
