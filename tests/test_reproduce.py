@@ -37,9 +37,9 @@ def test_cells_are_named_and_ordered_by_value():
 TINY = ["population=4", "episode_length=20", "trials=2", "timesteps=6000", "checkpoint_every=5"]
 
 
-def _run(repo, runs, *extra, cells="Swimmer-v4-mlp"):
+def _run(repo, runs, *extra, cells="Swimmer-v4-mlp", tiny=TINY):
     return subprocess.Popen([sys.executable, str(ROOT / "experiments/reproduce/run.py"), f"cells={cells}",
-                             "protocol=quick", f"runs={runs}", f"repo={repo}", *TINY, *extra],
+                             "protocol=quick", f"runs={runs}", f"repo={repo}", *tiny, *extra],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             # Ctrl-C as in a terminal, even where this test runs in a background job (which
                             # ignores SIGINT, and a child started with SIGINT ignored never raises KeyboardInterrupt).
@@ -100,7 +100,9 @@ def _processes_naming(text: str) -> list[int]:
                     reason="needs two cores and /proc")
 def test_a_stopped_campaign_stops_every_running_cell_at_a_checkpoint(tmp_path):
     runs = tmp_path / "runs"
-    process = _run(tmp_path, runs, "jobs=2", cells="Swimmer-v4-mlp,Swimmer-v4-scn")
+    # long enough that neither cell finishes while the other compiles, on a loaded machine too
+    long = [w if not w.startswith("timesteps=") else "timesteps=600000" for w in TINY]
+    process = _run(tmp_path, runs, "jobs=2", cells="Swimmer-v4-mlp,Swimmer-v4-scn", tiny=long)
     folders = [runs / "quick" / name / "checkpoints" for name in ("Swimmer-v4-mlp", "Swimmer-v4-scn")]
     deadline = time.time() + 240
     while not all(f.is_dir() and any(f.iterdir()) for f in folders) and time.time() < deadline:
