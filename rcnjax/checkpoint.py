@@ -6,6 +6,7 @@ mid-write included, leaves its earlier checkpoints intact and an unfinished one 
 
 from __future__ import annotations
 
+import dataclasses
 import pathlib
 from typing import Any
 
@@ -15,6 +16,12 @@ import orbax.checkpoint as ocp
 
 from rcnjax.mesh import to_host
 from rcnjax.trainer import TrainState
+
+
+def _saved(state: TrainState) -> dict[str, Any]:
+    """The state as the tree a checkpoint holds: its fields by name, an empty carry (carry=reset) left out, so
+    checkpoints written before TrainState had a carry restore as they are."""
+    return {f.name: getattr(state, f.name) for f in dataclasses.fields(state) if f.name != "carry" or state.carry}
 
 
 class CheckpointError(RuntimeError):
@@ -39,7 +46,8 @@ class Checkpoints:
         step = int(np.max(to_host(state.generation)))
         if step in self.last.all_steps():
             return
-        self.last.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)))
+        self.last.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(_saved(state)),
+                                                     meta=ocp.args.JsonSave(meta)))
         self.last.wait_until_finished()
 
     def save_best(self, policy: dict[str, Any], meta: dict[str, Any]) -> None:
@@ -72,8 +80,9 @@ class Checkpoints:
         """The state (shaped like `template`) and metadata of generation `step` (default: the newest)."""
         step = self.last.latest_step() if step is None else step
         restored = self.last.restore(
-            step, args=ocp.args.Composite(state=ocp.args.StandardRestore(template), meta=ocp.args.JsonRestore()))
-        return restored["state"], restored["meta"]
+            step, args=ocp.args.Composite(state=ocp.args.StandardRestore(_saved(template)),
+                                          meta=ocp.args.JsonRestore()))
+        return TrainState(**restored["state"]), restored["meta"]
 
     def restore_readable(self, template: TrainState) -> tuple[TrainState, dict[str, Any], int, list]:
         """The newest checkpoint that can be read: (state, meta, its step, [(step, error) of newer unreadable

@@ -17,7 +17,9 @@ from rcnjax import options
 from rcnjax.envs import ENV_NAMES, PHYSICS, check_physics, unknown_env_message
 from rcnjax.es import FITNESS_SHAPINGS, OPTIMIZERS
 from rcnjax.options import checked, choice
-from rcnjax.policies import ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE
+from rcnjax.policies import ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, GATES
+
+CARRIES = ("reset", "persist")
 
 ConfigError = options.OptionError
 """A bad key, value or combination in a config; the message names the problem and the valid choices."""
@@ -27,8 +29,9 @@ ConfigError = options.OptionError
 class ESConfig:
     """Evolution Strategies hyperparameters; `es=openai` (the default) or `es=paper` picks a preset."""
 
-    name: str = choice("openai", ("openai", "paper"))
-    """Preset these values came from: openai (Salimans et al. 2017) or paper (the RCN paper's code)."""
+    name: str = choice("openai", ("openai", "paper", "paper-code"))
+    """Preset these values came from: openai (Salimans et al. 2017), paper (the RCN paper's ES) or paper-code
+    (paper plus the original code's behaviours: gates, carry, shared noise, per-step exploration, biases)."""
     sigma: float = checked(0.02, "positive")
     """Standard deviation of the parameter perturbations."""
     learning_rate: float = checked(0.01, "positive")
@@ -51,6 +54,11 @@ class ESConfig:
     """Start from all-zero parameters (the paper's code) instead of Flax's initialisers."""
     explore_timesteps: int = checked(0, "non_negative")
     """Epsilon-random actions, epsilon falling linearly from 1 to 0 over this many timesteps (0: none)."""
+    explore: str = choice("per_generation", ("per_generation", "per_step"))
+    """per_generation: epsilon fixed within a generation, evaluations unexplored; per_step: epsilon falls every env
+    step through the generation and the evaluation episodes are explored too (the paper's code)."""
+    shared_noise: bool = False
+    """The trials of a run draw the same perturbations every generation (the paper's code seeds numpy once)."""
     alive_shift: float = 0.0
     """Subtracted from every training step's reward (ARS's shift of the survival bonus; evaluations unshifted)."""
 
@@ -106,6 +114,11 @@ class Config:
     """Bound raw policy outputs to the action range by tanh squashing or by clipping."""
     output_tanh: bool = False
     """tanh on MLP's output layer and on SCN's nonlinear branch before the sum (the paper's original code)."""
+    gates: str = choice("standard", GATES)
+    """GRU and LSTM gates: standard (sigmoid) or original (the paper's code: tanh gates; other archs ignore it)."""
+    carry: str = field(default="reset", metadata={"choices": CARRIES, "shape": True})
+    """Recurrent state: reset at every episode, or persist (each member keeps its own across episodes and
+    generations, as the paper's code keeps one model's)."""
     population: int = checked(64, "positive", shape=True)
     """Perturbed policies evaluated per generation."""
     timesteps: int = checked(10_000_000, "positive")
@@ -186,6 +199,18 @@ PRESETS: dict[str, dict[str, Any]] = {
         "es.explore_timesteps": 1_000_000,
     },
 }
+PRESETS["paper-code"] = {
+    # `paper` plus the behaviours of the original code (vliu15/rcn at 933a7db) that `paper` leaves out.
+    **PRESETS["paper"],
+    "es.name": "paper-code",
+    "gates": "original",
+    "carry": "persist",
+    "es.shared_noise": True,
+    "es.explore": "per_step",
+}
+ORIGINAL_BIASES = ("rnn", "lstm")
+"""Architectures whose original code trained biases at ec1b2e7 (`config.py`: `rnn_params['use_bias']: True`,
+LSTM's on); `es=paper-code` turns use_bias on for them unless use_bias= is given."""
 
 SHAPE_KEYS = tuple(k for k, (f, _) in options.leaves(Config).items() if f.metadata.get("shape"))
 """Keys a resumed run may not change: they set the shapes of the saved state or of a generation."""
@@ -201,12 +226,16 @@ flatten = options.flatten
 def apply_overrides(config: Config, overrides: dict[str, Any]) -> Config:
     """Returns `config` with dotted-key overrides applied; `es=NAME` first applies that preset's values."""
     overrides = dict(overrides)
-    if "es" in overrides:
-        preset = str(overrides.pop("es"))
+    preset = overrides.pop("es", None)
+    if preset is not None:
+        preset = str(preset)
         if preset not in PRESETS:
             raise ConfigError(f"es={preset!r} is not a preset; valid choices: {', '.join(PRESETS)}")
         config = options.apply(dataclasses.replace(config, es=ESConfig()), PRESETS[preset])
-    return options.apply(config, overrides, extra_keys=(*LAUNCH_KEYS, "es", "config"))
+    config = options.apply(config, overrides, extra_keys=(*LAUNCH_KEYS, "es", "config"))
+    if preset == "paper-code" and "use_bias" not in overrides:
+        config = dataclasses.replace(config, use_bias=config.arch in ORIGINAL_BIASES)
+    return config
 
 
 def field_docs() -> dict[str, str]:
@@ -295,6 +324,9 @@ def validate(config: Config) -> None:
         check_physics(config.env, config.physics)
     except ValueError as error:
         raise ConfigError(str(error)) from None
+    if config.es.explore == "per_step" and not config.es.explore_timesteps:
+        raise ConfigError("es.explore=per_step is not valid with es.explore_timesteps=0 (no exploration): set "
+                          "es.explore_timesteps (the paper's code: 1000000) or es.explore=per_generation")
     if config.es.antithetic and config.population % 2:
         raise ConfigError(
             f"population={config.population} is not valid: antithetic pairs need an even population "

@@ -18,6 +18,8 @@ import jax.numpy as jnp
 DEFAULT_HIDDEN_SIZE = {"mlp": 64, "scn": 16, "rnn": 32, "rcn": 32, "gru": 32, "lstm": 32}
 ARCH_NAMES = tuple(DEFAULT_HIDDEN_SIZE)
 ACTION_BOUNDS = ("tanh", "clip")
+GATES = ("standard", "original")
+"""GRU and LSTM gate forms: the textbook ones, or those of the paper's original code (`GRU`, `LSTM`)."""
 
 
 def _recurrent(features: int) -> nn.Dense:
@@ -35,6 +37,7 @@ class Policy(nn.Module):
     action_high: tuple[float, ...] | None = None
     action_bound: str = "tanh"  # "tanh" squashes into the range, "clip" clips to it (the paper's code)
     output_tanh: bool = False  # MLP and SCN: tanh on the output layer (the nonlinear branch), as the paper's code
+    gates: str = "standard"  # GRU and LSTM: "standard" or "original" (the paper's code); ignored by the rest
 
     def initial_carry(self, batch_shape: tuple[int, ...] = ()) -> Any:
         """The carry at the start of an episode; an empty tuple for feed-forward policies."""
@@ -110,7 +113,13 @@ class RCN(RNN):
 
 
 class GRU(Policy):
-    """GRU-32 with the standard gates (Cho et al. 2014): update z, reset r, candidate from r * (W h)."""
+    """GRU-32. Standard gates (Cho et al. 2014): update z, reset r, candidate from r * (W h).
+
+    `gates="original"` restores the paper's code (vliu15/rcn at 933a7db: `config.py`'s `gru_params` sets
+    `gate_activation: np.tanh`; `models/gru.py`, `GatedRecurrentUnit.predict`): u = tanh(W_u x + U_u h),
+    r = tanh(W_r x + U_r h), h = u * h + (1 - u) * tanh(W x + U (r * h)). From an all-zero start its gates are 0,
+    where sigmoid gates start at 0.5.
+    """
 
     def initial_carry(self, batch_shape=()):
         return jnp.zeros((*batch_shape, self.hidden_size))
@@ -119,16 +128,27 @@ class GRU(Policy):
     def __call__(self, carry, obs):
         size = self.hidden_size
         x_z, x_r, x_n = jnp.split(self.dense(3 * size, name="input")(obs), 3, axis=-1)
-        h_z, h_r, h_n = jnp.split(_recurrent(3 * size)(carry), 3, axis=-1)
-        z = nn.sigmoid(x_z + h_z)
-        r = nn.sigmoid(x_r + h_r)
-        n = jnp.tanh(x_n + r * h_n)
+        if self.gates == "original":
+            h_z, h_r = jnp.split(_recurrent(2 * size)(carry), 2, axis=-1)
+            z, r = jnp.tanh(x_z + h_z), jnp.tanh(x_r + h_r)
+            n = jnp.tanh(x_n + nn.Dense(size, use_bias=False, name="candidate")(r * carry))
+        else:
+            h_z, h_r, h_n = jnp.split(_recurrent(3 * size)(carry), 3, axis=-1)
+            z = nn.sigmoid(x_z + h_z)
+            r = nn.sigmoid(x_r + h_r)
+            n = jnp.tanh(x_n + r * h_n)
         h = z * carry + (1.0 - z) * n
         return h, self.bound(self.output("readout")(h))
 
 
 class LSTM(Policy):
-    """LSTM-32 with the standard gates (Hochreiter and Schmidhuber 1997): h = o * tanh(c)."""
+    """LSTM-32. Standard gates (Hochreiter and Schmidhuber 1997): sigmoid gates, tanh candidate, h = o * tanh(c).
+
+    `gates="original"` restores the paper's code (vliu15/rcn at 933a7db: `config.py` sets `gate_activation:
+    np.tanh` and the candidate's `cell_activation` to the sigmoid; `models/lstm.py`, `LongShortTermMemory.predict`):
+    f, i, o = tanh(...), c = f * c + i * sigmoid(W_c x + U_c h + b_c), h = o * tanh(c). From an all-zero start
+    every gate is 0, so c and h stay 0 and a perturbation reaches the action only at third order in sigma.
+    """
 
     def initial_carry(self, batch_shape=()):
         zeros = jnp.zeros((*batch_shape, self.hidden_size))
@@ -137,11 +157,14 @@ class LSTM(Policy):
     @nn.compact
     def __call__(self, carry, obs):
         c, h = carry
-        gates = self.dense(4 * self.hidden_size, name="input")(obs)
-        gates = gates + _recurrent(4 * self.hidden_size)(h)
-        i, f, g, o = jnp.split(gates, 4, axis=-1)
-        c = nn.sigmoid(f) * c + nn.sigmoid(i) * jnp.tanh(g)
-        h = nn.sigmoid(o) * jnp.tanh(c)
+        pre = self.dense(4 * self.hidden_size, name="input")(obs) + _recurrent(4 * self.hidden_size)(h)
+        i, f, g, o = jnp.split(pre, 4, axis=-1)
+        if self.gates == "original":
+            i, f, g, o = jnp.tanh(i), jnp.tanh(f), nn.sigmoid(g), jnp.tanh(o)
+        else:
+            i, f, g, o = nn.sigmoid(i), nn.sigmoid(f), jnp.tanh(g), nn.sigmoid(o)
+        c = f * c + i * g
+        h = o * jnp.tanh(c)
         return (c, h), self.bound(self.output("readout")(h))
 
 
@@ -158,6 +181,7 @@ def make_policy(
     action_high: tuple[float, ...] | None = None,
     action_bound: str = "tanh",
     output_tanh: bool = False,
+    gates: str = "standard",
 ) -> Policy:
     """Builds a policy module.
 
@@ -169,6 +193,7 @@ def make_policy(
       action_low, action_high: per-action bounds; None means [-1, 1].
       action_bound: "tanh" squashes raw outputs into the bounds, "clip" clips them.
       output_tanh: tanh on the output layer of MLP and of SCN's nonlinear branch (the paper's original code).
+      gates: GRU and LSTM gate forms, one of `GATES` ("original": the paper's code; see `GRU`, `LSTM`).
 
     Returns:
       An unbound Flax module; `init(key, carry, obs)` makes its parameters.
@@ -177,6 +202,8 @@ def make_policy(
         raise ValueError(f"unknown arch {arch!r}; valid choices: {', '.join(ARCH_NAMES)}")
     if action_bound not in ACTION_BOUNDS:
         raise ValueError(f"unknown action_bound {action_bound!r}; valid choices: {', '.join(ACTION_BOUNDS)}")
+    if gates not in GATES:
+        raise ValueError(f"unknown gates {gates!r}; valid choices: {', '.join(GATES)}")
     size = DEFAULT_HIDDEN_SIZE[arch] if hidden_size is None else hidden_size
     return _ARCHS[arch](
         action_size=action_size,
@@ -186,6 +213,7 @@ def make_policy(
         action_high=None if action_high is None else tuple(action_high),
         action_bound=action_bound,
         output_tanh=output_tanh,
+        gates=gates,
     )
 
 

@@ -21,6 +21,7 @@ class RolloutResult:
     distances: jax.Array  # (batch,) forward distance: the root's x position (qpos[0]) at the end minus at the start
     moments: normalize.Moments  # observation sums over alive steps, about the stats' mean
     steps_run: jax.Array  # () int32, steps the batch was stepped for (a multiple of chunk_length, at most T)
+    carry: object  # every member's policy carry after its last alive step
 
 
 @struct.dataclass
@@ -45,12 +46,19 @@ def with_alive(env_state, alive):
     return env_state.replace(info={**env_state.info, SKIP: ~alive})
 
 
-def make_step(env, policy, obs_clip: float | None, explore: bool = False) -> Callable:
+def hold(alive: jax.Array, new, old):
+    """`new` where `alive` (one flag per member on the leading axis of every leaf), `old` elsewhere."""
+    return jax.tree_util.tree_map(lambda n, o: jnp.where(alive.reshape(alive.shape + (1,) * (n.ndim - 1)), n, o),
+                                  new, old)
+
+
+def make_step(env, policy, obs_clip: float | None, explore: bool = False, epsilon_decay: float = 0.0) -> Callable:
     """Builds `step(params, obs_stats, key, epsilon, env_state, policy_carry, alive, t)` for one member: the
     episode step that the rollout (vmapped) and the trace share.
 
     The policy acts on the normalised (and clipped) observation; with `explore`, the action is replaced by a
-    uniformly random one with probability `epsilon`, drawn from `key` and the time index `t` (so chunking or
+    uniformly random one with probability `epsilon` (minus `epsilon_decay` per step t, not below 0: the paper's
+    code lowers epsilon before every env step), drawn from `key` and the time index `t` (so chunking or
     stopping early never changes the random numbers a step sees); a member that is not `alive` is marked for the
     physics to skip. Returns `(env_state, policy_carry, action, reward, ended)`: the reward is zero where the
     member was not alive or the reward is not finite, and `ended` is the task's `done` or a non-finite
@@ -63,6 +71,8 @@ def make_step(env, policy, obs_clip: float | None, explore: bool = False) -> Cal
         policy_carry, action = policy.apply({"params": params}, policy_carry,
                                             normalize.normalize(obs_stats, env_state.obs, obs_clip))
         if explore:
+            if epsilon_decay:
+                epsilon = jnp.maximum(epsilon - epsilon_decay * t, 0.0)
             explore_key, action_key = jax.random.split(jax.random.fold_in(key, t))
             random_action = jax.random.uniform(action_key, action.shape, minval=low, maxval=high)
             action = jnp.where(jax.random.uniform(explore_key) < epsilon, random_action, action)
@@ -75,8 +85,9 @@ def make_step(env, policy, obs_clip: float | None, explore: bool = False) -> Cal
 
 
 def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: float | None,
-                 explore: bool = False) -> Callable:
-    """Builds `rollout(params, obs_stats, keys, epsilon, alive) -> RolloutResult` for a batch of policies.
+                 explore: bool = False, epsilon_decay: float = 0.0) -> Callable:
+    """Builds `rollout(params, obs_stats, keys, epsilon, alive, policy_carry=None) -> RolloutResult` for a batch of
+    policies.
 
     Args:
       env: a brax-style env (`reset`, `step`, `observation_size`, `action_size`).
@@ -86,6 +97,7 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
         batch has ended, so short episodes cost less. T = chunk_length gives one plain scan.
       obs_clip: normalised observations are clipped to [-obs_clip, obs_clip]; None: not clipped.
       explore: build the paper's epsilon-random actions in (off, the step draws no random numbers at all).
+      epsilon_decay: how much each member's epsilon falls per step of its episode (see `make_step`).
 
     The returned function takes `params` with a leading batch axis, the observation statistics used to
     normalise inputs (fixed during the episode), one PRNG key per member (its reset and its exploration draw from
@@ -93,18 +105,22 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
     devices), `epsilon` (batch,): the probability of replacing each member's action by a uniformly random one
     at each step (ignored unless `explore`), and `alive` (batch,): members that start dead accrue nothing.
     Each step marks members that are not alive in their env state's `info[SKIP]`: C physics does not step them,
-    so dead members cost nothing there (MJX, vmapped, steps everyone).
+    so dead members cost nothing there (MJX, vmapped, steps everyone). `policy_carry` is every member's policy carry at
+    the start (None: the policy's initial carry); where it is given, a member's carry stops changing after its
+    last alive step (without it nothing is held, so the program is the one of a rollout that returns no carry),
+    and the result returns it.
     """
-    member_step = jax.vmap(make_step(env, policy, obs_clip, explore), in_axes=(0, None, 0, 0, 0, 0, 0, None))
+    member_step = jax.vmap(make_step(env, policy, obs_clip, explore, epsilon_decay),
+                           in_axes=(0, None, 0, 0, 0, 0, 0, None))
 
-    def step(params, obs_stats, keys, epsilon, carry: _Carry, t):
+    def step(params, obs_stats, keys, epsilon, carry: _Carry, t, held: bool):
         alive = carry.alive & (t < episode_length)
         moments = normalize.accumulate(carry.moments, carry.env_state.obs, alive, obs_stats.mean)
         env_state, policy_carry, _, reward, ended = member_step(params, obs_stats, keys, epsilon, carry.env_state,
                                                                 carry.policy_carry, alive, t)
         return _Carry(
             env_state=env_state,
-            policy_carry=policy_carry,
+            policy_carry=hold(alive, policy_carry, carry.policy_carry) if held else policy_carry,
             alive=alive & ~ended,
             returns=carry.returns + reward,
             lengths=carry.lengths + alive.astype(jnp.int32),
@@ -113,13 +129,13 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
             moments=moments,
         )
 
-    def rollout(params, obs_stats, keys, epsilon, alive) -> RolloutResult:
+    def rollout(params, obs_stats, keys, epsilon, alive, policy_carry=None) -> RolloutResult:
         batch = alive.shape[0]
         reset_keys, explore_keys = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
         env_state = with_alive(jax.vmap(env.reset)(reset_keys), alive)
         carry = _Carry(
             env_state=env_state,
-            policy_carry=policy.initial_carry((batch,)),
+            policy_carry=policy.initial_carry((batch,)) if policy_carry is None else policy_carry,
             alive=alive,
             returns=jnp.zeros((batch,)),
             lengths=jnp.zeros((batch,), jnp.int32),
@@ -132,7 +148,7 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
             t0, carry = loop
 
             def body(carry, t):
-                return step(params, obs_stats, explore_keys, epsilon, carry, t), None
+                return step(params, obs_stats, explore_keys, epsilon, carry, t, policy_carry is not None), None
 
             carry, _ = jax.lax.scan(body, carry, t0 + jnp.arange(chunk_length))
             return t0 + chunk_length, carry
@@ -143,7 +159,7 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
 
         steps_run, carry = jax.lax.while_loop(running, chunk, (jnp.zeros((), jnp.int32), carry))
         return RolloutResult(carry.returns, carry.lengths, carry.x_last - carry.x_start, carry.moments,
-                             jnp.minimum(steps_run, episode_length))
+                             jnp.minimum(steps_run, episode_length), carry.policy_carry)
 
     return rollout
 

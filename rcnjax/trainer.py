@@ -33,6 +33,7 @@ class TrainState:
     key: jax.Array  # the run's key; generation g draws from fold_in(key, g)
     generation: jax.Array  # () int32, generations completed
     timesteps: jax.Array  # () int32, alive env steps taken so far (evaluation episodes included)
+    carry: Any = ()  # carry=persist: (the perturbed members' policy carries, the evaluation episodes'); else ()
 
 
 class Setup(NamedTuple):
@@ -87,7 +88,11 @@ class Model(NamedTuple):
         params = init_params(self.policy, params_key, self.env.observation_size)
         if self.config.es.zero_init:
             params = jax.tree_util.tree_map(jnp.zeros_like, params)
+        config, policy = self.config, self.policy
+        carry = ((policy.initial_carry((config.population,)), policy.initial_carry((config.eval_episodes,)))
+                 if config.carry == "persist" else ())
         return TrainState(
+            carry=carry,
             params=params,
             opt_state=self.optimizer.init(params),
             obs_stats=normalize.init_stats(self.env.observation_size),
@@ -120,6 +125,7 @@ def make_model(config: Config) -> Model:
         action_high=high,
         action_bound=config.action_bound,
         output_tanh=config.output_tanh,
+        gates=config.gates,
     )
     cfg = config.es
     # OpenAI's ES code adds the L2 term to a gradient estimate without the 1/sigma factor; dividing by sigma
@@ -138,9 +144,12 @@ class Generation:
         self.config, self.model = config, model
         cfg = config.es
         self.explore = cfg.explore_timesteps > 0
+        self.per_step = cfg.explore == "per_step"
         self.rollout = make_rollout(model.env, model.policy, config.episode_length, config.chunk_length,
-                                    cfg.input_clip, explore=self.explore)
+                                    cfg.input_clip, explore=self.explore,
+                                    epsilon_decay=1.0 / cfg.explore_timesteps if self.per_step else 0.0)
         # Each device rolls out its share of the perturbed members and of the evaluation episodes.
+        self.shares = shares
         self.local_pop, self.local_evals = config.population // shares, -(-config.eval_episodes // shares)
 
     def perturb(self, state: TrainState, active: jax.Array, comm: mesh_lib.Collectives) -> Members:
@@ -151,6 +160,8 @@ class Generation:
         key = jax.random.fold_in(state.key, state.generation)
         evaluate = (state.generation + 1) % config.eval_every == 0
         noise_key, rollout_key = jax.random.split(key)
+        if cfg.shared_noise:  # from the run's seed, not the trial's key: every trial draws the same noise
+            noise_key = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(config.seed), state.generation))[0]
         shard = comm.index()
         mean, unravel = ravel_pytree(state.params)
         noise = es.sample_noise(noise_key, shard * local_pop, local_pop, mean.shape[0], cfg.antithetic)
@@ -163,12 +174,34 @@ class Generation:
         eval_alive = active & evaluate & (eval_ids < config.eval_episodes)
         epsilon = (jnp.clip(1.0 - state.timesteps / cfg.explore_timesteps, 0.0, 1.0) if self.explore
                    else jnp.zeros(()))
+        if self.per_step:
+            epsilons = self.per_step_epsilons(state, member_ids)
+        else:
+            epsilons = jnp.concatenate([jnp.full((local_pop,), epsilon), jnp.zeros((local_evals,))])
         return Members(
             noise=noise, params=jax.vmap(unravel)(members),
             keys=jax.vmap(jax.random.fold_in, (None, 0))(rollout_key, member_ids),
-            epsilons=jnp.concatenate([jnp.full((local_pop,), epsilon), jnp.zeros((local_evals,))]),
+            epsilons=epsilons,
             alive=jnp.concatenate([jnp.full((local_pop,), active), eval_alive]), evaluate=evaluate,
             eval_alive=eval_alive, epsilon=epsilon)
+
+    def per_step_epsilons(self, state: TrainState, member_ids: jax.Array) -> jax.Array:
+        """Each member's epsilon at its first step under `es.explore=per_step` (the rollout lowers it by
+        1 / explore_timesteps per step after that).
+
+        The paper's code (vliu15/rcn at 933a7db, `es/wrapper.py`, `get_reward`) runs the generation's episodes
+        one after another, the evaluation episode last, and lowers epsilon before every env step, so an episode's
+        epsilon depends on the lengths of the episodes before it. The batch runs them at once, so member j
+        starts as if j episodes of the run's mean length so far (episode_length before the first generation) had
+        run before it in this generation: exact where every episode runs episode_length steps (HalfCheetah-v4,
+        Swimmer-v4), an estimate where episodes end early.
+        """
+        config = self.config
+        evaluations = (state.generation // config.eval_every) * config.eval_episodes
+        episodes = state.generation * config.population + evaluations
+        mean_length = jnp.where(episodes > 0, state.timesteps / jnp.maximum(episodes, 1), config.episode_length)
+        steps_before = state.timesteps + member_ids * mean_length + 1  # the original lowers it before a step
+        return jnp.clip(1.0 - steps_before / config.es.explore_timesteps, 0.0, 1.0)
 
     def metrics(self, state, new_state, batch: Members, result, fitness, active, comm) -> dict[str, jax.Array]:
         """The generation's metrics for one trial: the columns of METRICS that come from the program."""
@@ -199,7 +232,8 @@ class Generation:
         # state is kept (its metrics are not reported).
         active = state.timesteps < self.config.timesteps
         batch = self.perturb(state, active, comm)
-        result = self.rollout(batch.params, state.obs_stats, batch.keys, batch.epsilons, batch.alive)
+        result = self.rollout(batch.params, state.obs_stats, batch.keys, batch.epsilons, batch.alive,
+                              self.local_carry(state.carry, comm))
         # ARS's alive shift: the survival bonus lowered in training only, so standing still stops paying.
         shifted = result.returns[:local_pop] - cfg.alive_shift * result.lengths[:local_pop]
         params, opt_state, fitness = es.tell(state.params, state.opt_state, batch.noise, shifted,
@@ -209,10 +243,34 @@ class Generation:
         if cfg.normalize_obs:
             obs_stats = normalize.update(obs_stats, comm.sum(result.moments), state.obs_stats.mean)
         new_state = state.replace(params=params, opt_state=opt_state, obs_stats=obs_stats,
+                                  carry=self.gathered_carry(result.carry, comm) if state.carry else (),
                                   generation=state.generation + 1,
                                   timesteps=state.timesteps + comm.sum(jnp.sum(result.lengths)))
         new_state = jax.tree_util.tree_map(lambda new, old: jnp.where(active, new, old), new_state, state)
         return new_state, self.metrics(state, new_state, batch, result, fitness, active, comm)
+
+
+    def local_carry(self, carry, comm):
+        """This share's members' starting carries under carry=persist (its rows of the state's carries; zeros for
+        the padding of uneven evaluation shares); None (the policy's initial carry) otherwise."""
+        if not carry:
+            return None
+        members, evals = carry
+        shard, local_pop, local_evals = comm.index(), self.local_pop, self.local_evals
+        padded = jax.tree_util.tree_map(
+            lambda x: jnp.concatenate([x, jnp.zeros((self.shares * local_evals - x.shape[0], *x.shape[1:]), x.dtype)]),
+            evals)
+        take = lambda tree, start, count: jax.tree_util.tree_map(
+            lambda x: jax.lax.dynamic_slice_in_dim(x, start, count), tree)
+        ours = (take(members, shard * local_pop, local_pop), take(padded, shard * local_evals, local_evals))
+        return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), *ours)
+
+    def gathered_carry(self, local, comm):
+        """The state's carries (members', evaluations') from every share's end-of-episode carries."""
+        local_pop, evals = self.local_pop, self.config.eval_episodes
+        members = jax.tree_util.tree_map(lambda x: comm.gather(x[:local_pop]), local)
+        evaluations = jax.tree_util.tree_map(lambda x: comm.gather(x[local_pop:])[:evals], local)
+        return members, evaluations
 
 
 def over_mesh(trial_generation: Callable, mesh: jax.sharding.Mesh, trials: int) -> Callable:

@@ -28,10 +28,18 @@ def test_cells_are_named_and_ordered_by_value():
     assert manifest.Cell("Humanoid-v4", "mlp", "quick").trials == 3
     assert manifest.Cell("Walker2d-v4", "mlp", "quick").trials == 5
     cells = manifest.cells()
-    assert len(cells) == 35 and len({c.name for c in cells}) == 35
-    assert [c.name for c in cells[:7]] == [f"HalfCheetah-v4-{c}" for c in manifest.CONFIGS]
-    assert [c.name for c in cells[7:11]] == [f"Swimmer-v4-{c}" for c in ("mlp", "scn", "rnn", "rcn")]
-    assert {c.protocol for c in cells[:11]} == {"full"} and {c.protocol for c in cells[11:]} == {"quick"}
+    ablations = len(manifest.ABLATIONS)
+    assert len(cells) == 35 + ablations and len({c.name for c in cells}) == 35 + ablations
+    assert {c.protocol for c in cells} == {"full"}  # the campaign's plan: everything at the full protocol
+    # The ablations first, then the standard cells task by task, Swimmer-v4's before Walker2d-v4's.
+    assert [c.name for c in cells[:ablations]] == [f"HalfCheetah-v4-{a}" for a in manifest.ABLATIONS]
+    names = [c.name for c in cells[ablations:]]
+    assert names.index("Swimmer-v4-lstm") < names.index("Walker2d-v4-mlp") < names.index("Hopper-v4-mlp")
+    assert names.index("Hopper-v4-lstm") < names.index("Humanoid-v4-mlp")
+    assert manifest.Cell("HalfCheetah-v4", "rcn-paper-code", "full").overrides() == {
+        "env": "HalfCheetah-v4", "es": "paper-code", "physics": "c", "trials": "10", "timesteps": "10000000",
+        "arch": "rcn"}
+    assert {c.protocol for c in manifest.cells("quick")} == {"quick"}
 
 
 TINY = ["population=4", "episode_length=20", "trials=2", "timesteps=6000", "checkpoint_every=5"]

@@ -1,7 +1,9 @@
 """The paper's experiments (Figures 3 to 5) as cells, one per (task, configuration), each with its protocol.
 
 A cell trains every trial of one configuration on one task in one program (`trials=`), with the paper's ES
-(`es=paper`) on MuJoCo's C engine (`physics=c`; the physics is recorded in the cell's config.json).
+(`es=paper`) on MuJoCo's C engine (`physics=c`; the physics is recorded in the cell's config.json). Beside the
+standard cells, the ablations (`ABLATIONS`) restore behaviours of the original code one at a time (or all at once,
+`es=paper-code`) on the task where we disagree with the paper's headline.
 """
 
 from __future__ import annotations
@@ -18,6 +20,18 @@ CONFIGS = {  # name -> (train.py overrides, figures it appears in)
     "gru": ({"arch": "gru"}, (5,)),
     "lstm": ({"arch": "lstm"}, (5,)),
 }
+ABLATIONS = {  # name -> (train.py overrides, the standard config it is compared with): the original code's behaviours
+    "rcn-paper-code": ({"arch": "rcn", "es": "paper-code"}, "rcn"),
+    "lstm-original": ({"arch": "lstm", "gates": "original"}, "lstm"),
+    "gru-original": ({"arch": "gru", "gates": "original"}, "gru"),
+    "rnn-paper-code": ({"arch": "rnn", "es": "paper-code"}, "rnn"),
+    "rcn-persist": ({"arch": "rcn", "carry": "persist"}, "rcn"),
+    "rcn-shared-noise": ({"arch": "rcn", "es.shared_noise": "true"}, "rcn"),
+    "gru-paper-code": ({"arch": "gru", "es": "paper-code"}, "gru"),
+    "lstm-paper-code": ({"arch": "lstm", "es": "paper-code"}, "lstm"),
+}
+ABLATION_TASKS = ("HalfCheetah-v4",)
+"""Where the ablations run: the task whose headline (RCN-32 above RNN-32, GRU/LSTM far below) we do not reproduce."""
 PROTOCOLS = {  # name -> (trials, timesteps per trial)
     "full": (10, 10_000_000),
     "quick": (5, 1_000_000),
@@ -48,21 +62,16 @@ class Cell:
         return PROTOCOLS[self.protocol][1]
 
     def overrides(self) -> dict[str, str]:
-        """The train.py key=value settings of this cell."""
-        extra, _ = CONFIGS[self.config]
+        """The train.py key=value settings of this cell (an ablation's `es=` replaces `es=paper`)."""
+        extra = CONFIGS[self.config][0] if self.config in CONFIGS else ABLATIONS[self.config][0]
         return {"env": self.task, "es": "paper", "physics": "c", "trials": str(self.trials),
                 "timesteps": str(self.timesteps), **extra}
 
 
-def planned_protocol(task: str, config: str) -> str:
-    """The campaign's plan, by value: HalfCheetah-v4 in full, Swimmer-v4's Figure 3 in full, the rest quick."""
-    if task == "HalfCheetah-v4" or (task == "Swimmer-v4" and 3 in CONFIGS[config][1]):
-        return "full"
-    return "quick"
-
-
 def cells(protocol: str | None = None) -> list[Cell]:
-    """Every cell in the campaign's order (the most valuable first), at `protocol` or at the planned one."""
-    ordered = [(t, c) for t in TASKS for c in CONFIGS]
-    ordered.sort(key=lambda tc: (planned_protocol(*tc) != "full", TASKS.index(tc[0])))
-    return [Cell(t, c, protocol or planned_protocol(t, c)) for t, c in ordered]
+    """Every cell in the campaign's order, at `protocol` (default: full): the ablations first (the most
+    explanatory first), then the standard cells task by task (HalfCheetah-v4, Swimmer-v4, Walker2d-v4, Hopper-v4,
+    Humanoid-v4)."""
+    protocol = protocol or "full"
+    ablations = [Cell(t, a, protocol) for t in ABLATION_TASKS for a in ABLATIONS]
+    return ablations + [Cell(t, c, protocol) for t in TASKS for c in CONFIGS]

@@ -27,7 +27,7 @@ import time
 from typing import Optional
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from manifest import CONFIGS, PROTOCOLS, TASKS, cells  # noqa: E402
+from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, PROTOCOLS, TASKS, cells  # noqa: E402
 
 from rcnjax import options as options_lib, procs  # noqa: E402
 
@@ -86,7 +86,7 @@ class ReproduceOptions:
     cells: str = ""
     """Comma-separated cell names; empty: all of the protocol's."""
     protocol: Optional[str] = options_lib.choice(None, PROTOCOLS)
-    """full or quick; none: each cell at the protocol the manifest gives it."""
+    """full or quick; none: full."""
     runs: str = "runs/reproduce"
     """Where the run folders go."""
     commit: bool = False
@@ -115,7 +115,8 @@ def main(argv: list[str]) -> int:
         unknown = [w for w in wanted if w not in names]
         if unknown:
             print(f"run.py: error: unknown cell(s) {', '.join(unknown)}; cells are TASK-CONFIG with TASK one of "
-                  f"{', '.join(TASKS)} and CONFIG one of {', '.join(CONFIGS)}", file=sys.stderr)
+                  f"{', '.join(TASKS)} and CONFIG one of {', '.join(CONFIGS)}, or {'/'.join(ABLATION_TASKS)}-"
+                  f"ABLATION with ABLATION one of {', '.join(ABLATIONS)}", file=sys.stderr)
             return 2
         chosen = [c for c in chosen if c.name in wanted]
     cores = procs.cores()
