@@ -212,6 +212,14 @@ ORIGINAL_BIASES = ("rnn", "lstm")
 """Architectures whose original code trained biases at ec1b2e7 (`config.py`: `rnn_params['use_bias']: True`,
 LSTM's on); `es=paper-code` turns use_bias on for them unless use_bias= is given."""
 
+TASK_DEFAULTS: dict[str, dict[str, Any]] = {
+    # Measured at 1M timesteps with every other key at its default (best eval_return, RCN-32 / MLP-64): the
+    # pendulums' short early episodes give few generations, and at 0.01 RCN reaches 354 / 382, at 0.03 1000 on both.
+    "inverted_pendulum": {"es.learning_rate": 0.03},
+    "InvertedPendulum-v4": {"es.learning_rate": 0.03},
+}
+"""Per-task defaults of OpenAI's ES (es=openai), used where the command names the task and leaves the key out."""
+
 SHAPE_KEYS = tuple(k for k, (f, _) in options.leaves(Config).items() if f.metadata.get("shape"))
 """Keys a resumed run may not change: they set the shapes of the saved state or of a generation."""
 
@@ -224,7 +232,8 @@ flatten = options.flatten
 
 
 def apply_overrides(config: Config, overrides: dict[str, Any]) -> Config:
-    """Returns `config` with dotted-key overrides applied; `es=NAME` first applies that preset's values."""
+    """Returns `config` with dotted-key overrides applied; `es=NAME` first applies that preset's values, and an
+    `env=` whose task has `TASK_DEFAULTS` adds those that the overrides leave out (under es=openai)."""
     overrides = dict(overrides)
     preset = overrides.pop("es", None)
     if preset is not None:
@@ -232,6 +241,9 @@ def apply_overrides(config: Config, overrides: dict[str, Any]) -> Config:
         if preset not in PRESETS:
             raise ConfigError(f"es={preset!r} is not a preset; valid choices: {', '.join(PRESETS)}")
         config = options.apply(dataclasses.replace(config, es=ESConfig()), PRESETS[preset])
+    if "env" in overrides and preset in (None, "openai"):
+        task = TASK_DEFAULTS.get(str(overrides["env"]), {})
+        overrides = {**{k: v for k, v in task.items() if k not in overrides}, **overrides}
     config = options.apply(config, overrides, extra_keys=(*LAUNCH_KEYS, "es", "config"))
     if preset == "paper-code" and "use_bias" not in overrides:
         config = dataclasses.replace(config, use_bias=config.arch in ORIGINAL_BIASES)

@@ -145,6 +145,8 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path,
     actions, hidden = np.asarray(records["action"])[alive], np.asarray(records["hidden"])[alive]
     dt = float(model.env.dt)
     time = np.arange(len(actions)) * dt
+    x = np.asarray(records["x"])[alive]
+    distance = float(x[-1] - np.asarray(records["qpos"])[0, 0]) if len(x) else 0.0
     periods = [dominant_period(actions[:, i], dt) for i in range(actions.shape[1])]
     hidden_periods = [dominant_period(hidden[:, i], dt) for i in range(hidden.shape[1])]
 
@@ -157,7 +159,8 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path,
         ax.plot(time, actions[:, i], lw=1.2, label=f"action {i}" + (f": period {p:.3f}s" if p else ""))
     ax.set_ylabel("action")
     ax.set_title(f"{config.env} {config.arch}: one deterministic episode ({len(actions)} steps, return "
-                 f"{float(records['reward'].sum()):.1f}, {meta['checkpoint']} policy)")
+                 f"{float(records['reward'].sum()):.1f}, forward distance {distance:.2f} m, {meta['checkpoint']} "
+                 "policy)")
     ax.legend(loc="upper right", fontsize=8)
     ax.grid(alpha=0.3)
     if hidden.shape[1]:
@@ -171,7 +174,8 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path,
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return {"run": str(run_dir), **meta, "seed": seed, "dt": dt, "steps": int(len(actions)),
-            "return": float(records["reward"].sum()), "actions": periods, "hidden": hidden_periods}
+            "return": float(records["reward"].sum()), "distance": distance, "actions": periods,
+            "hidden": hidden_periods}
 
 
 def main(argv: list[str] | None = None) -> int:

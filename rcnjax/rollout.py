@@ -176,7 +176,7 @@ def make_trace(env, policy, episode_length: int, obs_clip: float | None) -> Call
 
     The returned arrays have a leading time axis of `episode_length`: `qpos` (the physics position before each
     step, for rendering), `action`, `hidden` (hidden units after the step, empty for feed-forward archs),
-    `reward` and `alive` (whether the step belongs to the episode). Each step is the rollout's own (`make_step`),
+    `reward`, `alive` (whether the step belongs to the episode) and `x` (the root's x position after the step). Each step is the rollout's own (`make_step`),
     without exploration.
     """
     step = make_step(env, policy, obs_clip)
@@ -187,7 +187,7 @@ def make_trace(env, policy, episode_length: int, obs_clip: float | None) -> Call
             new_state, policy_carry, action, reward, ended = step(params, obs_stats, key, 0.0, env_state,
                                                                   policy_carry, alive, t)
             record = {"qpos": env_state.pipeline_state.q, "action": action, "hidden": hidden_units(policy_carry),
-                      "reward": reward, "alive": alive}
+                      "reward": reward, "alive": alive, "x": x_position(new_state)}
             return (new_state, policy_carry, alive & ~ended), record
 
         alive = jnp.asarray(True)

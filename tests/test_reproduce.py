@@ -226,7 +226,7 @@ def test_remaining_cells_are_estimated_from_measured_rates(tmp_path):
     assert rows["HalfCheetah-v4-gru"]["hours"] == pytest.approx(1e8 / 10_000 / 3600)  # the task's mean rate
     scale = report.C_BOUND["Walker2d-v4"] / report.C_BOUND["HalfCheetah-v4"]
     assert rows["Walker2d-v4-rnn"]["rate"] == pytest.approx(10_000 * scale)  # HalfCheetah-v4's, scaled
-    assert len(rows) == 34 and "## What remains" in report.report({"full": cells})
+    assert len(rows) == 34 + len(report.ABLATIONS) and "## What remains" in report.report({"full": cells})
     assert all(row["hours"] is None for row in report.remaining({}))  # nothing measured: no estimate
 
 

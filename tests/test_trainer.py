@@ -107,14 +107,24 @@ def test_paper_preset_runs_with_its_protocol():
 
 @pytest.mark.parametrize("arch", ["rcn", "mlp"])
 def test_inverted_pendulum_learns(arch):
-    """End to end: ES reaches the 1000-step return of the task well inside 1M timesteps. The learning rate is
-    0.03: since actions in [-1, 1] map once onto the +-3 ctrlrange (they were scaled twice, saturating at +-1/3),
-    the default 0.01 takes RCN about 2M timesteps (measured: best 360 at 1M, 1000 at 1M with 0.03)."""
-    from rcnjax.config import ESConfig
-
-    result = train(Config(env="inverted_pendulum", arch=arch, timesteps=1_000_000, es=ESConfig(learning_rate=0.03)))
+    """End to end, with every setting at its default (the command a user would type): ES reaches the 1000-step
+    return of the task well inside 1M timesteps (measured: best 1000 for both at about 40 s of training)."""
+    result = train(from_args(["env=inverted_pendulum", f"arch={arch}", "timesteps=1000000"]))
     best = max(r["eval_return"] for r in result.metrics if r["eval_return"] is not None)
     assert best >= 950, [r["eval_return"] for r in result.metrics]
+
+
+def test_task_defaults_apply_where_the_command_names_the_task_and_leaves_the_key_out():
+    from rcnjax.config import apply_overrides
+
+    assert from_args(["env=inverted_pendulum"]).es.learning_rate == 0.03
+    assert from_args(["env=InvertedPendulum-v4"]).es.learning_rate == 0.03
+    assert from_args(["env=inverted_pendulum", "es.learning_rate=0.01"]).es.learning_rate == 0.01
+    assert from_args(["env=hopper"]).es.learning_rate == 0.01
+    assert from_args(["env=inverted_pendulum", "es=paper"]).es.learning_rate == 0.01  # a preset keeps its own
+    # A saved run's config keeps its value when it resumes with other keys changed.
+    saved = from_args(["env=inverted_pendulum", "es.learning_rate=0.01"])
+    assert apply_overrides(saved, {"timesteps": "2000000"}).es.learning_rate == 0.01
 
 
 @pytest.mark.slow

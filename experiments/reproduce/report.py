@@ -8,7 +8,8 @@ Two quantities per trial, both against timesteps:
   episodes at fitness_mean and its evaluation episodes at eval_return; a window boundary inside a generation
   takes that generation's share at its mean (exact when the window is a whole number of generations).
 The final reward of a cell is the paper's statistic: the mean of the median trials (5 of 10) of each trial's last
-value, with a bootstrap 95% interval over trials.
+value, with a bootstrap 95% interval over trials. Beside it, `original_final` computes the train quantity as the
+original code plotted it: the mean over every trial's episode rows, then a forward-looking moving average.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from manifest import CONFIGS, PROTOCOLS, TASKS  # noqa: E402
+from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, PROTOCOLS, TASKS  # noqa: E402
 
 from rcnjax.trials import median_trials_mean  # noqa: E402  (the paper's "average of 5 median trials from 10")
 
@@ -90,7 +91,7 @@ def read_cell(folder: pathlib.Path) -> dict:
     per_trial: dict[int, list[dict]] = {}
     for row in rows:
         per_trial.setdefault(int(row["trial"]), []).append(row)
-    evals_by_trial, train_by_trial = {}, {}
+    evals_by_trial, train_by_trial, blocks_by_trial = {}, {}, {}
     for trial, trial_rows in sorted(per_trial.items()):
         trial_rows.sort(key=lambda r: int(r["generation"]))
         evaluated = [r for r in trial_rows if r["eval_return"] not in ("", None)]
@@ -99,8 +100,10 @@ def read_cell(folder: pathlib.Path) -> dict:
                    float(r["eval_return"] or 0.0)) for r in trial_rows]
         averaged = moving_average(blocks, window)
         train_by_trial[trial] = [(int(r["timesteps"]), m) for r, m in zip(trial_rows, averaged)]
+        blocks_by_trial[trial] = blocks
     rates = {int(r["generation"]): float(r["steps_per_second"]) for r in rows if r.get("steps_per_second")}
-    return {"config": config, "eval": evals_by_trial, "train": train_by_trial,
+    return {"config": config, "eval": evals_by_trial, "train": train_by_trial, "blocks": blocks_by_trial,
+            "window": window,
             "protocol": folder.parent.name, "name": folder.name,
             "rate": float(np.median(list(rates.values()))) if rates else None}
 
@@ -117,25 +120,25 @@ def remaining(cells: dict) -> list[dict]:
     by_task = {t: [rate for (task, _), rate in measured.items() if task == t] for t in TASKS}
     task_mean = {t: float(np.mean(rates)) if rates else None for t, rates in by_task.items()}
     out = []
-    for task in TASKS:
-        for config in CONFIGS:
-            cell = cells.get((task, config))
-            if cell is not None and cell["protocol"] == "full":
-                continue
-            if (task, config) in measured:
-                rate, source = measured[(task, config)], "this cell (quick)"
-            elif task_mean[task]:
-                rate, source = task_mean[task], f"{task}'s cells"
-            elif task_mean["HalfCheetah-v4"]:
-                base, what = ((measured[("HalfCheetah-v4", config)], f"HalfCheetah-v4-{config}")
-                              if ("HalfCheetah-v4", config) in measured else
-                              (task_mean["HalfCheetah-v4"], "HalfCheetah-v4's cells"))
-                rate = base * C_BOUND[task] / C_BOUND["HalfCheetah-v4"]
-                source = f"{what} x C speed {C_BOUND[task] / C_BOUND['HalfCheetah-v4']:.2f}"
-            else:
-                rate, source = None, "nothing measured yet"
-            out.append({"cell": f"{task}-{config}", "rate": rate, "source": source,
-                        "hours": trials * timesteps / rate / 3600 if rate else None})
+    planned = [(t, a) for t in ABLATION_TASKS for a in ABLATIONS] + [(t, c) for t in TASKS for c in CONFIGS]
+    for task, config in planned:
+        cell = cells.get((task, config))
+        if cell is not None and cell["protocol"] == "full":
+            continue
+        if (task, config) in measured:
+            rate, source = measured[(task, config)], "this cell (quick)"
+        elif task_mean[task]:
+            rate, source = task_mean[task], f"{task}'s cells"
+        elif task_mean["HalfCheetah-v4"]:
+            base, what = ((measured[("HalfCheetah-v4", config)], f"HalfCheetah-v4-{config}")
+                          if ("HalfCheetah-v4", config) in measured else
+                          (task_mean["HalfCheetah-v4"], "HalfCheetah-v4's cells"))
+            rate = base * C_BOUND[task] / C_BOUND["HalfCheetah-v4"]
+            source = f"{what} x C speed {C_BOUND[task] / C_BOUND['HalfCheetah-v4']:.2f}"
+        else:
+            rate, source = None, "nothing measured yet"
+        out.append({"cell": f"{task}-{config}", "rate": rate, "source": source,
+                    "hours": trials * timesteps / rate / 3600 if rate else None})
     return out
 
 
@@ -145,6 +148,19 @@ def final(cell: dict, quantity: str) -> dict:
     low, high = bootstrap_interval(last)
     return {"value": median_trials_mean(last), "low": low, "high": high, "trials": len(last), "last": sorted(last),
             "timesteps": int(np.mean([series[-1][0] for series in cell[quantity].values() if series]))}
+
+
+def original_final(cell: dict) -> float:
+    """The train quantity's last value as the original code computed it (vliu15/rcn, `plot.py`: `average` then
+    `moving_average`): every trial's episode returns averaged row by row (all trials, not the median ones), then
+    a window of the cell's size that looks forward from each row, the last rows repeating the last full window, so
+    the curve ends at the mean of the last `window` rows. The original averages rows at equal timesteps; here
+    rows are matched by generation, the same thing where every episode runs its full length (HalfCheetah-v4,
+    Swimmer-v4)."""
+    trials = list(cell["blocks"].values())
+    generations = min(len(blocks) for blocks in trials)
+    mean = [tuple(float(np.mean([blocks[g][i] for blocks in trials])) for i in range(4)) for g in range(generations)]
+    return moving_average([(round(a), b, round(c), d) for a, b, c, d in mean], cell["window"])[-1]
 
 
 def load_cells(root: pathlib.Path, protocol: str | None = None) -> dict[tuple[str, str], dict]:
@@ -252,8 +268,8 @@ def report(by_protocol: dict[str, dict]) -> str:
              "is the quantity the original code plotted (moving average of training-episode returns); **eval** is "
              "the unperturbed policy's return. A quick cell (1M timesteps) is not comparable with the paper's 10M "
              "readings.", "",
-             "| task | config | protocol | physics | timesteps | train [95%] | eval [95%] | paper (10M) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| task | config | protocol | physics | timesteps | train [95%] | eval [95%] | train (original) | "
+             "paper (10M) |", "|---|---|---|---|---|---|---|---|---|"]
     finals = {p: {} for p in PROTOCOLS}  # protocol -> (task, config) -> the train quantity's final reward
     for task in TASKS:
         for config in CONFIGS:
@@ -261,13 +277,13 @@ def report(by_protocol: dict[str, dict]) -> str:
             paper_text = "-" if paper is None else f"{paper}"
             ran = [(p, by_protocol[p][(task, config)]) for p in PROTOCOLS if (task, config) in by_protocol.get(p, {})]
             if not ran:
-                lines.append(f"| {task} | {config} | not yet run | | | | | {paper_text} |")
+                lines.append(f"| {task} | {config} | not yet run | | | | | | {paper_text} |")
             for protocol, cell in ran:
                 train, evaluation = final(cell, "train"), final(cell, "eval")
                 finals[protocol][(task, config)] = train
                 lines.append(f"| {task} | {config} | {protocol} ({train['trials']} trials) | "
                              f"{cell['config']['physics']} | {train['timesteps']:,} | {_with_interval(train)} | "
-                             f"{_with_interval(evaluation)} | {paper_text} |")
+                             f"{_with_interval(evaluation)} | {original_final(cell):.0f} | {paper_text} |")
     lines += ["", "## The paper's claims (on the train quantity, within each task, at one protocol)", "",
               "A claim is decided on the final rewards; each carries its 95% interval, and where the intervals of "
               "the numbers compared overlap, the order may not survive other seeds. A claim decided on quick cells "
@@ -284,8 +300,93 @@ def report(by_protocol: dict[str, dict]) -> str:
               f"paper {row['paper']}; our trials' last values: {', '.join(f'{x:.0f}' for x in row['last'])})"
               for row in differences(finals["full"])] or ["- no cell has run at the full protocol yet"]
     lines += ["", "Figures: " + ", ".join(f"`figure{n}_{q}.png`" for n in FIGURES for q in ("train", "eval")), ""]
+    lines += ablation_lines(by_protocol.get("full", {}))
     preferred = {**by_protocol.get("quick", {}), **by_protocol.get("full", {})}
     return "\n".join(lines + _remaining_lines(preferred))
+
+
+RESTORES = {
+    "rcn-paper-code": "es=paper-code: all of the below, biases as the original's RCN (none)",
+    "lstm-original": "gates=original (tanh gates, sigmoid candidate)",
+    "gru-original": "gates=original (tanh gates)",
+    "rnn-paper-code": "es=paper-code, with the original's RNN biases (input and readout)",
+    "rcn-persist": "carry=persist (the hidden state is never reset)",
+    "rcn-shared-noise": "es.shared_noise=true (every trial draws the same perturbations)",
+    "gru-paper-code": "es=paper-code (no biases, as the original's GRU)",
+    "lstm-paper-code": "es=paper-code, with the original's LSTM biases",
+}
+"""What each ablation restores of the original code (the options are documented where they are defined)."""
+
+
+def _spread(result: dict) -> str:
+    q25, q75 = np.percentile(result["last"], [25, 75])
+    return f"interquartile range of the trials' last values {q75 - q25:.0f} ({q25:.0f} to {q75:.0f})"
+
+
+def ablation_lines(cells: dict) -> list[str]:
+    """report.md's section on the ablations: each beside its standard cell and the paper's reading, then what
+    they show, from the cells at the full protocol {(task, config): cell}."""
+    lines = ["## What explains the differences: the original code's behaviours as options", "",
+             "Each ablation restores behaviours of the original code (vliu15/rcn at 933a7db, the code behind the "
+             "plots) that `es=paper` leaves out, on the task whose headline we do not reproduce; it is compared "
+             "with its standard cell (`es=paper`) and the paper's reading. **train (original)** is the train "
+             "quantity as the original computed it: the mean over all trials' episode rows, then a forward-looking "
+             "window (`original_final`); the paper's readings are of that curve.", "",
+             "| cell | restores | train [95%] | eval [95%] | train (original) | standard cell: train [95%] | "
+             "its eval [95%] | its train (original) | paper (10M) |", "|---|---|---|---|---|---|---|---|---|"]
+    finals = {}
+    for task in ABLATION_TASKS:
+        for ablation, (_, standard) in ABLATIONS.items():
+            paper = PAPER[task].get(standard, "-")
+            base = cells.get((task, standard))
+            base_text = ("not yet run | | " if base is None else
+                         f"{_with_interval(final(base, 'train'))} | {_with_interval(final(base, 'eval'))} | "
+                         f"{original_final(base):.0f}")
+            cell = cells.get((task, ablation))
+            if cell is None:
+                lines.append(f"| {task}-{ablation} | {RESTORES[ablation]} | not yet run | | | {base_text} | {paper} |")
+                continue
+            finals[ablation] = final(cell, "train")
+            lines.append(f"| {task}-{ablation} | {RESTORES[ablation]} | {_with_interval(finals[ablation])} | "
+                         f"{_with_interval(final(cell, 'eval'))} | {original_final(cell):.0f} | {base_text} | "
+                         f"{paper} |")
+        standard = {c: final(cells[(task, c)], "train") for c in CONFIGS if (task, c) in cells}
+        lines += ["", f"What they show on {task} (train quantity, at the full protocol):", ""]
+        lines += _findings(task, finals, standard)
+    return lines + [""]
+
+
+def _findings(task: str, ablations: dict, standard: dict) -> list[str]:
+    def compare(a_name, a, b_name, b, relation=">"):
+        if a is None or b is None:
+            return f"{a_name} against {b_name}: not yet run"
+        held = a["value"] > b["value"] if relation == ">" else a["value"] < b["value"]
+        return (f"{a_name} {_with_interval(a)} against {b_name} {_with_interval(b)}: "
+                f"{'holds' if held else 'does not hold'}")
+
+    out = ["- Does RCN-32 beat RNN-32 under any option?"]
+    for name, rnn_name in (("rcn-paper-code", "rnn-paper-code"), ("rcn-persist", "rnn"), ("rcn-shared-noise", "rnn")):
+        rnn = ablations.get(rnn_name) if rnn_name in ABLATIONS else standard.get(rnn_name)
+        out.append(f"  - {compare(name, ablations.get(name), rnn_name, rnn)}")
+    out.append("- Do GRU-32 and LSTM-32 fall to the paper's level under gates=original?")
+    for name in ("gru-original", "lstm-original", "gru-paper-code", "lstm-paper-code"):
+        result, paper = ablations.get(name), PAPER[task][name.split("-")[0]]
+        if result is None:
+            out.append(f"  - {name}: not yet run (paper {paper})")
+        else:
+            (row,) = differences({(task, name.split("-")[0]): result})
+            out.append(f"  - {name} {_with_interval(result)} against the paper's {paper}: {row['verdict']}")
+    shared, independent = ablations.get("rcn-shared-noise"), standard.get("rcn")
+    out.append("- Spread between trials: " + (
+        f"independent noise (rcn): {_spread(independent)}; shared noise (rcn-shared-noise): {_spread(shared)}"
+        if shared and independent else "not yet run"))
+    out.append("- The paper's claims judged again on the `es=paper-code` cells (at ec1b2e7 the paper's RNN-32 and "
+               "LSTM-32 trained biases, Figure 3's RCN-32 and the GRU-32 had none; es=paper-code sets use_bias so):")
+    rnn = ablations.get("rnn-paper-code")
+    out.append(f"  - {CLAIMS[1]}: {compare('rcn-paper-code', ablations.get('rcn-paper-code'), 'rnn-paper-code', rnn)}")
+    for name in ("gru-paper-code", "lstm-paper-code"):
+        out.append(f"  - {CLAIMS[4]}: {compare(name, ablations.get(name), 'rnn-paper-code', rnn, '<')}")
+    return out
 
 
 def differences(finals: dict) -> list[dict]:
