@@ -48,7 +48,7 @@ _BRAX_NAMES = {
 }
 BRAX_NAMES = tuple(_BRAX_NAMES)
 ENV_NAMES = GYM_NAMES + BRAX_NAMES
-"""Every task: Gymnasium's v4 tasks, then brax's (and our swimmer)."""
+"""Every task: Gymnasium's v4 and v5 tasks, then brax's (and our swimmer)."""
 PHYSICS = ("auto", "mjx", "c")
 """Physics backends: MJX (JAX, any accelerator), MuJoCo's C engine through a callback (CPU), or auto: C where JAX
 runs on a CPU (faster there, and accurate: it keeps the model's own solver settings) and MJX on accelerators."""
@@ -171,7 +171,7 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     """Builds a task, its physics stepped by MJX or by MuJoCo's C engine.
 
     Args:
-      name: one of `ENV_NAMES`: a Gymnasium v4 task (exact) or a brax task (fast, approximate).
+      name: one of `ENV_NAMES`: a Gymnasium v4 or v5 task (exact) or a brax task (fast, approximate).
       iterations: MJX constraint-solver iterations; None takes this registry's default for the task.
       ls_iterations: MJX line-search iterations; None takes this registry's default for the task.
       physics: "mjx", "c" for MuJoCo's C engine called from inside jit (`rcnjax.cphysics`, `rcnjax.gym_tasks`)
@@ -219,7 +219,7 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
 
 def unknown_env_message(name: str) -> str:
     """The error for an unknown task name: both families, and how they differ."""
-    return (f"unknown env {name!r}; valid choices: Gymnasium's v4 tasks, exact ({', '.join(GYM_NAMES)}), or "
+    return (f"unknown env {name!r}; valid choices: Gymnasium's v4 and v5 tasks, exact ({', '.join(GYM_NAMES)}), or "
             f"brax's faster approximate tasks ({', '.join(BRAX_NAMES)})")
 
 

@@ -1,4 +1,5 @@
-"""Gymnasium's MuJoCo v4 tasks, exactly: the same model files, observations, rewards, termination and resets.
+"""Gymnasium's MuJoCo v4 and v5 tasks, exactly: the same model files, observations, rewards, termination and
+resets.
 
 Each task is written once, as functions of MuJoCo's own data fields (`qpos`, `qvel`, `cinert`, ...) over an array
 module `xp`: numpy in float64 on the C side (`physics=c`), jax.numpy on MJX. The model files are Gymnasium's
@@ -89,9 +90,46 @@ def _pendulum_healthy(xp, f):
     return xp.all(xp.isfinite(obs), axis=-1) & (xp.abs(f["qpos"][..., 1]) <= 0.2)
 
 
+def _ant_v5_observation(xp, f):
+    return xp.concatenate([f["qpos"][..., 2:], f["qvel"], _flat(xp.clip(f["cfrc_ext"][..., 1:, :], -1.0, 1.0))],
+                          axis=-1)
+
+
+def _ant_v5_contact_cost(xp, f):
+    return 5e-4 * xp.sum(xp.square(xp.clip(f["cfrc_ext"], -1.0, 1.0)), axis=(-2, -1))
+
+
+def _humanoid_v5_observation(xp, f):
+    rows = [_flat(f[name][..., 1:, :]) for name in ("cinert", "cvel")]
+    return xp.concatenate([f["qpos"][..., 2:], f["qvel"], *rows, f["qfrc_actuator"][..., 6:],
+                           _flat(f["cfrc_ext"][..., 1:, :])], axis=-1)
+
+
+def _humanoid_v5_contact_cost(xp, f):
+    return xp.minimum(5e-7 * xp.sum(xp.square(f["cfrc_ext"]), axis=(-2, -1)), 10.0)
+
+
+def _double_pendulum_observation(xp, f):
+    qpos, qvel = f["qpos"], f["qvel"]
+    return xp.concatenate([qpos[..., :1], xp.sin(qpos[..., 1:]), xp.cos(qpos[..., 1:]), xp.clip(qvel, -10.0, 10.0),
+                           xp.clip(f["qfrc_constraint"], -10.0, 10.0)[..., :1]], axis=-1)
+
+
+def _double_pendulum_healthy(xp, f):
+    return f["site_xpos"][..., 0, 2] > 1.0  # Gymnasium: terminated = y <= 1, the tip's height
+
+
+def _double_pendulum_reward(xp, f, healthy):
+    """InvertedDoublePendulum-v5's reward: alive bonus 10 (not on the terminating step) minus the tip's distance
+    from upright and the joints' velocity penalties."""
+    x, y = f["site_xpos"][..., 0, 0], f["site_xpos"][..., 0, 2]
+    v1, v2 = f["qvel"][..., 1], f["qvel"][..., 2]
+    return 10.0 * healthy - (0.01 * x**2 + (y - 2) ** 2) - (1e-3 * v1**2 + 5e-3 * v2**2)
+
+
 @dataclasses.dataclass(frozen=True)
 class GymTask:
-    """One Gymnasium v4 task: its model, frame skip, reset noise, observation, reward terms and health check."""
+    """One Gymnasium task: its model, frame skip, reset noise, observation, reward terms and health check."""
 
     name: str  # Gymnasium's ID
     xml: str  # model file in ASSETS
@@ -106,6 +144,11 @@ class GymTask:
     position: str = "qpos"  # what the forward reward differentiates: qpos[0], a body's xpos or the mass centre
     fields: tuple[str, ...] = ("qpos", "qvel")  # MjData fields read after each step
     constant_reward: float | None = None  # InvertedPendulum: reward 1 per step and nothing else
+    # v5: the alive bonus (and InvertedPendulum's constant reward) only while healthy; v4 pays it on the
+    # terminating step too (and on every step where health termination is off)
+    healthy_only: bool = False
+    contact_cost: Callable | None = None  # (xp, fields) -> cost subtracted from the reward (Ant-v5, Humanoid-v5)
+    custom_reward: Callable | None = None  # (xp, fields, healthy) -> the whole reward (InvertedDoublePendulum-v5)
 
     def x_position(self, xp, f, body_mass=None, torso: int = 1):
         """The x coordinate whose change per second is the forward reward (Gymnasium's `x_position`)."""
@@ -118,12 +161,17 @@ class GymTask:
     def reward(self, xp, f, action, x_velocity, terminate: bool):
         """(reward, healthy) after a step, as Gymnasium's `step` computes them."""
         healthy = xp.ones(x_velocity.shape, bool) if self.healthy is None else self.healthy(xp, f)
+        paid = healthy if self.healthy_only else healthy | terminate
+        if self.custom_reward is not None:
+            return self.custom_reward(xp, f, healthy), healthy
         if self.constant_reward is not None:
-            return xp.full(x_velocity.shape, self.constant_reward), healthy
-        # Gymnasium: healthy_reward = float(is_healthy or terminate_when_unhealthy) * weight.
-        alive = xp.where(healthy | terminate, self.healthy_reward, 0.0)
-        # Humanoid-v4 charges data.ctrl, which is the action as set (MuJoCo clamps internally only).
+            return xp.where(paid, self.constant_reward, 0.0), healthy
+        # Gymnasium v4: healthy_reward = float(is_healthy or terminate_when_unhealthy) * weight; v5: is_healthy only.
+        alive = xp.where(paid, self.healthy_reward, 0.0)
+        # Humanoid charges data.ctrl, which is the action as set (MuJoCo clamps internally only).
         reward = self.forward_weight * x_velocity + alive - self.ctrl_weight * _square_sum(xp, action)
+        if self.contact_cost is not None:
+            reward = reward - self.contact_cost(xp, f)
         return reward, healthy
 
 
@@ -141,6 +189,25 @@ TASKS = {task.name: task for task in (
             fields=("qpos", "qvel", "xipos", "cinert", "cvel", "qfrc_actuator", "cfrc_ext")),
     GymTask("InvertedPendulum-v4", "inverted_pendulum.xml", 2, _qpos_qvel(0), 0.01, healthy=_pendulum_healthy,
             constant_reward=1.0),
+    # v5 (Gymnasium's current versions, at their default keyword arguments); see the README for how they differ.
+    GymTask("Hopper-v5", "hopper.xml", 4, _qpos_qvel(1, 10.0), 5e-3, ctrl_weight=1e-3, healthy_reward=1.0,
+            healthy=_hopper_healthy, healthy_only=True),
+    GymTask("Walker2d-v5", "walker2d_v5.xml", 4, _qpos_qvel(1, 10.0), 5e-3, ctrl_weight=1e-3, healthy_reward=1.0,
+            healthy=_walker_healthy, healthy_only=True),
+    GymTask("HalfCheetah-v5", "half_cheetah.xml", 5, _qpos_qvel(1), 0.1, qvel_normal=True, ctrl_weight=0.1),
+    GymTask("Swimmer-v5", "swimmer.xml", 4, _qpos_qvel(2), 0.1, ctrl_weight=1e-4),
+    GymTask("Ant-v5", "ant.xml", 5, _ant_v5_observation, 0.1, qvel_normal=True, ctrl_weight=0.5, healthy_reward=1.0,
+            healthy=_ant_healthy, position="xpos", fields=("qpos", "qvel", "xpos", "cfrc_ext"), healthy_only=True,
+            contact_cost=_ant_v5_contact_cost),
+    GymTask("Humanoid-v5", "humanoid.xml", 5, _humanoid_v5_observation, 1e-2, forward_weight=1.25, ctrl_weight=0.1,
+            healthy_reward=5.0, healthy=_humanoid_healthy, position="mass_center",
+            fields=("qpos", "qvel", "xipos", "cinert", "cvel", "qfrc_actuator", "cfrc_ext"), healthy_only=True,
+            contact_cost=_humanoid_v5_contact_cost),
+    GymTask("InvertedPendulum-v5", "inverted_pendulum.xml", 2, _qpos_qvel(0), 0.01, healthy=_pendulum_healthy,
+            constant_reward=1.0, healthy_only=True),
+    GymTask("InvertedDoublePendulum-v5", "inverted_double_pendulum.xml", 5, _double_pendulum_observation, 0.1,
+            qvel_normal=True, healthy=_double_pendulum_healthy, custom_reward=_double_pendulum_reward,
+            fields=("qpos", "qvel", "site_xpos", "qfrc_constraint")),
 )}
 NAMES = tuple(TASKS)
 

@@ -15,7 +15,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-DEFAULT_HIDDEN_SIZE = {"mlp": 64, "scn": 16, "rnn": 32, "rcn": 32, "gru": 32, "lstm": 32}
+DEFAULT_HIDDEN_SIZE = {"mlp": 64, "scn": 16, "rnn": 32, "rcn": 32, "gru": 32, "lstm": 32, "tcn": 16}
 ARCH_NAMES = tuple(DEFAULT_HIDDEN_SIZE)
 ACTION_BOUNDS = ("tanh", "clip")
 GATES = ("standard", "original")
@@ -168,7 +168,46 @@ class LSTM(Policy):
         return (c, h), self.bound(self.output("readout")(h))
 
 
-_ARCHS = {"mlp": MLP, "scn": SCN, "rnn": RNN, "rcn": RCN, "gru": GRU, "lstm": LSTM}
+TCN_DILATIONS = (1, 2, 4)
+"""TCN's causal convolutions (kernel 2): each sees the last 2 outputs of the one below at this spacing."""
+TCN_WINDOW = 1 + sum(TCN_DILATIONS)
+"""Observations a TCN sees (its receptive field): the carry holds the last this many."""
+
+
+class TCN(Policy):
+    """TCN-16, the paper's future work (section 7: "it would be interesting to see if convolution could replace the
+    RNN module"): RCN with its RNN replaced by a temporal-convolution module, outputs summed with the linear
+    module's. Causal dilated 1-D convolutions (kernel 2, dilations `TCN_DILATIONS`, tanh, no padding) run over
+    the last `TCN_WINDOW` observations, so the top layer's single output step is the features of the newest
+    observation, computed from exactly the window.
+
+    The carry is (window, features): the window of observations (oldest first), which is the TCN's whole memory,
+    and the last features, kept only so that rhythm plots can show them (as an LSTM's h beside its c). An episode
+    starts from an all-zero window, as a recurrent net starts from a zero state. Without biases, 16 channels give
+    about RCN-32's parameter count (HalfCheetah-v4: 1766 against 1862).
+    """
+
+    observation_size: int | None = None  # the window's width; make_policy sets it
+
+    def initial_carry(self, batch_shape=()):
+        if self.observation_size is None:
+            raise ValueError("arch tcn needs observation_size (make_policy(..., observation_size=N))")
+        return (jnp.zeros((*batch_shape, TCN_WINDOW, self.observation_size)),
+                jnp.zeros((*batch_shape, self.hidden_size)))
+
+    @nn.compact
+    def __call__(self, carry, obs):
+        window = jnp.concatenate([carry[0][..., 1:, :], obs[..., None, :]], axis=-2)
+        x = window
+        for layer, dilation in enumerate(TCN_DILATIONS):
+            conv = nn.Conv(self.hidden_size, (2,), kernel_dilation=(dilation,), padding="VALID",
+                           use_bias=self.use_bias, name=f"conv{layer}")
+            x = jnp.tanh(conv(x))
+        features = x[..., -1, :]
+        return (window, features), self.bound(self.output("linear")(obs) + self.output("readout")(features))
+
+
+_ARCHS = {"mlp": MLP, "scn": SCN, "rnn": RNN, "rcn": RCN, "gru": GRU, "lstm": LSTM, "tcn": TCN}
 
 
 def make_policy(
@@ -182,6 +221,7 @@ def make_policy(
     action_bound: str = "tanh",
     output_tanh: bool = False,
     gates: str = "standard",
+    observation_size: int | None = None,
 ) -> Policy:
     """Builds a policy module.
 
@@ -194,6 +234,7 @@ def make_policy(
       action_bound: "tanh" squashes raw outputs into the bounds, "clip" clips them.
       output_tanh: tanh on the output layer of MLP and of SCN's nonlinear branch (the paper's original code).
       gates: GRU and LSTM gate forms, one of `GATES` ("original": the paper's code; see `GRU`, `LSTM`).
+      observation_size: the observations' size; needed by tcn, whose carry is a window of observations.
 
     Returns:
       An unbound Flax module; `init(key, carry, obs)` makes its parameters.
@@ -205,7 +246,9 @@ def make_policy(
     if gates not in GATES:
         raise ValueError(f"unknown gates {gates!r}; valid choices: {', '.join(GATES)}")
     size = DEFAULT_HIDDEN_SIZE[arch] if hidden_size is None else hidden_size
+    extra = {"observation_size": observation_size} if arch == "tcn" else {}
     return _ARCHS[arch](
+        **extra,
         action_size=action_size,
         hidden_size=size,
         use_bias=use_bias,

@@ -126,6 +126,7 @@ def make_model(config: Config) -> Model:
         action_bound=config.action_bound,
         output_tanh=config.output_tanh,
         gates=config.gates,
+        observation_size=env.observation_size,
     )
     cfg = config.es
     # OpenAI's ES code adds the L2 term to a gradient estimate without the 1/sigma factor; dividing by sigma

@@ -14,7 +14,10 @@ SIZES = {  # (observations, actions)
 
 
 GYM_SIZES = {"Hopper-v4": (11, 3), "HalfCheetah-v4": (17, 6), "Walker2d-v4": (17, 6), "Swimmer-v4": (8, 2),
-             "Ant-v4": (27, 8), "Humanoid-v4": (376, 17), "InvertedPendulum-v4": (4, 1)}
+             "Ant-v4": (27, 8), "Humanoid-v4": (376, 17), "InvertedPendulum-v4": (4, 1),
+             "Hopper-v5": (11, 3), "HalfCheetah-v5": (17, 6), "Walker2d-v5": (17, 6), "Swimmer-v5": (8, 2),
+             "Ant-v5": (105, 8), "Humanoid-v5": (348, 17), "InvertedPendulum-v5": (4, 1),
+             "InvertedDoublePendulum-v5": (9, 1)}
 
 
 def test_registry_is_complete():

@@ -1,4 +1,5 @@
-"""Gymnasium's v4 tasks against gymnasium itself: the same observations, rewards, terminations and resets."""
+"""Gymnasium's v4 and v5 tasks against gymnasium itself: the same observations, rewards, terminations and
+resets."""
 
 import warnings
 
@@ -67,11 +68,17 @@ def test_c_physics_matches_gymnasium_over_20_steps(name):
     assert obs_dev < TOLERANCE and reward_dev < TOLERANCE
 
 
-@pytest.mark.parametrize("name", ["Hopper-v4", "HalfCheetah-v4", "Humanoid-v4"])
+PENDULUMS = ("InvertedPendulum-v4", "InvertedPendulum-v5", "InvertedDoublePendulum-v5")
+"""Tasks that always end when they fall (gymnasium has no switch): random actions end them within 10 steps."""
+
+
+@pytest.mark.parametrize("name", GYM_NAMES)
 def test_c_physics_matches_gymnasium_over_200_steps(name):
-    # Health termination off (on both sides), so that the random actions run all 200 steps.
-    obs_dev, reward_dev, steps = compare(name, 200, terminate=False)
-    assert steps == 200 and obs_dev < TOLERANCE and reward_dev < TOLERANCE
+    # Health termination off (on both sides), so that the random actions run all 200 steps; the pendulums are
+    # compared up to their termination, the terminating step included.
+    falls = name in PENDULUMS
+    obs_dev, reward_dev, steps = compare(name, 200, terminate=falls)
+    assert (steps < 200 if falls else steps == 200) and obs_dev < TOLERANCE and reward_dev < TOLERANCE
 
 
 MJX_TOLERANCE = 0.05

@@ -2,12 +2,18 @@ import jax
 import jax.numpy as jnp
 import pytest
 
-from rcnjax.policies import ARCH_NAMES, DEFAULT_HIDDEN_SIZE, init_params, make_policy, param_count
+from rcnjax import policies
+from rcnjax.policies import ARCH_NAMES, DEFAULT_HIDDEN_SIZE, TCN_WINDOW, init_params, param_count
 
 OBS, ACT = 11, 3  # hopper
 # The paper's architectures without biases on hopper (11 observations, 3 actions).
-EXPECTED_PARAMS = {"mlp": 4992, "scn": 513, "rnn": 1472, "rcn": 1505, "gru": 4224, "lstm": 5600}
+EXPECTED_PARAMS = {"mlp": 4992, "scn": 513, "rnn": 1472, "rcn": 1505, "gru": 4224, "lstm": 5600, "tcn": 1457}
 RECURRENT = {"rnn", "rcn", "gru", "lstm"}
+MEMORY = RECURRENT | {"tcn"}  # tcn remembers a window of observations
+
+
+def make_policy(arch, action_size, **kwargs):
+    return policies.make_policy(arch, action_size, observation_size=OBS, **kwargs)
 
 
 def random_params(policy, key, obs_size=OBS, scale=0.5):
@@ -54,6 +60,8 @@ def test_carry_shapes_and_action_shape(arch, key):
     carry = policy.initial_carry((5,))
     if arch == "lstm":
         assert [c.shape for c in carry] == [(5, 32), (5, 32)]
+    elif arch == "tcn":
+        assert [c.shape for c in carry] == [(5, TCN_WINDOW, OBS), (5, 16)]
     elif arch in RECURRENT:
         assert carry.shape == (5, DEFAULT_HIDDEN_SIZE[arch])
     else:
@@ -77,7 +85,7 @@ def test_memory_only_in_recurrent_archs(arch, key):
             carry, _ = policy.apply({"params": params}, carry, obs)
         actions.append(policy.apply({"params": params}, carry, last)[1])
     differs = not jnp.allclose(actions[0], actions[1], atol=1e-6)
-    assert differs == (arch in RECURRENT)
+    assert differs == (arch in MEMORY)
 
 
 @pytest.mark.parametrize("bound", ["tanh", "clip"])
@@ -91,5 +99,5 @@ def test_actions_stay_in_the_env_range(bound, key):
 
 
 def test_unknown_arch_names_the_choices():
-    with pytest.raises(ValueError, match="valid choices: mlp, scn, rnn, rcn, gru, lstm"):
+    with pytest.raises(ValueError, match="valid choices: mlp, scn, rnn, rcn, gru, lstm, tcn"):
         make_policy("nope", 3)

@@ -29,7 +29,9 @@ def test_cells_are_named_and_ordered_by_value():
     assert manifest.Cell("Walker2d-v4", "mlp", "quick").trials == 5
     cells = manifest.cells()
     ablations = len(manifest.ABLATIONS)
-    assert len(cells) == 35 + ablations and len({c.name for c in cells}) == 35 + ablations
+    extra = ablations + 2  # the ablations and the future work's tcn on HalfCheetah-v4 and Swimmer-v4
+    assert len(cells) == 35 + extra and len({c.name for c in cells}) == 35 + extra
+    assert [c.name for c in cells[-2:]] == ["HalfCheetah-v4-tcn", "Swimmer-v4-tcn"]
     assert {c.protocol for c in cells} == {"full"}  # the campaign's plan: everything at the full protocol
     # The ablations first, then the standard cells task by task, Swimmer-v4's before Walker2d-v4's.
     assert [c.name for c in cells[:ablations]] == [f"HalfCheetah-v4-{a}" for a in manifest.ABLATIONS]

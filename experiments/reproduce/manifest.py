@@ -32,6 +32,9 @@ ABLATIONS = {  # name -> (train.py overrides, the standard config it is compared
 }
 ABLATION_TASKS = ("HalfCheetah-v4",)
 """Where the ablations run: the task whose headline (RCN-32 above RNN-32, GRU/LSTM far below) we do not reproduce."""
+FUTURE_WORK = {  # name -> (train.py overrides, the tasks it runs on): the paper's section 7
+    "tcn": ({"arch": "tcn"}, ("HalfCheetah-v4", "Swimmer-v4")),
+}
 PROTOCOLS = {  # name -> (trials, timesteps per trial)
     "full": (10, 10_000_000),
     "quick": (5, 1_000_000),
@@ -63,7 +66,7 @@ class Cell:
 
     def overrides(self) -> dict[str, str]:
         """The train.py key=value settings of this cell (an ablation's `es=` replaces `es=paper`)."""
-        extra = CONFIGS[self.config][0] if self.config in CONFIGS else ABLATIONS[self.config][0]
+        extra = {**CONFIGS, **ABLATIONS, **FUTURE_WORK}[self.config][0]
         return {"env": self.task, "es": "paper", "physics": "c", "trials": str(self.trials),
                 "timesteps": str(self.timesteps), **extra}
 
@@ -71,7 +74,8 @@ class Cell:
 def cells(protocol: str | None = None) -> list[Cell]:
     """Every cell in the campaign's order, at `protocol` (default: full): the ablations first (the most
     explanatory first), then the standard cells task by task (HalfCheetah-v4, Swimmer-v4, Walker2d-v4, Hopper-v4,
-    Humanoid-v4)."""
+    Humanoid-v4), then the future work's."""
     protocol = protocol or "full"
     ablations = [Cell(t, a, protocol) for t in ABLATION_TASKS for a in ABLATIONS]
-    return ablations + [Cell(t, c, protocol) for t in TASKS for c in CONFIGS]
+    future = [Cell(t, name, protocol) for name, (_, tasks) in FUTURE_WORK.items() for t in tasks]
+    return ablations + [Cell(t, c, protocol) for t in TASKS for c in CONFIGS] + future

@@ -27,7 +27,7 @@ import time
 from typing import Optional
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, PROTOCOLS, TASKS, cells  # noqa: E402
+from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, FUTURE_WORK, PROTOCOLS, TASKS, cells  # noqa: E402
 
 from rcnjax import options as options_lib, procs  # noqa: E402
 
@@ -116,7 +116,8 @@ def main(argv: list[str]) -> int:
         if unknown:
             print(f"run.py: error: unknown cell(s) {', '.join(unknown)}; cells are TASK-CONFIG with TASK one of "
                   f"{', '.join(TASKS)} and CONFIG one of {', '.join(CONFIGS)}, or {'/'.join(ABLATION_TASKS)}-"
-                  f"ABLATION with ABLATION one of {', '.join(ABLATIONS)}", file=sys.stderr)
+                  f"ABLATION with ABLATION one of {', '.join(ABLATIONS)}, or "
+                  f"{', '.join(f'{t}-{n}' for n, (_, ts) in FUTURE_WORK.items() for t in ts)}", file=sys.stderr)
             return 2
         chosen = [c for c in chosen if c.name in wanted]
     cores = procs.cores()
