@@ -30,8 +30,7 @@ class ESConfig:
     """Evolution Strategies hyperparameters; `es=openai` (the default) or `es=paper` picks a preset."""
 
     name: str = choice("openai", ("openai", "paper", "paper-code"))
-    """Preset these values came from: openai (Salimans et al. 2017), paper (the RCN paper's ES) or paper-code
-    (paper plus the original code's behaviours: gates, carry, shared noise, per-step exploration, biases)."""
+    """Preset these values came from: openai (Salimans et al. 2017), paper (the RCN paper's ES) or paper-code."""
     sigma: float = checked(0.02, "positive")
     """Standard deviation of the parameter perturbations."""
     learning_rate: float = checked(0.01, "positive")
@@ -55,8 +54,7 @@ class ESConfig:
     explore_timesteps: int = checked(0, "non_negative")
     """Epsilon-random actions, epsilon falling linearly from 1 to 0 over this many timesteps (0: none)."""
     explore: str = choice("per_generation", ("per_generation", "per_step"))
-    """per_generation: epsilon fixed within a generation, evaluations unexplored; per_step: epsilon falls every env
-    step through the generation and the evaluation episodes are explored too (the paper's code)."""
+    """per_generation (epsilon fixed per generation, evaluations unexplored) or per_step (the paper's code)."""
     shared_noise: bool = False
     """The trials of a run draw the same perturbations every generation (the paper's code seeds numpy once)."""
     alive_shift: float = 0.0
@@ -105,7 +103,7 @@ class Config:
     env: str = field(default="hopper", metadata={"shape": True})
     """Task name."""
     arch: str = field(default="rcn", metadata={"choices": ARCH_NAMES, "shape": True})
-    """Policy architecture."""
+    """Policy architecture: mlp, scn, rnn, rcn, gru, lstm, or tcn (convolution in the place of RCN's RNN)."""
     hidden_size: Optional[int] = checked(None, "at_least_1", shape=True)
     """Hidden units; none takes the paper's size for the arch."""
     use_bias: bool = field(default=False, metadata={"shape": True})
@@ -117,8 +115,7 @@ class Config:
     gates: str = choice("standard", GATES)
     """GRU and LSTM gates: standard (sigmoid) or original (the paper's code: tanh gates; other archs ignore it)."""
     carry: str = field(default="reset", metadata={"choices": CARRIES, "shape": True})
-    """Recurrent state: reset at every episode, or persist (each member keeps its own across episodes and
-    generations, as the paper's code keeps one model's)."""
+    """Recurrent state: reset every episode, or persist (each member keeps its own, as the paper's code's model)."""
     population: int = checked(64, "positive", shape=True)
     """Perturbed policies evaluated per generation."""
     timesteps: int = checked(10_000_000, "positive")
@@ -213,10 +210,12 @@ ORIGINAL_BIASES = ("rnn", "lstm")
 LSTM's on); `es=paper-code` turns use_bias on for them unless use_bias= is given."""
 
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
-    # Measured at 1M timesteps with every other key at its default (best eval_return, RCN-32 / MLP-64): the
-    # pendulums' short early episodes give few generations, and at 0.01 RCN reaches 354 / 382, at 0.03 1000 on both.
+    # Measured at 1M timesteps with every other key at its default (best eval_return of RCN-32): the pendulums'
+    # short early episodes give few generations; at 0.01 RCN reaches 354 / 382 / 381, at 0.03 1000 on all three
+    # (MLP-64 reaches 1000 at either). InvertedDoublePendulum-v5 needs nothing: RCN-32 reaches 9347 at 0.01.
     "inverted_pendulum": {"es.learning_rate": 0.03},
     "InvertedPendulum-v4": {"es.learning_rate": 0.03},
+    "InvertedPendulum-v5": {"es.learning_rate": 0.03},
 }
 """Per-task defaults of OpenAI's ES (es=openai), used where the command names the task and leaves the key out."""
 

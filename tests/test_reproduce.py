@@ -243,3 +243,26 @@ def test_differences_from_the_paper_use_our_interval_and_the_reading_error():
     assert verdicts == {"HalfCheetah-v4-rcn": "ours lower", "HalfCheetah-v4-mlp": "agrees",
                         "HalfCheetah-v4-lstm": "ours higher", "Humanoid-v4-mlp": "agrees",
                         "Swimmer-v4-rcn": "agrees", "Swimmer-v4-scn": "ours lower"}
+
+
+def test_the_original_train_quantity_averages_every_trial_not_the_median_ones(tmp_path):
+    _fixture_cell(tmp_path, "HalfCheetah-v4", "rcn", [100, 100, 100, 1000])
+    cell = report.load_cells(tmp_path)[("HalfCheetah-v4", "rcn")]
+    assert report.final(cell, "train")["value"] == 100  # the paper's statistic: the 2 median of 4 trials
+    assert report.original_final(cell) == pytest.approx(325)  # the original's: the mean of all 4
+
+
+def test_ablations_stand_beside_their_standard_cell_and_the_paper(tmp_path):
+    for config, value in {"rnn": 1800, "rcn": 650, "lstm": 2300, "rcn-paper-code": 3000, "rnn-paper-code": 2000,
+                          "lstm-original": 290}.items():
+        _fixture_cell(tmp_path, "HalfCheetah-v4", config, [value] * 4)
+    _fixture_cell(tmp_path, "Swimmer-v4", "tcn", [300] * 2, protocol="quick")
+    _fixture_cell(tmp_path, "Swimmer-v4", "rcn", [280] * 2, protocol="quick")
+    text = report.report({p: report.load_cells(tmp_path, p) for p in report.PROTOCOLS})
+    assert ("| HalfCheetah-v4-lstm-original | gates=original (tanh gates, sigmoid candidate) | 290 [290, 290] | "
+            "290 [290, 290] | 290 | 2300 [2300, 2300] | 2300 [2300, 2300] | 2300 | 290 |") in text
+    assert "  - rcn-paper-code 3000 [3000, 3000] against rnn-paper-code 2000 [2000, 2000]: holds" in text
+    assert "  - lstm-original 290 [290, 290] against the paper's 290: agrees" in text
+    assert "| HalfCheetah-v4-gru-original | gates=original (tanh gates) | not yet run |" in text
+    assert "| Swimmer-v4 | quick | tcn | 300 [300, 300] | 300 [300, 300] |" in text
+    assert "| Swimmer-v4 | quick | rnn | not yet run | |" in text

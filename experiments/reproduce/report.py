@@ -23,7 +23,7 @@ import numpy as np
 
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, PROTOCOLS, TASKS  # noqa: E402
+from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, FUTURE_WORK, PROTOCOLS, TASKS  # noqa: E402
 
 from rcnjax.trials import median_trials_mean  # noqa: E402  (the paper's "average of 5 median trials from 10")
 
@@ -301,6 +301,7 @@ def report(by_protocol: dict[str, dict]) -> str:
               for row in differences(finals["full"])] or ["- no cell has run at the full protocol yet"]
     lines += ["", "Figures: " + ", ".join(f"`figure{n}_{q}.png`" for n in FIGURES for q in ("train", "eval")), ""]
     lines += ablation_lines(by_protocol.get("full", {}))
+    lines += future_work_lines(by_protocol)
     preferred = {**by_protocol.get("quick", {}), **by_protocol.get("full", {})}
     return "\n".join(lines + _remaining_lines(preferred))
 
@@ -387,6 +388,31 @@ def _findings(task: str, ablations: dict, standard: dict) -> list[str]:
     for name in ("gru-paper-code", "lstm-paper-code"):
         out.append(f"  - {CLAIMS[4]}: {compare(name, ablations.get(name), 'rnn-paper-code', rnn, '<')}")
     return out
+
+
+def future_work_lines(by_protocol: dict[str, dict]) -> list[str]:
+    """report.md's section on the paper's future work (section 7): each such cell beside RCN-32 and RNN-32 of its
+    task at the same protocol."""
+    lines = ["## The paper's future work: convolution in the place of the RNN module", "",
+             "\"It would be interesting to see if convolution could replace the RNN module\" (section 7): `arch=tcn` "
+             "sums the linear module with causal dilated convolutions over the last 8 observations (16 channels, "
+             "about RCN-32's parameter count), with the paper's ES (`es=paper`), beside RCN-32 and RNN-32 at the "
+             "same protocol.", "",
+             "| task | protocol | config | train [95%] | eval [95%] |", "|---|---|---|---|---|"]
+    for name, (_, tasks) in FUTURE_WORK.items():
+        for task in tasks:
+            ran = [p for p in PROTOCOLS if (task, name) in by_protocol.get(p, {})]
+            if not ran:
+                lines.append(f"| {task} | not yet run | {name} | | |")
+            for protocol in ran:
+                for config in (name, "rcn", "rnn"):
+                    cell = by_protocol[protocol].get((task, config))
+                    if cell is None:
+                        lines.append(f"| {task} | {protocol} | {config} | not yet run | |")
+                        continue
+                    lines.append(f"| {task} | {protocol} | {config} | {_with_interval(final(cell, 'train'))} | "
+                                 f"{_with_interval(final(cell, 'eval'))} |")
+    return lines + [""]
 
 
 def differences(finals: dict) -> list[dict]:
