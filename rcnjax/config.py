@@ -27,7 +27,7 @@ ConfigError = options.OptionError
 
 @dataclass(frozen=True)
 class ESConfig:
-    """Evolution Strategies hyperparameters; `es=openai` (the default) or `es=paper` picks a preset."""
+    """Evolution Strategies hyperparameters; `es=openai` (the default), `es=paper` or `es=paper-code` is a preset."""
 
     name: str = choice("openai", ("openai", "paper", "paper-code"))
     """Preset these values came from: openai (Salimans et al. 2017), paper (the RCN paper's ES) or paper-code."""

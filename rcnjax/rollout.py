@@ -105,10 +105,10 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
     devices), `epsilon` (batch,): the probability of replacing each member's action by a uniformly random one
     at each step (ignored unless `explore`), and `alive` (batch,): members that start dead accrue nothing.
     Each step marks members that are not alive in their env state's `info[SKIP]`: C physics does not step them,
-    so dead members cost nothing there (MJX, vmapped, steps everyone). `policy_carry` is every member's policy carry at
-    the start (None: the policy's initial carry); where it is given, a member's carry stops changing after its
-    last alive step (without it nothing is held, so the program is the one of a rollout that returns no carry),
-    and the result returns it.
+    so dead members cost nothing there (MJX, vmapped, steps everyone). `policy_carry` is every member's policy
+    carry at the start (None: the policy's initial carry); where it is given, a member's carry stops changing
+    after its last alive step (without it nothing is held, so the program is the one of a rollout that returns
+    no carry), and the result returns it.
     """
     member_step = jax.vmap(make_step(env, policy, obs_clip, explore, epsilon_decay),
                            in_axes=(0, None, 0, 0, 0, 0, 0, None))
@@ -176,8 +176,8 @@ def make_trace(env, policy, episode_length: int, obs_clip: float | None) -> Call
 
     The returned arrays have a leading time axis of `episode_length`: `qpos` (the physics position before each
     step, for rendering), `action`, `hidden` (hidden units after the step, empty for feed-forward archs),
-    `reward`, `alive` (whether the step belongs to the episode) and `x` (the root's x position after the step). Each step is the rollout's own (`make_step`),
-    without exploration.
+    `reward`, `alive` (whether the step belongs to the episode) and `x` (the root's x position after the step).
+    Each step is the rollout's own (`make_step`), without exploration.
     """
     step = make_step(env, policy, obs_clip)
 

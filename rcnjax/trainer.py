@@ -250,7 +250,6 @@ class Generation:
         new_state = jax.tree_util.tree_map(lambda new, old: jnp.where(active, new, old), new_state, state)
         return new_state, self.metrics(state, new_state, batch, result, fitness, active, comm)
 
-
     def local_carry(self, carry, comm):
         """This share's members' starting carries under carry=persist (its rows of the state's carries; zeros for
         the padding of uneven evaluation shares); None (the policy's initial carry) otherwise."""

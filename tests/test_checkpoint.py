@@ -47,8 +47,8 @@ def test_round_trip_of_the_whole_state(tmp_path):
     assert_trees_equal(restored, state)
 
 
-def test_resume_is_exact(tmp_path):
-    config = from_args([*SMALL, "timesteps=100000"])
+def assert_resume_is_exact(config, tmp_path):
+    """Two generations, a checkpoint, a restore and two more equal four generations straight through."""
     record, stop = stop_after(4)
     straight = train(config, on_generation=lambda row, s: record(row), should_stop=stop)
 
@@ -56,13 +56,17 @@ def test_resume_is_exact(tmp_path):
     first = train(config, on_generation=lambda row, s: record(row), should_stop=stop)
     checkpoints = Checkpoints(tmp_path)
     checkpoints.save(first.state, {})
-    restored, _ = checkpoints.restore(make_setup(config).initial_state())
+    restored, _ = checkpoints.restore(make_setup(config).state_template())
     checkpoints.close()
     record, stop = stop_after(2)
     second = train(config, state=restored, on_generation=lambda row, s: record(row), should_stop=stop)
 
     assert without_wall_clock(first.metrics + second.metrics) == without_wall_clock(straight.metrics)
     assert_trees_equal(second.state, straight.state)
+
+
+def test_resume_is_exact(tmp_path):
+    assert_resume_is_exact(from_args([*SMALL, "timesteps=100000"]), tmp_path)
 
 
 def cli(args, **kwargs):

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from rcnjax import from_args, make_setup
-from rcnjax.checkpoint import Checkpoints
 from rcnjax.config import ConfigError, Launch
 from rcnjax.mesh import LOCAL
 from rcnjax.normalize import init_stats
@@ -15,8 +14,7 @@ from rcnjax.policies import init_params, make_policy
 from rcnjax.rollout import make_step
 from rcnjax.trainer import Generation, make_model, train
 
-from test_checkpoint import assert_trees_equal, stop_after, without_wall_clock
-from test_trainer import assert_rows_close
+from test_checkpoint import assert_resume_is_exact
 
 SMALL = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100",
          "chunk_length=20"]
@@ -158,21 +156,13 @@ def test_persisted_carry_continues_from_where_each_member_ended():
 
 def test_persisted_carry_is_the_same_on_one_and_two_devices_and_resumes_exactly(tmp_path):
     config = from_args([*PERSIST, "eval_episodes=3"])  # 3 evaluations: the two devices' shares are uneven
-    short = from_args([*PERSIST, "eval_episodes=3", "timesteps=3000"])
-    one, two = (train(short, launch=Launch(devices=n)) for n in (1, 2))
-    assert_rows_close(one.metrics, two.metrics, rtol=1e-4)
-    for x, y in zip(jax.tree_util.tree_leaves(one.state.carry), jax.tree_util.tree_leaves(two.state.carry)):
-        np.testing.assert_allclose(x, y, rtol=1e-2, atol=1e-3)  # float drift, not a reordering
-
-    record, stop = stop_after(4)
-    straight = train(config, on_generation=lambda rows, s: record(rows), should_stop=stop)
-    record, stop = stop_after(2)
-    first = train(config, on_generation=lambda rows, s: record(rows), should_stop=stop)
-    checkpoints = Checkpoints(tmp_path)
-    checkpoints.save(first.state, {})
-    restored, _ = checkpoints.restore(make_setup(config).state_template())
-    checkpoints.close()
-    record, stop = stop_after(2)
-    second = train(config, state=restored, on_generation=lambda rows, s: record(rows), should_stop=stop)
-    assert without_wall_clock(first.metrics + second.metrics) == without_wall_clock(straight.metrics)
-    assert_trees_equal(second.state, straight.state)
+    states = []
+    for devices in (1, 2):  # two generations: the second starts from the carries the shares gathered
+        setup = make_setup(config, Launch(devices=devices))
+        step = jax.jit(setup.generation)
+        states.append(step(step(setup.initial_state())[0])[0])
+    # Batched sums round in another order on two devices (as in test_trainer's sharded test): a member given
+    # another member's carry would be off by O(1), not by this drift.
+    for x, y in zip(jax.tree_util.tree_leaves(states[0]), jax.tree_util.tree_leaves(states[1])):
+        np.testing.assert_allclose(x, y, rtol=1e-2, atol=1e-3)
+    assert_resume_is_exact(config, tmp_path)

@@ -152,7 +152,7 @@ def _fixture_cell(root, task, config, finals, protocol="full"):
     folder = root / protocol / f"{task}-{config}"
     folder.mkdir(parents=True)
     (folder / "config.json").write_text(json.dumps({"env": task, "population": 2, "eval_episodes": 1,
-                                                    "physics": "c"}))
+                                                    "physics": "c", "timesteps": 1000}))
     with open(folder / "metrics.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=["generation", "trial", "timesteps", "fitness_mean", "eval_return"])
         writer.writeheader()
@@ -257,6 +257,7 @@ def test_ablations_stand_beside_their_standard_cell_and_the_paper(tmp_path):
                           "lstm-original": 290}.items():
         _fixture_cell(tmp_path, "HalfCheetah-v4", config, [value] * 4)
     _fixture_cell(tmp_path, "Swimmer-v4", "tcn", [300] * 2, protocol="quick")
+    _fixture_cell(tmp_path, "HalfCheetah-v4", "tcn", [100] * 2, protocol="quick")
     _fixture_cell(tmp_path, "Swimmer-v4", "rcn", [280] * 2, protocol="quick")
     text = report.report({p: report.load_cells(tmp_path, p) for p in report.PROTOCOLS})
     assert ("| HalfCheetah-v4-lstm-original | gates=original (tanh gates, sigmoid candidate) | 290 [290, 290] | "
@@ -266,3 +267,5 @@ def test_ablations_stand_beside_their_standard_cell_and_the_paper(tmp_path):
     assert "| HalfCheetah-v4-gru-original | gates=original (tanh gates) | not yet run |" in text
     assert "| Swimmer-v4 | quick | tcn | 300 [300, 300] | 300 [300, 300] |" in text
     assert "| Swimmer-v4 | quick | rnn | not yet run | |" in text
+    # No quick rcn on HalfCheetah-v4: its full cell stands in, cut at the quick cell's timesteps.
+    assert "| HalfCheetah-v4 | full, its first 1,000 timesteps | rcn | 650 [650, 650] | 650 [650, 650] |" in text

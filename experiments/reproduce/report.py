@@ -390,6 +390,13 @@ def _findings(task: str, ablations: dict, standard: dict) -> list[str]:
     return out
 
 
+def truncated(cell: dict, timesteps: int) -> dict:
+    """The cell as it stood when each trial had taken `timesteps` (its generations up to there): a long cell
+    compared with a shorter one at equal timesteps (the train quantity's window looks back, so it is unchanged)."""
+    cut = lambda series: {trial: [p for p in points if p[0] <= timesteps] for trial, points in series.items()}
+    return {**cell, "train": cut(cell["train"]), "eval": cut(cell["eval"])}
+
+
 def future_work_lines(by_protocol: dict[str, dict]) -> list[str]:
     """report.md's section on the paper's future work (section 7): each such cell beside RCN-32 and RNN-32 of its
     task at the same protocol."""
@@ -397,7 +404,8 @@ def future_work_lines(by_protocol: dict[str, dict]) -> list[str]:
              "\"It would be interesting to see if convolution could replace the RNN module\" (section 7): `arch=tcn` "
              "sums the linear module with causal dilated convolutions over the last 8 observations (16 channels, "
              "about RCN-32's parameter count), with the paper's ES (`es=paper`), beside RCN-32 and RNN-32 at the "
-             "same protocol.", "",
+             "same protocol, or, where those ran only at the full protocol, beside their full cells cut at the "
+             "same timesteps (10 trials there, 5 here).", "",
              "| task | protocol | config | train [95%] | eval [95%] |", "|---|---|---|---|---|"]
     for name, (_, tasks) in FUTURE_WORK.items():
         for task in tasks:
@@ -405,12 +413,16 @@ def future_work_lines(by_protocol: dict[str, dict]) -> list[str]:
             if not ran:
                 lines.append(f"| {task} | not yet run | {name} | | |")
             for protocol in ran:
+                timesteps = by_protocol[protocol][(task, name)]["config"]["timesteps"]
                 for config in (name, "rcn", "rnn"):
-                    cell = by_protocol[protocol].get((task, config))
+                    cell, where = by_protocol[protocol].get((task, config)), protocol
+                    if cell is None and (task, config) in by_protocol.get("full", {}):  # the full cell, cut
+                        cell = truncated(by_protocol["full"][(task, config)], int(timesteps))
+                        where = f"full, its first {int(timesteps):,} timesteps"
                     if cell is None:
                         lines.append(f"| {task} | {protocol} | {config} | not yet run | |")
                         continue
-                    lines.append(f"| {task} | {protocol} | {config} | {_with_interval(final(cell, 'train'))} | "
+                    lines.append(f"| {task} | {where} | {config} | {_with_interval(final(cell, 'train'))} | "
                                  f"{_with_interval(final(cell, 'eval'))} |")
     return lines + [""]
 
