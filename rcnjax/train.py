@@ -15,6 +15,8 @@ import sys
 
 from rcnjax import config as config_lib
 from rcnjax import procs
+from rcnjax.envs import BRAX_NAMES, GYM_NAMES
+from rcnjax.policies import ARCH_NAMES
 
 USAGE = """usage: python -m rcnjax.train [key=value ...]
        python -m rcnjax.train resume=RUN_DIR [key=value ...]
@@ -47,6 +49,8 @@ def _help() -> str:
         values = config_lib.flatten(dataclasses.asdict(defaults))
         lines.append(title)
         lines.extend(f"  {key}={values[key]}".ljust(40) + f" {docs.get(key, '')}" for key in keys)
+    lines += ["env= (tasks):", f"  Gymnasium's, exact: {', '.join(GYM_NAMES)}", f"  brax's: {', '.join(BRAX_NAMES)}",
+              f"arch= (architectures): {', '.join(ARCH_NAMES)}"]
     return "\n".join(lines)
 
 

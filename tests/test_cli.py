@@ -44,8 +44,8 @@ def test_config_file_then_overrides(tmp_path):
 
 
 BAD = {
-    "env=nope": "env='nope' is not valid: valid choices: Gymnasium's v4 tasks, exact (Hopper-v4",
-    "arch=nope": "arch='nope' is not valid; valid choices: mlp, scn, rnn, rcn, gru, lstm",
+    "env=nope": "env='nope' is not valid: valid choices: Gymnasium's v4 and v5 tasks, exact (Hopper-v4",
+    "arch=nope": "arch='nope' is not valid; valid choices: mlp, scn, rnn, rcn, gru, lstm, tcn",
     "es.sigma=abc": "es.sigma='abc' is not valid: expected a number",
     "population=7": "population=7 is not valid: antithetic pairs need an even population",
     "nonexistent=1": "unknown key 'nonexistent'; valid keys: env, arch",
@@ -101,6 +101,8 @@ def test_help_lists_every_key_with_its_docstring(capsys):
     for key in (*config_lib.KEYS, *config_lib.LAUNCH_KEYS):
         assert f"  {key}=" in out
     assert "Standard deviation of the parameter perturbations." in out
+    assert "Hopper-v5" in out and "InvertedDoublePendulum-v5" in out and "HalfCheetah-v4" in out  # the tasks
+    assert "arch= (architectures): mlp, scn, rnn, rcn, gru, lstm, tcn" in out
 
 
 def test_refuses_a_run_dir_that_holds_files(tmp_path, capsys):
