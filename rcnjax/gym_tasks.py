@@ -164,8 +164,8 @@ class GymTask:
         paid = healthy if self.healthy_only else healthy | terminate
         if self.custom_reward is not None:
             return self.custom_reward(xp, f, healthy), healthy
-        if self.constant_reward is not None:
-            return xp.where(paid, self.constant_reward, 0.0), healthy
+        if self.constant_reward is not None:  # v4 pays it on every step, v5 where not terminated
+            return xp.where(healthy | (not self.healthy_only), self.constant_reward, 0.0), healthy
         # Gymnasium v4: healthy_reward = float(is_healthy or terminate_when_unhealthy) * weight; v5: is_healthy only.
         alive = xp.where(paid, self.healthy_reward, 0.0)
         # Humanoid charges data.ctrl, which is the action as set (MuJoCo clamps internally only).

@@ -143,3 +143,16 @@ def test_a_policy_evaluated_in_gymnasium_matches_c_physics(tmp_path):
     assert theirs["backend"] == "gymnasium" and len(theirs["returns"]) == 20
     spread = max(ours["return_std"], theirs["return_std"], 1.0)
     assert abs(ours["return_mean"] - theirs["return_mean"]) <= spread
+
+
+def test_the_pendulums_pay_their_constant_reward_as_gymnasium_does_also_without_termination():
+    """v4 pays 1 on every step, fallen or not (Gymnasium's InvertedPendulum-v4); v5 pays int(not terminated)."""
+    from rcnjax.gym_tasks import TASKS
+
+    fallen = {"qpos": np.array([[0.0, 0.5]]), "qvel": np.zeros((1, 2))}
+    upright = {"qpos": np.array([[0.0, 0.1]]), "qvel": np.zeros((1, 2))}
+    for terminate in (True, False):
+        for name, when_fallen in (("InvertedPendulum-v4", 1.0), ("InvertedPendulum-v5", 0.0)):
+            task = TASKS[name]
+            assert task.reward(np, fallen, np.zeros((1, 1)), np.zeros(1), terminate)[0][0] == when_fallen
+            assert task.reward(np, upright, np.zeros((1, 1)), np.zeros(1), terminate)[0][0] == 1.0
