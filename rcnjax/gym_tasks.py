@@ -161,13 +161,12 @@ class GymTask:
     def reward(self, xp, f, action, x_velocity, terminate: bool):
         """(reward, healthy) after a step, as Gymnasium's `step` computes them."""
         healthy = xp.ones(x_velocity.shape, bool) if self.healthy is None else self.healthy(xp, f)
-        paid = healthy if self.healthy_only else healthy | terminate
         if self.custom_reward is not None:
             return self.custom_reward(xp, f, healthy), healthy
         if self.constant_reward is not None:  # v4 pays it on every step, v5 where not terminated
             return xp.where(healthy | (not self.healthy_only), self.constant_reward, 0.0), healthy
         # Gymnasium v4: healthy_reward = float(is_healthy or terminate_when_unhealthy) * weight; v5: is_healthy only.
-        alive = xp.where(paid, self.healthy_reward, 0.0)
+        alive = xp.where(healthy if self.healthy_only else healthy | terminate, self.healthy_reward, 0.0)
         # Humanoid charges data.ctrl, which is the action as set (MuJoCo clamps internally only).
         reward = self.forward_weight * x_velocity + alive - self.ctrl_weight * _square_sum(xp, action)
         if self.contact_cost is not None:

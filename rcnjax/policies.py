@@ -38,6 +38,7 @@ class Policy(nn.Module):
     action_bound: str = "tanh"  # "tanh" squashes into the range, "clip" clips to it (the paper's code)
     output_tanh: bool = False  # MLP and SCN: tanh on the output layer (the nonlinear branch), as the paper's code
     gates: str = "standard"  # GRU and LSTM: "standard" or "original" (the paper's code); ignored by the rest
+    observation_size: int | None = None  # TCN: the width of its window of observations; ignored by the rest
 
     def initial_carry(self, batch_shape: tuple[int, ...] = ()) -> Any:
         """The carry at the start of an episode; an empty tuple for feed-forward policies."""
@@ -187,8 +188,6 @@ class TCN(Policy):
     about RCN-32's parameter count (HalfCheetah-v4: 1766 against 1862).
     """
 
-    observation_size: int | None = None  # the window's width; make_policy sets it
-
     def initial_carry(self, batch_shape=()):
         if self.observation_size is None:
             raise ValueError("arch tcn needs observation_size (make_policy(..., observation_size=N))")
@@ -246,9 +245,8 @@ def make_policy(
     if gates not in GATES:
         raise ValueError(f"unknown gates {gates!r}; valid choices: {', '.join(GATES)}")
     size = DEFAULT_HIDDEN_SIZE[arch] if hidden_size is None else hidden_size
-    extra = {"observation_size": observation_size} if arch == "tcn" else {}
     return _ARCHS[arch](
-        **extra,
+        observation_size=observation_size,
         action_size=action_size,
         hidden_size=size,
         use_bias=use_bias,

@@ -371,11 +371,12 @@ def _findings(task: str, ablations: dict, standard: dict) -> list[str]:
         out.append(f"  - {compare(name, ablations.get(name), rnn_name, rnn)}")
     out.append("- Do GRU-32 and LSTM-32 fall to the paper's level under gates=original?")
     for name in ("gru-original", "lstm-original", "gru-paper-code", "lstm-paper-code"):
-        result, paper = ablations.get(name), PAPER[task][name.split("-")[0]]
+        result, standard_config = ablations.get(name), ABLATIONS[name][1]
+        paper = PAPER[task][standard_config]
         if result is None:
             out.append(f"  - {name}: not yet run (paper {paper})")
         else:
-            (row,) = differences({(task, name.split("-")[0]): result})
+            (row,) = differences({(task, standard_config): result})
             out.append(f"  - {name} {_with_interval(result)} against the paper's {paper}: {row['verdict']}")
     shared, independent = ablations.get("rcn-shared-noise"), standard.get("rcn")
     out.append("- Spread between trials: " + (
