@@ -46,6 +46,7 @@ def measure(task: str, population: int, episode_length: int) -> dict:
     from mujoco import rollout
 
     from rcnjax import gym_tasks
+    from rcnjax.cengine import from_bits
     from rcnjax.config import Config
     from rcnjax.mesh import cpu_count
     from rcnjax.timing import time_generation
@@ -93,8 +94,10 @@ def measure(task: str, population: int, episode_length: int) -> dict:
         bits, *_ = stepper.host_step(bits, action, skip)
     replay = (time.perf_counter() - tick) / episode_length
 
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    states = gym_tasks._floats(start)[:, :mujoco.mj_stateSize(model, spec)]
+    spec, rows = mujoco.mjtState.mjSTATE_FULLPHYSICS, from_bits(start)[:, :-1]  # a row, then the x position
+    states = np.empty((len(rows), mujoco.mj_stateSize(model, spec)))
+    for row, state in zip(rows, states):
+        mujoco.mj_extractState(model, row, mujoco.mjtState.mjSTATE_INTEGRATION, state, spec)
     controls = np.repeat(np.moveaxis(actions, 0, 1).astype(np.float64), env.task.frame_skip, axis=1)
     runner = rollout.Rollout(nthread=cpu_count())
     datas = [mujoco.MjData(model) for _ in range(cpu_count())]

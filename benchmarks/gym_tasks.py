@@ -54,26 +54,11 @@ def generation_rate(env: str, physics: str, population: int, episode_length: int
 
 
 def c_bound(task: str, population: int, episode_length: int) -> float:
-    """mujoco.rollout of the task's model (one thread per core), random controls, env steps/s."""
-    import mujoco
-    from mujoco import rollout
+    """`rcnjax.timing.c_bound`: mujoco.rollout of the task's model (one thread per core), random controls, env
+    steps/s."""
+    from rcnjax.timing import c_bound as measure
 
-    from rcnjax.gym_tasks import TASKS, load_model
-    from rcnjax.mesh import cpu_count
-
-    model, frames = load_model(TASKS[task]), TASKS[task].frame_skip
-    rng = np.random.default_rng(0)
-    low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
-    controls = np.repeat(rng.uniform(low, high, (population, episode_length, model.nu)), frames, axis=1)
-    data = mujoco.MjData(model)
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state = np.empty(mujoco.mj_stateSize(model, spec))
-    mujoco.mj_getState(model, data, state, spec)
-    runner = rollout.Rollout(nthread=cpu_count())
-    datas = [mujoco.MjData(model) for _ in range(cpu_count())]
-    start = time.perf_counter()
-    runner.rollout(model, datas, np.tile(state, (population, 1)), controls)
-    return population * episode_length / (time.perf_counter() - start)
+    return measure(task, population, episode_length)["steps_per_second"]
 
 
 def gymnasium_rate(task: str, population: int, steps: int, asynchronous: bool) -> float:

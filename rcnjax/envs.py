@@ -20,11 +20,13 @@ import mujoco
 
 # MJX prints "Failed to import warp" on stdout when its optional GPU backend is absent, as it is on CPU.
 with contextlib.redirect_stdout(io.StringIO()):
-    from brax import envs as brax_envs
+    from brax.envs import ant, half_cheetah, hopper, humanoid, inverted_double_pendulum, inverted_pendulum, reacher
+    from brax.envs import walker2d
     from brax.envs.base import PipelineEnv, State, Wrapper
     from brax.io import mjcf
 from etils import epath
 
+from rcnjax.cphysics import make_on_c
 from rcnjax.gym_tasks import NAMES as GYM_NAMES
 from rcnjax.gym_tasks import GymEnv
 
@@ -34,19 +36,8 @@ warnings.filterwarnings("ignore", message="Brax System, piplines and environment
 EPISODE_LENGTH = 1000
 """Gym-v2 MuJoCo tasks truncate episodes at 1000 steps."""
 
-# name -> brax registry name (None: defined here).
-_BRAX_NAMES = {
-    "hopper": "hopper",
-    "halfcheetah": "halfcheetah",
-    "walker2d": "walker2d",
-    "ant": "ant",
-    "humanoid": "humanoid",
-    "swimmer": None,
-    "inverted_pendulum": "inverted_pendulum",
-    "inverted_double_pendulum": "inverted_double_pendulum",
-    "reacher": "reacher",
-}
-BRAX_NAMES = tuple(_BRAX_NAMES)
+BRAX_NAMES = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid", "swimmer", "inverted_pendulum",
+              "inverted_double_pendulum", "reacher")
 ENV_NAMES = GYM_NAMES + BRAX_NAMES
 """Every task: Gymnasium's v4 and v5 tasks, then brax's (and our swimmer)."""
 PHYSICS = ("auto", "mjx", "c")
@@ -129,6 +120,19 @@ class Swimmer(PipelineEnv):
         return jnp.concatenate([pipeline_state.q[2:], pipeline_state.qd])
 
 
+_BRAX_CLASSES = {
+    "hopper": hopper.Hopper,
+    "halfcheetah": half_cheetah.Halfcheetah,
+    "walker2d": walker2d.Walker2d,
+    "ant": ant.Ant,
+    "humanoid": humanoid.Humanoid,
+    "swimmer": Swimmer,
+    "inverted_pendulum": inverted_pendulum.InvertedPendulum,
+    "inverted_double_pendulum": inverted_double_pendulum.InvertedDoublePendulum,
+    "reacher": reacher.Reacher,
+}
+"""brax's task classes (and our swimmer), by name."""
+
 _ASSETS = {"halfcheetah": "half_cheetah.xml"}
 
 
@@ -193,11 +197,6 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
                       **options)
     if not terminate and name in ("hopper", "walker2d", "ant", "humanoid"):
         options = {**options, "terminate_when_unhealthy": False}
-    with _models_on_this_process():
-        if name == "swimmer":
-            env = Swimmer(**options)
-        else:
-            env = brax_envs.get_environment(_BRAX_NAMES[name], backend="mjx", **options)
     default_iterations, default_ls = _SOLVER_DEFAULTS.get(name, (None, None)) if physics == "mjx" else (None, None)
     iterations = default_iterations if iterations is None else iterations
     ls_iterations = default_ls if ls_iterations is None else ls_iterations
@@ -206,15 +205,23 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
         solver["opt.iterations"] = int(iterations)
     if ls_iterations is not None:
         solver["opt.ls_iterations"] = int(ls_iterations)
-    if solver:
-        env.sys = env.sys.tree_replace(solver)
+    cls, options = _BRAX_CLASSES[name], {"backend": "mjx", **options}
+    with _models_on_this_process():
+        if physics == "c":
+            env = make_on_c(cls, asset_path(name), solver, **options)
+        else:
+            env = cls(**options)
+            if solver:
+                env.sys = env.sys.tree_replace(solver)
     if name in _RESCALED:
         env.rescales_actions = True
-    if physics == "c":
-        from rcnjax.cphysics import CPhysics
-
-        CPhysics(env, asset_path(name)).attach(env)
     return _SizedEnv(env)
+
+
+def c_engine(env):
+    """The `rcnjax.cengine.CEngine` a task built with physics=c steps on."""
+    env = env.unwrapped
+    return env.c_physics.engine if hasattr(env, "c_physics") else env.engine
 
 
 def unknown_env_message(name: str) -> str:

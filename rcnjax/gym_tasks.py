@@ -21,9 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
-import threading
-from concurrent.futures import ThreadPoolExecutor
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
@@ -31,6 +29,8 @@ import mujoco
 import numpy as np
 from brax.envs.base import State
 from flax import struct
+
+from rcnjax.cengine import CEngine, from_bits, host_call, to_bits
 
 ASSETS = pathlib.Path(__file__).parent / "assets" / "gymnasium"
 
@@ -259,6 +259,7 @@ class GymEnv:
         self._body_mass = np.asarray(self.model.body_mass)
         self.observation_size = int(np.shape(self.task.observation(np, self._fields(mujoco.MjData(self.model))))[-1])
         self._backend = CStepper(self) if physics == "c" else MJXStepper(self)
+        self.engine = self._backend.engine if physics == "c" else None  # the C engine (`rcnjax.cengine`)
 
     @property
     def unwrapped(self):
@@ -299,149 +300,62 @@ class GymEnv:
                      {**state.metrics, "x_position": pipeline_state.x}, state.info)
 
 
-def _bits(x: np.ndarray) -> np.ndarray:
-    """float64 values as uint32 pairs (exact)."""
-    return np.ascontiguousarray(x, np.float64).view(np.uint32)
-
-
-def _floats(bits: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(bits, np.uint32).view(np.float64)
-
-
 class CStepper:
-    """MuJoCo's C engine for a `GymEnv`: members stepped on a pool of threads (MuJoCo releases the GIL), each
-    through `mj_step` on a per-thread `MjData` whose full state, the solver's warm start included, is set from the
-    member's, exactly as Gymnasium's own `MjData` carries it from step to step.
-
-    `mujoco.rollout` would save the Python loop, but it returns no warm start: starting the solver cold every
-    control step made HalfCheetah-v4 leave Gymnasium's trajectory within 200 steps (measured), so it is not used.
-    """
-
-    SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARMSTART
+    """MuJoCo's C engine for a `GymEnv` (`rcnjax.cengine`): a member's float64 state row and forward-reward x
+    position cross into JAX as their raw bits, and each control step is Gymnasium's `step` exactly."""
 
     def __init__(self, env: GymEnv, nthread: int | None = None):
-        from rcnjax.mesh import cpu_count
-
         self.env = env
-        self.model = env.model
-        self.nthread = nthread or cpu_count()
-        self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
-        self._pool = ThreadPoolExecutor(self.nthread)
-        self._lock = threading.Lock()
-        self.nstate = mujoco.mj_stateSize(self.model, self.SPEC)
-        self._post_constraint = "cfrc_ext" in env.task.fields
-        probe = mujoco.MjData(self.model)
-        self._shapes = {name: np.shape(getattr(probe, name)) for name in env.task.fields}
-        # Fields other than qpos and qvel are copied from the data after each member's step; those two are read
-        # from the state vector afterwards, for the whole batch at once.
-        self._copied = tuple(f for f in env.task.fields if f not in ("qpos", "qvel"))
+        self.engine = CEngine(env.model, env.task.frame_skip,
+                              tuple(f for f in env.task.fields if f not in ("qpos", "qvel")), nthread)
 
     # Host side: numpy arrays with a leading batch axis.
-    def _share(self, members: np.ndarray, run: Callable[[mujoco.MjData, Iterator[int]], None]) -> None:
-        """`run(data, queue)` on each thread with its own data: each takes its next member from one shared queue,
-        so members of unequal cost (contacts, falls) balance out across the threads (measured side by side with
-        equal shares per thread on Hopper, HalfCheetah and Walker2d-v4: 8-40% faster)."""
-        queue = iter(members.tolist())  # a list iterator's next() is atomic under the GIL
-        if self.nthread == 1:  # one core (procs=N, or a pinned process): no hand-off to a worker thread
-            run(self._datas[0], queue)
-        else:
-            list(self._pool.map(run, self._datas, [queue] * self.nthread))
-
-    def _read(self, data, i, state, fields):
-        mujoco.mj_getState(self.model, data, state[i], self.SPEC)
-        for name in self._copied:
-            fields[name][i] = getattr(data, name)
-
-    def _state_fields(self, state, fields):
-        """qpos and qvel of every member, from the full states (layout: time, qpos, qvel, ...)."""
-        nq, nv = self.model.nq, self.model.nv
-        fields["qpos"][:] = state[:, 1:1 + nq]
-        fields["qvel"][:] = state[:, 1 + nq:1 + nq + nv]
-
-    def _empty_fields(self, batch):
-        return {name: np.zeros((batch, *shape)) for name, shape in self._shapes.items()}
+    def _outcome_fields(self, rows, fields):
+        qpos, qvel = self.engine.qpos_qvel(rows)
+        return {**fields, "qpos": qpos, "qvel": qvel}
 
     def host_reset(self, noise_q, noise_v):
         batch_shape = noise_q.shape[:-1]
-        noise_q = noise_q.reshape(-1, self.model.nq).astype(np.float64)
-        noise_v = noise_v.reshape(-1, self.model.nv).astype(np.float64)
-        batch = noise_q.shape[0]
-        state, fields = np.empty((batch, self.nstate)), self._empty_fields(batch)
-
-        def run(data, members):
-            for i in members:
-                mujoco.mj_resetData(self.model, data)
-                data.qpos[:] = self.model.qpos0 + noise_q[i]
-                data.qvel[:] = noise_v[i]
-                mujoco.mj_forward(self.model, data)
-                self._read(data, i, state, fields)
-
-        with self._lock:
-            self._share(np.arange(batch), run)
-        self._state_fields(state, fields)
+        model = self.env.model
+        qpos = model.qpos0 + noise_q.reshape(-1, model.nq).astype(np.float64)
+        rows, fields = self.engine.reset(qpos, noise_v.reshape(-1, model.nv).astype(np.float64))
+        fields = self._outcome_fields(rows, fields)
         x = self.env.x_position(np, fields)
-        obs = self.env.task.observation(np, fields)
-        return self._out(batch_shape, state, x, fields, obs)
+        return self._out(batch_shape, rows, x, fields, self.env.task.observation(np, fields))
 
     def host_step(self, bits, action, skip):
         batch_shape = bits.shape[:-1]
-        packed = _floats(bits.reshape(-1, bits.shape[-1]))
-        state, x_before = packed[:, :-1].copy(), packed[:, -1]
-        action = action.reshape(-1, self.model.nu).astype(np.float64)
-        skip = skip.reshape(-1)
-        batch = state.shape[0]
-        fields = self._empty_fields(batch)
-        todo = np.flatnonzero(~skip)
-        model, spec, n_frames, copied = self.model, self.SPEC, self.env.task.frame_skip, self._copied
-        set_state, get_state, mj_step, post = (mujoco.mj_setState, mujoco.mj_getState, mujoco.mj_step,
-                                               mujoco.mj_rnePostConstraint if self._post_constraint else None)
-
-        def run(data, members):  # the hot loop: Python work per member kept to the calls themselves
-            ctrl = data.ctrl
-            for i in members:
-                row = state[i]
-                set_state(model, data, row, spec)
-                ctrl[:] = action[i]
-                mj_step(model, data, n_frames)
-                if post is not None:
-                    post(model, data)
-                get_state(model, data, row, spec)
-                for name in copied:
-                    fields[name][i] = getattr(data, name)
-
-        with self._lock:
-            self._share(todo, run)
-        self._state_fields(state, fields)
+        packed = from_bits(bits.reshape(-1, bits.shape[-1]))
+        action = action.reshape(-1, self.env.model.nu).astype(np.float64)
+        skip = skip.reshape(-1).astype(bool)
+        x_before = packed[:, -1]
+        rows, fields = self.engine.step(packed[:, :-1], action, skip)
+        fields = self._outcome_fields(rows, fields)
         obs, reward, done, x_after = self.env.outcome(np, fields, action, x_before)
         # Skipped members keep their state; their outputs are discarded by `GymEnv.step`.
         x_after = np.where(skip, x_before, x_after)
-        return (*self._out(batch_shape, state, x_after, fields, obs), reward.reshape(batch_shape).astype(np.float32),
+        return (*self._out(batch_shape, rows, x_after, fields, obs), reward.reshape(batch_shape).astype(np.float32),
                 done.reshape(batch_shape).astype(np.float32))
 
-    def _out(self, batch_shape, state, x, fields, obs):
-        packed = _bits(np.concatenate([state, x[:, None]], axis=1))
-        qpos = state[:, 1:1 + self.model.nq]
-        return (packed.reshape(*batch_shape, -1), qpos.astype(np.float32).reshape(*batch_shape, -1),
+    def _out(self, batch_shape, rows, x, fields, obs):
+        packed = to_bits(np.concatenate([rows, x[:, None]], axis=1))
+        return (packed.reshape(*batch_shape, -1), fields["qpos"].astype(np.float32).reshape(*batch_shape, -1),
                 x.astype(np.float32).reshape(batch_shape), obs.astype(np.float32).reshape(*batch_shape, -1))
 
-    # Device side: one member, vmapped by pure_callback's broadcast_all.
+    # Device side: one member, vmapped by the callback's broadcasting.
     def _shapes_out(self):
-        env = self.env
-        return (jax.ShapeDtypeStruct((2 * (self.nstate + 1),), jnp.uint32),
-                jax.ShapeDtypeStruct((self.model.nq,), jnp.float32), jax.ShapeDtypeStruct((), jnp.float32),
-                jax.ShapeDtypeStruct((env.observation_size,), jnp.float32))
+        return (jax.ShapeDtypeStruct((2 * (self.engine.nstate + 1),), jnp.uint32),
+                jax.ShapeDtypeStruct((self.env.model.nq,), jnp.float32), jax.ShapeDtypeStruct((), jnp.float32),
+                jax.ShapeDtypeStruct((self.env.observation_size,), jnp.float32))
 
     def reset(self, noise_q, noise_v):
-        bits, q, x, obs = jax.pure_callback(lambda a, b: self.host_reset(np.asarray(a), np.asarray(b)),
-                                            self._shapes_out(), noise_q, noise_v, vmap_method="broadcast_all")
+        bits, q, x, obs = host_call(self.host_reset, self._shapes_out(), noise_q, noise_v)
         return PhysicsState(q=q, x=x, physics=bits), obs
 
     def step(self, pipeline_state: PhysicsState, action, skip):
         scalar = jax.ShapeDtypeStruct((), jnp.float32)
-        host = lambda b, a, s: self.host_step(np.asarray(b), np.asarray(a), np.asarray(s))
-        bits, q, x, obs, reward, done = jax.pure_callback(
-            host, (*self._shapes_out(), scalar, scalar), pipeline_state.physics, action, skip,
-            vmap_method="broadcast_all")
+        bits, q, x, obs, reward, done = host_call(self.host_step, (*self._shapes_out(), scalar, scalar),
+                                                  pipeline_state.physics, action, skip)
         return PhysicsState(q=q, x=x, physics=bits), obs, reward, done
 
 

@@ -36,29 +36,29 @@ def time_generation(config: Config, repeats: int = 3, falling: bool = False) -> 
 
 
 def c_bound(env: str, population: int, episode_length: int, solver: tuple | None = None) -> dict:
-    """MuJoCo C through `mujoco.rollout`, one thread per core, for one of brax's tasks: `population`
-    trajectories of episode_length control steps (n_frames physics steps each) under uniform random controls,
-    in one call, at the solver settings physics=c runs with (the model's own unless `solver` is given)."""
+    """MuJoCo C through `mujoco.rollout`, one thread per core, on the model and frame skip `physics=c` runs for
+    task `env` (either family): `population` trajectories of episode_length control steps under uniform random
+    controls from the model's reset pose, in one call, at the solver settings physics=c runs with (the model's own
+    unless `solver` is given)."""
     import mujoco
     from mujoco import rollout
 
-    from rcnjax.cphysics import CPhysics
-    from rcnjax.envs import asset_path, make_env
+    from rcnjax.envs import c_engine, make_env
     from rcnjax.mesh import cpu_count
 
     iterations, ls_iterations = solver or (None, None)
-    brax_env = make_env(env, iterations=iterations, ls_iterations=ls_iterations, physics="c").unwrapped
-    physics = CPhysics(brax_env, asset_path(env), nthread=cpu_count())
-    model, frames = physics.model, physics.n_frames
+    engine = c_engine(make_env(env, iterations=iterations, ls_iterations=ls_iterations, physics="c"))
+    model, frames = engine.model, engine.frame_skip
     rng = np.random.default_rng(0)
     low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
     controls = np.repeat(rng.uniform(low, high, (population, episode_length, model.nu)), frames, axis=1)
-    qpos = model.qpos0 + rng.uniform(-0.005, 0.005, (population, model.nq))
-    state = physics.full_states(qpos, np.zeros((population, model.nv)), np.zeros((population, model.na)))
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, mujoco.MjData(model), state, spec)
     runner = rollout.Rollout(nthread=cpu_count())
     datas = [mujoco.MjData(model) for _ in range(cpu_count())]
     start = time.perf_counter()
-    out, _ = runner.rollout(model, datas, state, controls)
+    out, _ = runner.rollout(model, datas, np.tile(state, (population, 1)), controls)
     seconds = time.perf_counter() - start
     blown = int(np.sum(~np.all(np.isfinite(out[:, -1]), axis=-1)))
     return {"generation_seconds": seconds, "steps_per_second": population * episode_length / seconds,

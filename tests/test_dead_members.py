@@ -6,9 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax.cphysics import CPhysics
+from rcnjax.cengine import CEngine
 from rcnjax.envs import make_env
-from rcnjax.gym_tasks import CStepper
 from rcnjax.normalize import init_stats
 from rcnjax.policies import init_params, make_policy
 from rcnjax.rollout import make_rollout
@@ -30,30 +29,22 @@ def _rollout(name, members):
 @pytest.mark.parametrize("name", ["hopper", "Hopper-v4"])
 def test_alive_only_stepping_matches_stepping_everyone(name, monkeypatch):
     stepped = []
-    if name == "hopper":
-        run = CPhysics._run
-        patched = lambda everyone: lambda self, q, qd, act, ctrl, skip, nstep: (
-            stepped.append(np.size(skip) if everyone else int(np.sum(~np.asarray(skip, bool)))),
-            run(self, q, qd, act, ctrl, np.zeros_like(skip) if everyone else skip, nstep))[1]
-        target = (CPhysics, "_run")
-    else:
-        host_step = CStepper.host_step
-        patched = lambda everyone: lambda self, bits, action, skip: (
-            stepped.append(np.size(skip) if everyone else int(np.sum(~np.asarray(skip, bool)))),
-            host_step(self, bits, action, np.zeros_like(skip) if everyone else skip))[1]
-        target = (CStepper, "host_step")
-    monkeypatch.setattr(*target, patched(False))
+    step = CEngine.step
+    patched = lambda everyone: lambda self, rows, ctrl, skip: (
+        stepped.append(np.size(skip) if everyone else int(np.sum(~skip))),
+        step(self, rows, ctrl, np.zeros_like(skip) if everyone else skip))[1]
+    monkeypatch.setattr(CEngine, "step", patched(False))
     alive_only = _rollout(name, 8)
     skipped_count = sum(stepped)
     stepped.clear()
-    monkeypatch.setattr(*target, patched(True))
+    monkeypatch.setattr(CEngine, "step", patched(True))
     everyone = _rollout(name, 8)
     assert np.array_equal(alive_only.returns, everyone.returns)
     assert np.array_equal(alive_only.lengths, everyone.lengths)
     assert np.array_equal(alive_only.moments.sum, everyone.moments.sum)
     assert np.array_equal(alive_only.moments.sumsq, everyone.moments.sumsq)
-    # Only alive members were stepped: the alive steps (plus the steps of the reset call on hopper's C physics).
-    assert skipped_count < sum(stepped) and int(alive_only.lengths.sum()) <= skipped_count
+    # Only alive members were stepped: their steps, and no more.
+    assert skipped_count < sum(stepped) and int(alive_only.lengths.sum()) == skipped_count
 
 
 def test_a_trial_that_has_used_its_budget_steps_no_member():
