@@ -134,7 +134,7 @@ def race_rcnjax(env: str, timesteps: int, population: int, seed: int = 0) -> dic
     """Wall time (compile included) of a whole rcnjax training run with OpenAI-ES defaults, MLP-64 policy (the
     closest to brax's), and its final eval_return (mean of the last evaluation's episodes)."""
     from rcnjax.config import Config
-    from rcnjax.trainer import train
+    from rcnjax.loop import train
 
     start = time.perf_counter()
     result = train(Config(env=env, arch="mlp", timesteps=timesteps, population=population, eval_every=10,

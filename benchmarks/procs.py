@@ -12,7 +12,6 @@ the four are measured in turn `repeats` times, and each reported as its best.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import pathlib
@@ -24,6 +23,7 @@ from gym_tasks import COUNTERPART, c_bound, gymnasium_rate  # benchmarks/gym_tas
 
 from rcnjax import options as options_lib
 from rcnjax.procs import cores
+from rcnjax.run_folder import RunFolder
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,9 +50,8 @@ def train_rate(task: str, population: int, episode_length: int, generations: int
         done = subprocess.run([sys.executable, "-m", "rcnjax.train", *words], capture_output=True, text=True)
         if done.returncode:
             raise RuntimeError(f"{' '.join(words)}: exit {done.returncode}\n{done.stderr[-2000:]}")
-        with open(run_dir / "metrics.csv", newline="") as f:
-            rows = list(csv.DictReader(f))
-    return max(float(r["steps_per_second"]) for r in rows[1:])
+        rows = RunFolder(run_dir).rows()
+    return max(r["steps_per_second"] for r in rows[1:])
 
 
 def main(argv: list[str]) -> int:

@@ -4,7 +4,6 @@ usage: python experiments/kill_resume.py [key=value ...]   (train overrides; def
 Writes experiments/examples/kill_resume.json.
 """
 
-import csv
 import json
 import pathlib
 import random
@@ -13,15 +12,12 @@ import subprocess
 import sys
 import time
 
-from rcnjax.trainer import WALL_CLOCK_COLUMNS as WALL  # noqa: E402
+from rcnjax.algos.es import WALL_CLOCK_COLUMNS as WALL  # noqa: E402
+from rcnjax.run_folder import RunFolder  # noqa: E402
 
 
 def rows(run_dir):
-    path = run_dir / "metrics.csv"
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+    return RunFolder(run_dir).raw_rows()
 
 
 def main():

@@ -10,13 +10,14 @@ reused; delete runs/solver to start over. Writes experiments/solver/compare.{jso
 arm's metrics and summary CSVs.
 """
 
-import csv
 import json
 import pathlib
 import shutil
 import subprocess
 import sys
 import time
+
+from rcnjax.run_folder import RunFolder
 
 OUT = pathlib.Path("experiments/solver")
 RUNS = pathlib.Path("runs/solver")
@@ -48,7 +49,7 @@ def train(env: str, arm: str, trials: int, timesteps: int) -> dict:
                f"timesteps={timesteps}", *words(PHYSICS[arm]), f"run_dir={run_dir}"]
     record = {"env": env, "arm": arm, "trials": trials, "timesteps": timesteps, "run_dir": str(run_dir),
               "command": " ".join(["python", *command[1:]])}
-    if (run_dir / "summary.csv").is_file():
+    if RunFolder(run_dir).finished:
         return {**record, "reused": True}
     shutil.rmtree(run_dir, ignore_errors=True)
     start = time.perf_counter()
@@ -61,10 +62,9 @@ def train(env: str, arm: str, trials: int, timesteps: int) -> dict:
 def last_evals(run_dir: pathlib.Path, budget: int) -> dict[int, float]:
     """Each trial's last eval_return at or before `budget` timesteps."""
     last = {}
-    with open(run_dir / "metrics.csv", newline="") as f:
-        for row in csv.DictReader(f):
-            if row["eval_return"] and int(row["timesteps"]) <= budget:
-                last[int(row["trial"])] = float(row["eval_return"])
+    for row in RunFolder(run_dir).rows():
+        if row["eval_return"] is not None and row["timesteps"] <= budget:
+            last[row["trial"]] = row["eval_return"]
     return last
 
 

@@ -6,7 +6,6 @@ experiments/trials/trials.json (wall times, compile times, and whether trials 0 
 the per-trial metrics, summary.csv and the curves PNG.
 """
 
-import csv
 import json
 import pathlib
 import shutil
@@ -15,7 +14,8 @@ import sys
 import time
 
 from rcnjax.procs import cores
-from rcnjax.trainer import WALL_CLOCK_COLUMNS
+from rcnjax.algos.es import WALL_CLOCK_COLUMNS
+from rcnjax.run_folder import RunFolder
 
 OUT = pathlib.Path("experiments/trials")
 RUNS = pathlib.Path("runs/trials-demo")
@@ -36,9 +36,8 @@ def run(args, run_dir):
 
 
 def rows(run_dir, trial=None):
-    with open(run_dir / "metrics.csv", newline="") as f:
-        return [{k: v for k, v in r.items() if k not in IGNORED} for r in csv.DictReader(f)
-                if trial is None or int(r["trial"]) == trial]
+    return [{k: v for k, v in r.items() if k not in IGNORED} for r in RunFolder(run_dir).raw_rows()
+            if trial is None or int(r["trial"]) == trial]
 
 
 def close(a, b, rtol=1e-3):
@@ -53,10 +52,7 @@ def close(a, b, rtol=1e-3):
 
 def alive_steps(run_dir):
     """Alive env steps of every trial (each trial's last timesteps), summed."""
-    last = {}
-    with open(run_dir / "metrics.csv", newline="") as f:
-        for r in csv.DictReader(f):
-            last[r["trial"]] = int(r["timesteps"])
+    last = {r["trial"]: int(r["timesteps"]) for r in RunFolder(run_dir).raw_rows()}
     return sum(last.values())
 
 

@@ -6,7 +6,6 @@ P=256), each of the two processes pinned to its own core, against one process st
 threads; writes experiments/scale/two_process_c.json. One process on physics=c uses one device, the two use two, so
 their metrics agree to float rounding, not bit for bit (the ES update sums in another order)."""
 
-import csv
 import json
 import os
 import pathlib
@@ -21,7 +20,8 @@ RUNS = pathlib.Path("runs/two-process-c" if C_MODE else "runs/two-process")
 ARGS = (["env=HalfCheetah-v4", "arch=mlp", "physics=c", "population=256", "timesteps=1300000", "compile_cache=off"]
         if C_MODE else ["env=hopper", "arch=rcn", "timesteps=300000"])
 from rcnjax.procs import pinned  # noqa: E402
-from rcnjax.trainer import WALL_CLOCK_COLUMNS as IGNORED  # noqa: E402
+from rcnjax.algos.es import WALL_CLOCK_COLUMNS as IGNORED  # noqa: E402
+from rcnjax.run_folder import RunFolder  # noqa: E402
 
 
 def launch(args, devices, core=None):
@@ -32,8 +32,7 @@ def launch(args, devices, core=None):
 
 
 def rows(run_dir):
-    with open(run_dir / "metrics.csv", newline="") as f:
-        return [{k: v for k, v in r.items() if k not in IGNORED} for r in csv.DictReader(f)]
+    return [{k: v for k, v in r.items() if k not in IGNORED} for r in RunFolder(run_dir).raw_rows()]
 
 
 def main():

@@ -1,21 +1,40 @@
-"""rcnjax: recurrent control policies trained by Evolution Strategies on MJX locomotion tasks."""
+"""rcnjax: recurrent control policies trained by Evolution Strategies on MuJoCo locomotion tasks.
 
+The package is lazy: `import rcnjax` loads nothing heavy, and each public name below loads its module (JAX,
+MuJoCo, brax) when first used, so the command line's `--help` and a config's checks answer at once.
+"""
+
+import importlib as _importlib
 import os as _os
 
 # MuJoCo picks its OpenGL backend when it is first imported; without a display only headless EGL can work.
 if not _os.environ.get("DISPLAY"):
     _os.environ.setdefault("MUJOCO_GL", "egl")
 
-from rcnjax import es, normalize
-from rcnjax.config import Config, ConfigError, ESConfig, Launch, SolverConfig, from_args, from_words
-from rcnjax.envs import ENV_NAMES, make_env
-from rcnjax.policies import ARCH_NAMES, make_policy
-from rcnjax.rollout import make_rollout
-from rcnjax.runs import RunResult, resume, run
-from rcnjax.trainer import TrainResult, TrainState, make_setup
+_WHERE = {
+    "ARCH_NAMES": "rcnjax.names", "ENV_NAMES": "rcnjax.names",
+    "Config": "rcnjax.config", "ConfigError": "rcnjax.config", "ESConfig": "rcnjax.config",
+    "Launch": "rcnjax.config", "SolverConfig": "rcnjax.config", "from_args": "rcnjax.config",
+    "from_words": "rcnjax.config",
+    "make_env": "rcnjax.envs", "make_policy": "rcnjax.policies", "make_rollout": "rcnjax.rollout",
+    "RunResult": "rcnjax.runs", "resume": "rcnjax.runs", "run": "rcnjax.runs",
+    "TrainResult": "rcnjax.loop", "make_setup": "rcnjax.loop", "TrainState": "rcnjax.algos.es",
+}
+_MODULES = ("es", "normalize")
 
-__all__ = [
-    "ARCH_NAMES", "ENV_NAMES", "Config", "ConfigError", "ESConfig", "Launch", "RunResult", "SolverConfig",
-    "TrainResult", "TrainState", "es", "from_args", "from_words", "make_env", "make_policy", "make_rollout",
-    "make_setup", "normalize", "resume", "run",
-]
+__all__ = sorted([*_WHERE, *_MODULES])
+
+
+def __getattr__(name):
+    if name in _WHERE:
+        value = getattr(_importlib.import_module(_WHERE[name]), name)
+    elif name in _MODULES:
+        value = _importlib.import_module(f"rcnjax.{name}")
+    else:
+        raise AttributeError(f"module 'rcnjax' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return __all__

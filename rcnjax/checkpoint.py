@@ -14,14 +14,19 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
+from rcnjax.algos import make_algorithm
+from rcnjax.config import apply_overrides
+from rcnjax.loop import state_template
 from rcnjax.mesh import to_host
-from rcnjax.trainer import TrainState
+from rcnjax.model import make_model
+from rcnjax.run_folder import RunFolder
 
 
-def _saved(state: TrainState) -> dict[str, Any]:
-    """The state as the tree a checkpoint holds: its fields by name, an empty carry (carry=reset) left out, so
-    checkpoints written before TrainState had a carry restore as they are."""
-    return {f.name: getattr(state, f.name) for f in dataclasses.fields(state) if f.name != "carry" or state.carry}
+def _saved(state) -> dict[str, Any]:
+    """An algorithm's state (a flax struct) as the tree a checkpoint holds: its fields by name, an empty carry
+    (ES's carry=reset) left out, so checkpoints written before ES's state had a carry restore as they are."""
+    return {f.name: getattr(state, f.name) for f in dataclasses.fields(state)
+            if f.name != "carry" or getattr(state, "carry")}
 
 
 class CheckpointError(RuntimeError):
@@ -41,7 +46,7 @@ class Checkpoints:
         self.last = _manager(run_dir / "checkpoints", keep)
         self.best = _manager(run_dir / "best", 1)
 
-    def save(self, state: TrainState, meta: dict[str, Any]) -> None:
+    def save(self, state, meta: dict[str, Any]) -> None:
         """Saves the whole state (every trial) under its newest generation number, with JSON metadata."""
         step = int(np.max(to_host(state.generation)))
         if step in self.last.all_steps():
@@ -76,15 +81,15 @@ class Checkpoints:
         """Generation of the newest complete checkpoint, or None."""
         return self.last.latest_step()
 
-    def restore(self, template: TrainState, step: int | None = None) -> tuple[TrainState, dict[str, Any]]:
+    def restore(self, template, step: int | None = None) -> tuple[Any, dict[str, Any]]:
         """The state (shaped like `template`) and metadata of generation `step` (default: the newest)."""
         step = self.last.latest_step() if step is None else step
         restored = self.last.restore(
             step, args=ocp.args.Composite(state=ocp.args.StandardRestore(_saved(template)),
                                           meta=ocp.args.JsonRestore()))
-        return TrainState(**restored["state"]), restored["meta"]
+        return type(template)(**restored["state"]), restored["meta"]
 
-    def restore_readable(self, template: TrainState) -> tuple[TrainState, dict[str, Any], int, list]:
+    def restore_readable(self, template) -> tuple[Any, dict[str, Any], int, list]:
         """The newest checkpoint that can be read: (state, meta, its step, [(step, error) of newer unreadable
         ones]). Raises CheckpointError naming the folder when none can be read. Nothing is deleted."""
         skipped = []
@@ -97,7 +102,7 @@ class Checkpoints:
         raise CheckpointError(f"no readable checkpoint in {self.last.directory}: "
                               + "; ".join(f"generation {s}: {e}" for s, e in skipped))
 
-    def restore_policy(self, template: TrainState, which: str, trial: int = 0) -> tuple[Any, Any, dict[str, Any]]:
+    def restore_policy(self, template, which: str, trial: int = 0) -> tuple[Any, Any, dict[str, Any]]:
         """(params, obs_stats, meta) of one trial's `best` policy or of its `last` checkpoint."""
         pick = lambda tree: jax.tree_util.tree_map(lambda x: x[trial], tree)
         if which == "best" and self.best.latest_step() is not None:
@@ -112,27 +117,23 @@ class Checkpoints:
         self.best.close()
 
 
-def load_policy(run_dir: str | pathlib.Path, which: str = "best", trial: int = 0, overrides: dict | None = None):
-    """(model, params, obs_stats, meta) of one trial of a saved run: its `best` policy (falling back to `last`)
-    or `last`, on this process's first device, whatever devices the run trained on. `model` (a
-    `rcnjax.trainer.Model`) holds the config, env and policy. `overrides` (dotted config keys that leave the
-    parameter shapes alone, such as `physics` or `solver.iterations`) set up the env differently from the run,
-    for example to test a policy on other physics."""
-    import json
-
-    from rcnjax.config import apply_overrides, from_dict
-    from rcnjax.trainer import make_model
-
-    run_dir = pathlib.Path(run_dir)
-    config = apply_overrides(from_dict(json.loads((run_dir / "config.json").read_text())), overrides or {})
+def load_policy(run_dir, which: str = "best", trial: int = 0, overrides: dict | None = None):
+    """(model, params, obs_stats, meta) of one trial of a saved run (a path or `rcnjax.run_folder.RunFolder`): its
+    `best` policy (falling back to `last`) or `last`, on this process's first device, whatever devices the run
+    trained on. `model` (a `rcnjax.model.Model`) holds the config, env and policy. `overrides` (dotted config keys
+    that leave the parameter shapes alone, such as `physics` or `solver.iterations`) set up the env differently
+    from the run, for example to test a policy on other physics."""
+    folder = run_dir if isinstance(run_dir, RunFolder) else RunFolder(run_dir)
+    config = apply_overrides(folder.config(), overrides or {})
     model = make_model(config)
-    checkpoints = Checkpoints(run_dir)
+    checkpoints = Checkpoints(folder.path)
     try:
         if checkpoints.latest_step() is None and checkpoints.best.latest_step() is None:
-            raise FileNotFoundError(f"{run_dir} has no checkpoint yet")
+            raise FileNotFoundError(f"{folder.path} has no checkpoint yet")
         if not 0 <= trial < config.trials:
             raise ValueError(f"trial={trial} is not valid: the run has trials 0 to {config.trials - 1}")
-        params, obs_stats, meta = checkpoints.restore_policy(model.state_template(), which, trial)
+        template = state_template(make_algorithm(config, model, 1), config.trials)
+        params, obs_stats, meta = checkpoints.restore_policy(template, which, trial)
     finally:
         checkpoints.close()
     return model, params, obs_stats, {"checkpoint": which, "trial": trial, **meta}

@@ -14,10 +14,9 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from rcnjax import options
-from rcnjax.envs import ENV_NAMES, PHYSICS, check_physics, unknown_env_message
-from rcnjax.es import FITNESS_SHAPINGS, OPTIMIZERS
+from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NAMES, FITNESS_SHAPINGS, GATES,
+                          OPTIMIZERS, PHYSICS, check_physics, resolve_physics, unknown_env_message)
 from rcnjax.options import checked, choice
-from rcnjax.policies import ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, GATES
 
 CARRIES = ("reset", "persist")
 
@@ -144,8 +143,6 @@ class Config:
     @property
     def resolved_physics(self) -> str:
         """The physics backend a run of this config uses on this machine (auto resolved)."""
-        from rcnjax.envs import resolve_physics
-
         return resolve_physics(self.env, self.physics)
 
     @property

@@ -27,22 +27,15 @@ with contextlib.redirect_stdout(io.StringIO()):
 from etils import epath
 
 from rcnjax.cphysics import make_on_c
-from rcnjax.gym_tasks import NAMES as GYM_NAMES
 from rcnjax.gym_tasks import GymEnv
+from rcnjax.names import BRAX_NAMES, ENV_NAMES, GYM_NAMES, NOT_ON_C, PHYSICS, check_physics, resolve_physics
+from rcnjax.names import unknown_env_message
 
 # brax warns on every System it builds that its pipelines are unmaintained; we only use its MJX path.
 warnings.filterwarnings("ignore", message="Brax System, piplines and environments")
 
 EPISODE_LENGTH = 1000
 """Gym-v2 MuJoCo tasks truncate episodes at 1000 steps."""
-
-BRAX_NAMES = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid", "swimmer", "inverted_pendulum",
-              "inverted_double_pendulum", "reacher")
-ENV_NAMES = GYM_NAMES + BRAX_NAMES
-"""Every task: Gymnasium's v4 and v5 tasks, then brax's (and our swimmer)."""
-PHYSICS = ("auto", "mjx", "c")
-"""Physics backends: MJX (JAX, any accelerator), MuJoCo's C engine through a callback (CPU), or auto: C where JAX
-runs on a CPU (faster there, and accurate: it keeps the model's own solver settings) and MJX on accelerators."""
 
 # Default MJX solver settings (iterations, ls_iterations) for brax's contact-rich tasks. A vmapped Newton loop runs
 # until the slowest member of the batch converges, so fewer iterations is 2.5-10x faster (measured on hopper on
@@ -59,27 +52,6 @@ _SOLVER_DEFAULTS = {
 
 _RESCALED = ("humanoid", "inverted_pendulum")
 """brax tasks that map actions in [-1, 1] onto the actuators' ctrlrange themselves."""
-
-NOT_ON_C = ("humanoid",)
-"""Tasks whose observations need pipeline fields (cinert, cvel, cfrc_ext) that `rcnjax.cphysics` leaves out."""
-
-
-def resolve_physics(name: str, physics: str) -> str:
-    """The backend `physics` means for task `name` here: auto is C on a CPU (where C supports the task), else MJX."""
-    if physics != "auto":
-        return physics
-    return "c" if jax.default_backend() == "cpu" and name not in NOT_ON_C else "mjx"
-
-
-def check_physics(name: str, physics: str) -> None:
-    """Raises ValueError, naming what to use instead, where `physics` cannot run task `name`."""
-    if physics not in PHYSICS:
-        raise ValueError(f"unknown physics {physics!r}; valid choices: {', '.join(PHYSICS)}")
-    if physics == "c" and name in NOT_ON_C:
-        raise ValueError(f"physics='c' does not support env={name} yet (its observation reads body inertias and "
-                         f"contact forces that the C backend does not return); use physics=mjx, or env=Humanoid-v4 "
-                         f"(Gymnasium's humanoid, which physics=c runs)")
-
 
 class Swimmer(PipelineEnv):
     """Swimmer-v2 on MJX: reward is forward velocity minus 1e-4 |a|^2, no termination.
@@ -222,12 +194,6 @@ def c_engine(env):
     """The `rcnjax.cengine.CEngine` a task built with physics=c steps on."""
     env = env.unwrapped
     return env.c_physics.engine if hasattr(env, "c_physics") else env.engine
-
-
-def unknown_env_message(name: str) -> str:
-    """The error for an unknown task name: both families, and how they differ."""
-    return (f"unknown env {name!r}; valid choices: Gymnasium's v4 and v5 tasks, exact ({', '.join(GYM_NAMES)}), or "
-            f"brax's faster approximate tasks ({', '.join(BRAX_NAMES)})")
 
 
 def action_bounds(env) -> tuple[tuple[float, ...], tuple[float, ...]]:

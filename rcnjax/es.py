@@ -13,8 +13,6 @@ from jax.flatten_util import ravel_pytree
 
 from rcnjax.mesh import LOCAL, Collectives
 
-FITNESS_SHAPINGS = ("centered_rank", "zscore")
-OPTIMIZERS = ("adam", "sgd")
 
 
 def sample_noise(key: jax.Array, start: int | jax.Array, count: int, dim: int, antithetic: bool) -> jax.Array:

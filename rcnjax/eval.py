@@ -22,9 +22,10 @@ from typing import Optional
 
 from rcnjax import options as options_lib
 from rcnjax.config import SolverConfig
-from rcnjax.envs import PHYSICS
+from rcnjax.names import PHYSICS
 from rcnjax.files import write_atomic
 from rcnjax.options import OptionError, checked, choice
+from rcnjax.run_folder import RunFolder
 
 
 @dataclass(frozen=True)
@@ -123,10 +124,9 @@ def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, t
     import jax.numpy as jnp
     import numpy as np
 
-    from rcnjax.checkpoint import load_policy
     from rcnjax.rollout import make_rollout
 
-    model, params, obs_stats, meta = load_policy(run_dir, checkpoint, trial, overrides)
+    model, params, obs_stats, meta = RunFolder(run_dir).load_policy(checkpoint, trial, overrides)
     config = model.config
     rollout = jax.jit(make_rollout(model.env, model.policy, config.episode_length, config.chunk_length,
                                    config.es.input_clip))
@@ -194,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         options = options_lib.parse(EvalOptions, args)
         run_dir = pathlib.Path(options.run)
-        if not options.run or not (run_dir / "config.json").is_file():
+        if not options.run or not RunFolder(run_dir).is_run():
             raise OptionError(f"run={options.run!r} is not a run folder (it needs config.json); "
                               f"for example run=runs/hopper-rcn-s0-...")
     except OptionError as error:

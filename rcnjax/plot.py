@@ -12,7 +12,6 @@ spectrum; the numbers go to a JSON file beside the PNG.
 
 from __future__ import annotations
 
-import csv
 import json
 import pathlib
 import sys
@@ -23,6 +22,7 @@ from dataclasses import dataclass
 from rcnjax import options as options_lib
 from rcnjax.files import write_atomic
 from rcnjax.options import OptionError, checked, choice
+from rcnjax.run_folder import RunFolder
 
 
 @dataclass(frozen=True)
@@ -60,13 +60,8 @@ def _pyplot():
 
 def read_run(run_dir: pathlib.Path) -> tuple[dict, dict[int, list[tuple[int, float]]]]:
     """(config dict, {trial: [(timesteps, eval_return), ...]}) of a run folder."""
-    config = json.loads((run_dir / "config.json").read_text())
-    trials = defaultdict(list)
-    with open(run_dir / "metrics.csv", newline="") as f:
-        for r in csv.DictReader(f):
-            if r.get("eval_return") not in ("", None):
-                trials[int(r.get("trial") or 0)].append((int(r["timesteps"]), float(r["eval_return"])))
-    return config, dict(trials)
+    folder = RunFolder(run_dir)
+    return folder.config_dict(), folder.evaluations()
 
 
 def group_label(config: dict) -> str:
@@ -133,11 +128,10 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path,
     import jax
     import numpy as np
 
-    from rcnjax.checkpoint import load_policy
     from rcnjax.rhythm import dominant_period
     from rcnjax.rollout import make_trace
 
-    model, params, obs_stats, meta = load_policy(run_dir, checkpoint, trial)
+    model, params, obs_stats, meta = RunFolder(run_dir).load_policy(checkpoint, trial)
     config = model.config
     trace = jax.jit(make_trace(model.env, model.policy, config.episode_length, config.es.input_clip))
     records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(seed)))
@@ -185,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         if args[:1] == ["rhythm"]:
             options = options_lib.parse(RhythmOptions, args[1:])
             run_dir = pathlib.Path(options.run)
-            if not (run_dir / "config.json").is_file():
+            if not RunFolder(run_dir).is_run():
                 raise OptionError(f"run={options.run!r} is not a run folder (it needs config.json)")
             out = pathlib.Path(options.out or run_dir / "rhythm.png")
             numbers = rhythm(run_dir, options.checkpoint, options.seed, out, options.trial)
@@ -199,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
         options = options_lib.parse(CurveOptions, [a for a in args if "=" in a])
         if not runs:
             raise OptionError("give one or more run folders, for example: python -m rcnjax.plot runs/a runs/b")
-        missing = [str(r) for r in runs if not (r / "metrics.csv").is_file() or not (r / "config.json").is_file()]
+        missing = [str(r) for r in runs if not RunFolder(r).metrics_file.is_file() or not RunFolder(r).is_run()]
         if missing:
             raise OptionError(f"not a run folder (needs config.json and metrics.csv): {', '.join(missing)}")
         groups = learning_curves(runs, pathlib.Path(options.out))

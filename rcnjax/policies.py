@@ -15,11 +15,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-DEFAULT_HIDDEN_SIZE = {"mlp": 64, "scn": 16, "rnn": 32, "rcn": 32, "gru": 32, "lstm": 32, "tcn": 16}
-ARCH_NAMES = tuple(DEFAULT_HIDDEN_SIZE)
-ACTION_BOUNDS = ("tanh", "clip")
-GATES = ("standard", "original")
-"""GRU and LSTM gate forms: the textbook ones, or those of the paper's original code (`GRU`, `LSTM`)."""
+from rcnjax.names import ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, GATES
 
 
 def _recurrent(features: int) -> nn.Dense:

@@ -9,10 +9,8 @@ Under several processes every process computes; process 0 writes the files (orba
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import hashlib
-import io
 import json
 import pathlib
 from typing import Any, Callable, NamedTuple
@@ -23,8 +21,9 @@ import numpy as np
 from rcnjax import config as config_lib
 from rcnjax import mesh
 from rcnjax.checkpoint import CheckpointError, Checkpoints
-from rcnjax.files import write_atomic
-from rcnjax.trainer import METRIC_COLUMNS, TrainResult, make_setup, train
+from rcnjax.columns import names
+from rcnjax.loop import AlgorithmFactory, TrainResult, make_setup, train
+from rcnjax.run_folder import RunFolder
 from rcnjax.trials import SUMMARY_COLUMNS, median_trials_mean, summarize
 
 
@@ -73,27 +72,13 @@ class RunResult(NamedTuple):
     final_eval_return: float | None  # the mean of the median trials' last evaluations (one trial: its last)
 
 
-def _keep_rows(path: pathlib.Path, generations) -> list[dict]:
-    """Complete rows of metrics.csv up to each trial's checkpointed generation (`generations[trial]`); a row cut
-    short by a kill, or any later row, is dropped."""
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    complete = [r for r in rows if None not in r and None not in r.values() and r.get("generation", "").isdigit()
-                and r.get("trial", "").isdigit() and int(r["trial"]) < len(generations)]
-    # Columns added since the run started (eval_distance) are left empty.
-    return [{k: r.get(k, "") for k in METRIC_COLUMNS} for r in complete
-            if int(r["generation"]) <= generations[int(r["trial"])]]
-
-
 def resume_config(run_dir: str | pathlib.Path, overrides: dict[str, Any] | None = None) -> config_lib.Config:
     """The config saved in `run_dir` with `overrides` applied (timesteps=, for example); overrides that would
     change the saved state's shapes are refused."""
-    run_dir = pathlib.Path(run_dir)
-    if not (run_dir / "config.json").is_file():
+    folder = RunFolder(run_dir)
+    if not folder.is_run():
         raise RunError(f"resume={str(run_dir)!r} holds no config.json; give the folder of an earlier run")
-    saved = config_lib.from_dict(json.loads((run_dir / "config.json").read_text()))
+    saved = folder.config()
     config = config_lib.apply_overrides(saved, overrides or {})
     config_lib.validate(config)
     old, new = config_lib.flatten(config_lib.to_dict(saved)), config_lib.flatten(config_lib.to_dict(config))
@@ -134,6 +119,7 @@ def run(
     on_generation: Callable[[list[dict], Any], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
     say: Callable[[str], None] = lambda message: print(message, flush=True),
+    algorithm: AlgorithmFactory | None = None,
 ) -> RunResult:
     """Trains `config` into a run folder, or continues one.
 
@@ -143,11 +129,12 @@ def run(
       launch: devices, processes, checkpointing and compilation cache (`rcnjax.config.Launch`); None: defaults.
       resume: continue `run_dir` from its newest readable checkpoint (from generation 0 when it has none); a new
         run (False) refuses a folder that already holds files.
-      on_start, on_generation: called as by `rcnjax.trainer.train`, after the run layer's own work (rows written,
+      on_start, on_generation: called as by `rcnjax.loop.train`, after the run layer's own work (rows written,
         best policy and checkpoint saved).
       should_stop: polled after every generation; True saves a checkpoint and returns (`stopped`). Under several
         processes a SIGTERM to any of them stops every one at the same generation (JAX's preemption sync point).
       say: where the run's messages go (resume and fallback notices); process 0's only.
+      algorithm: builds the algorithm (`rcnjax.loop.AlgorithmFactory`); None: the one the config names.
     """
     launch = launch or config_lib.Launch()
     run_dir = pathlib.Path(run_dir or launch.run_dir or default_run_dir(config))
@@ -167,8 +154,8 @@ def run(
         run_dir.mkdir(parents=True, exist_ok=True)
     checkpoints = Checkpoints(run_dir, keep=launch.keep_checkpoints)
     try:
-        return _Run(config, launch, checkpoints, main_process, say).train(resume, on_start, on_generation,
-                                                                          should_stop)
+        return _Run(config, launch, checkpoints, main_process, say, algorithm).train(resume, on_start,
+                                                                                     on_generation, should_stop)
     finally:
         checkpoints.close()
 
@@ -197,11 +184,13 @@ def default_run_dir(config: config_lib.Config) -> str:
 class _Run:
     """The files of one run while it trains: restored state, metrics rows, best policies, writers."""
 
-    def __init__(self, config, launch, checkpoints, main_process, say):
+    def __init__(self, config, launch, checkpoints, main_process, say, algorithm=None):
         self.config, self.launch, self.checkpoints = config, launch, checkpoints
         self.run_dir = pathlib.Path(launch.run_dir)
+        self.folder = RunFolder(self.run_dir)
         self.main_process, self.say = main_process, say
-        self.setup = make_setup(config, launch)
+        self.setup = make_setup(config, launch, algorithm)
+        self.columns = names(self.setup.algorithm.columns)
 
     def restore(self, resume: bool):
         """(state or None, kept metrics rows, wall seconds already spent) of the folder."""
@@ -220,7 +209,7 @@ class _Run:
         generations = mesh.to_host(state.generation)
         self.say(f"resuming {self.run_dir} at generation {int(generations.max())}, "
                  f"{int(mesh.to_host(state.timesteps).sum()):,} timesteps")
-        return state, _keep_rows(self.run_dir / "metrics.csv", generations), float(meta.get("wall_seconds", 0.0))
+        return state, self.folder.kept_rows(generations, self.columns), float(meta.get("wall_seconds", 0.0))
 
     def restore_best(self, state) -> Best:
         saved = self.checkpoints.best_meta()
@@ -235,32 +224,21 @@ class _Run:
         appended row by row; TensorBoard events past the checkpoint purged."""
         from tensorboardX import SummaryWriter
 
-        write_atomic(self.run_dir / "config.json", json.dumps(config_lib.to_dict(self.config), indent=2) + "\n")
-        kept = io.StringIO()
-        writer = csv.DictWriter(kept, fieldnames=METRIC_COLUMNS, lineterminator="\r\n")
-        writer.writeheader()
-        writer.writerows(rows)
-        write_atomic(self.run_dir / "metrics.csv", kept.getvalue())
-        self.csv_file = open(self.run_dir / "metrics.csv", "a", newline="")
-        self.writer = csv.DictWriter(self.csv_file, fieldnames=METRIC_COLUMNS)
+        self.folder.write_config(self.config)
+        self.metrics = self.folder.open_metrics(self.columns, rows)
         self.board = SummaryWriter(str(self.run_dir / "tb"), purge_step=first_generation if resume else None)
 
     def write_rows(self, rows: list[dict]) -> None:
+        self.metrics.write(rows)
         for r in rows:
-            self.writer.writerow({k: ("" if r[k] is None else r[k]) for k in METRIC_COLUMNS})
             for name, value in r.items():
                 if value is not None and name not in ("generation", "trial"):
                     tag = name if self.config.trials == 1 else f"trial{r['trial']}/{name}"
                     self.board.add_scalar(tag, value, r["generation"])
-        self.csv_file.flush()
 
     def write_summary(self, rows: list[dict]) -> float | None:
         """summary.csv from every row of the run; returns the final eval_return statistic."""
-        text = io.StringIO()
-        writer = csv.DictWriter(text, fieldnames=SUMMARY_COLUMNS)
-        writer.writeheader()
-        writer.writerows(summarize(rows))
-        write_atomic(self.run_dir / "summary.csv", text.getvalue())
+        self.folder.write_summary(summarize(rows), SUMMARY_COLUMNS)
         return final_eval_return(rows)
 
     def generation_done(self, rows: list[dict], state) -> None:
@@ -300,7 +278,7 @@ class _Run:
             self.checkpoints.save(result.state, {"wall_seconds": self.wall_seconds})
         finally:
             if self.main_process:
-                self.csv_file.close()
+                self.metrics.close()
                 self.board.close()
         # Stopped: ended before the budget, or asked to stop during the last generation (no summary then either).
         stopped = bool(np.any(mesh.to_host(result.state.timesteps) < config.timesteps)

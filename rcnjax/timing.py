@@ -8,7 +8,7 @@ import jax
 import numpy as np
 
 from rcnjax.config import Config
-from rcnjax.trainer import compile_generation, make_setup
+from rcnjax.loop import compile_generation, make_setup
 
 
 def time_generation(config: Config, repeats: int = 3, falling: bool = False) -> dict:

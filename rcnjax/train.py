@@ -15,8 +15,7 @@ import sys
 
 from rcnjax import config as config_lib
 from rcnjax import procs
-from rcnjax.envs import BRAX_NAMES, GYM_NAMES
-from rcnjax.policies import ARCH_NAMES
+from rcnjax.names import ARCH_NAMES, BRAX_NAMES, GYM_NAMES
 
 USAGE = """usage: python -m rcnjax.train [key=value ...]
        python -m rcnjax.train resume=RUN_DIR [key=value ...]

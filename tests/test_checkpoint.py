@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from rcnjax import from_args, make_setup
-from rcnjax.trainer import train
+from rcnjax.loop import train
 from rcnjax.checkpoint import Checkpoints
 from rcnjax.train import main
-from rcnjax.trainer import WALL_CLOCK_COLUMNS
+from rcnjax.algos.es import WALL_CLOCK_COLUMNS
 
 SMALL = ["env=inverted_pendulum", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]
 

@@ -10,7 +10,7 @@ import pytest
 from rcnjax import config as config_lib
 from rcnjax.config import ConfigError, from_args
 from rcnjax.train import Eta, main
-from rcnjax.trainer import METRIC_COLUMNS, WALL_CLOCK_COLUMNS
+from rcnjax.algos.es import METRIC_COLUMNS, WALL_CLOCK_COLUMNS
 
 REQUIRED_COLUMNS = ["generation", "timesteps", "fitness_mean", "fitness_max", "eval_return", "steps_per_second",
                     "wall_seconds"]

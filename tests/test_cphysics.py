@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rcnjax import from_args
-from rcnjax.trainer import train
+from rcnjax.loop import train
 from rcnjax.envs import make_env
 
 BATCH, STEPS = 4, 30

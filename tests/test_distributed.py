@@ -8,7 +8,7 @@ import socket
 import subprocess
 import sys
 
-from rcnjax.trainer import WALL_CLOCK_COLUMNS
+from rcnjax.algos.es import WALL_CLOCK_COLUMNS
 
 RUN = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20",
        "timesteps=3000", "checkpoint_every=2"]

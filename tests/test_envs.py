@@ -21,8 +21,23 @@ GYM_SIZES = {"Hopper-v4": (11, 3), "HalfCheetah-v4": (17, 6), "Walker2d-v4": (17
 
 
 def test_registry_is_complete():
+    from rcnjax.envs import _BRAX_CLASSES
+    from rcnjax.gym_tasks import TASKS
+
     assert set(BRAX_NAMES) == set(SIZES) and set(GYM_NAMES) == set(GYM_SIZES)
     assert set(ENV_NAMES) == set(SIZES) | set(GYM_SIZES)
+    # The plain names a config checks against (rcnjax.names) are the tables' own.
+    assert tuple(TASKS) == GYM_NAMES and tuple(_BRAX_CLASSES) == BRAX_NAMES
+
+
+def test_a_config_and_help_load_neither_jax_nor_mujoco_nor_brax():
+    import subprocess
+    import sys
+
+    code = ("import sys, rcnjax, rcnjax.train; from rcnjax import from_words; from_words(['env=Hopper-v4']); "
+            "print(sorted(m for m in ('jax', 'mujoco', 'brax') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
 
 
 @pytest.mark.parametrize("name", GYM_NAMES)

@@ -12,7 +12,9 @@ from rcnjax.mesh import LOCAL
 from rcnjax.normalize import init_stats
 from rcnjax.policies import init_params, make_policy
 from rcnjax.rollout import make_step
-from rcnjax.trainer import Generation, make_model, train
+from rcnjax.algos.es import ES
+from rcnjax.loop import train
+from rcnjax.model import make_model
 
 from test_checkpoint import assert_resume_is_exact
 
@@ -110,9 +112,9 @@ def test_per_step_epsilon_falls_within_an_episode():
 def test_per_step_epsilons_of_a_generation_follow_the_members_order():
     config = from_args([*SMALL, "es=paper-code", "es.explore_timesteps=100000", "eval_episodes=2"])
     model = make_model(config)
-    generation = Generation(config, model, shares=1)
-    state = model.init(jax.random.PRNGKey(0)).replace(timesteps=jnp.asarray(4400, jnp.int32),
-                                                      generation=jnp.asarray(2, jnp.int32))
+    generation = ES(config, model, shares=1)
+    state = generation.init(jax.random.PRNGKey(0)).replace(timesteps=jnp.asarray(4400, jnp.int32),
+                                                           generation=jnp.asarray(2, jnp.int32))
     ids = jnp.arange(config.population + config.eval_episodes)
     epsilons = generation.per_step_epsilons(state, ids)
     assert config.population == 8
@@ -127,8 +129,8 @@ def test_shared_noise_gives_every_trial_the_same_perturbations():
     for shared in (False, True):
         config = from_args([*SMALL, f"es.shared_noise={shared}", "trials=2"])
         model = make_model(config)
-        generation = Generation(config, model, shares=1)
-        states = [model.init(jax.random.PRNGKey(seed)) for seed in (0, 1)]
+        generation = ES(config, model, shares=1)
+        states = [generation.init(jax.random.PRNGKey(seed)) for seed in (0, 1)]
         noises[shared] = [generation.perturb(s, jnp.asarray(True), LOCAL) for s in states]
     assert not np.allclose(noises[False][0].noise, noises[False][1].noise)
     np.testing.assert_array_equal(noises[True][0].noise, noises[True][1].noise)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rcnjax import from_args, make_policy
-from rcnjax.trainer import train
+from rcnjax.loop import train
 from rcnjax.envs import make_env
 from rcnjax.normalize import init_stats, normalize
 from rcnjax.policies import init_params

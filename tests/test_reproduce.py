@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT / "experiments" / "reproduce"))
 import manifest  # noqa: E402
 import report  # noqa: E402
 
-from rcnjax.trainer import WALL_CLOCK_COLUMNS  # noqa: E402
+from rcnjax.algos.es import WALL_CLOCK_COLUMNS  # noqa: E402
 
 
 def test_cells_are_named_and_ordered_by_value():

@@ -6,8 +6,8 @@ import pytest
 
 from rcnjax import Config, from_args, make_setup
 from rcnjax.config import Launch
-from rcnjax.trainer import train
-from rcnjax.trainer import WALL_CLOCK_COLUMNS
+from rcnjax.loop import train
+from rcnjax.algos.es import WALL_CLOCK_COLUMNS
 
 SMALL = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]
 

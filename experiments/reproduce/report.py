@@ -14,8 +14,6 @@ original code plotted it: the mean over every trial's episode rows, then a forwa
 
 from __future__ import annotations
 
-import csv
-import json
 import pathlib
 import sys
 
@@ -26,6 +24,7 @@ sys.path.insert(0, str(HERE))
 from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, FUTURE_WORK, PROTOCOLS, TASKS  # noqa: E402
 
 from rcnjax.trials import median_trials_mean  # noqa: E402  (the paper's "average of 5 median trials from 10")
+from rcnjax.run_folder import RunFolder  # noqa: E402
 
 WINDOWS = {"HalfCheetah-v4": 200, "Humanoid-v4": 2000, "Swimmer-v4": 100, "Walker2d-v4": 1500, "Hopper-v4": 1500}
 """Moving-average windows in episodes, as the original plots used (Hopper, not plotted there: Walker2d's)."""
@@ -84,8 +83,8 @@ def moving_average(generations: list[tuple[int, float, int, float]], window: int
 
 def read_cell(folder: pathlib.Path) -> dict:
     """A finished cell: its config and, per trial, (timesteps, eval_return) and (timesteps, moving average)."""
-    config = json.loads((folder / "config.json").read_text())
-    rows = list(csv.DictReader(open(folder / "metrics.csv", newline="")))
+    run = RunFolder(folder)
+    config, rows = run.config_dict(), run.raw_rows()
     population, evals = int(config["population"]), int(config["eval_episodes"])
     window = WINDOWS[config["env"]]
     per_trial: dict[int, list[dict]] = {}

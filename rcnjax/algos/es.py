@@ -1,0 +1,237 @@
+"""Evolution Strategies as an algorithm of the training loop (`rcnjax.loop`): the ES state, one generation
+(perturb, roll out, `rcnjax.es.tell`, observation statistics) and its metrics columns."""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+from jax.flatten_util import ravel_pytree
+
+from rcnjax import es, normalize
+from rcnjax import mesh as mesh_lib
+from rcnjax.columns import EVAL_RETURN, GENERATION, STEPS_PER_SECOND, TIMESTEPS, TRIAL, WALL_SECONDS, Column
+from rcnjax.columns import names, wall_clock
+from rcnjax.config import Config
+from rcnjax.model import Model
+from rcnjax.policies import init_params
+from rcnjax.rollout import make_rollout
+
+
+@struct.dataclass
+class TrainState:
+    """Everything a run needs to continue: the ES mean, optimiser state, observation statistics, counters.
+
+    Every field is an array (or a tree of arrays), so a leading trial axis can be added with `jax.vmap`.
+    """
+
+    params: Any  # the ES mean, a Flax parameter tree
+    opt_state: Any
+    obs_stats: normalize.RunningStats
+    key: jax.Array  # the run's key; generation g draws from fold_in(key, g)
+    generation: jax.Array  # () int32, generations completed
+    timesteps: jax.Array  # () int32, alive env steps taken so far (evaluation episodes included)
+    carry: Any = ()  # carry=persist: (the perturbed members' policy carries, the evaluation episodes'); else ()
+
+
+class Members(NamedTuple):
+    """One device's share of a generation's batch: perturbed members first, then evaluation episodes."""
+
+    noise: jax.Array  # (local population, dim) perturbations of the flattened mean
+    params: Any  # every member's parameters (leading batch axis)
+    keys: jax.Array  # every member's rollout key
+    epsilons: jax.Array  # every member's exploration probability
+    alive: jax.Array  # whether each member starts alive (evaluations only when evaluating; none once finished)
+    evaluate: jax.Array  # () bool, whether this generation evaluates the mean
+    eval_alive: jax.Array  # (local evals,) which evaluation episodes run
+    epsilon: jax.Array  # () the exploration probability of the perturbed members
+
+
+METRICS = (
+    GENERATION,
+    TRIAL,
+    TIMESTEPS,
+    Column("fitness_mean", float, "generation"),
+    Column("fitness_max", float, "generation"),
+    EVAL_RETURN,
+    STEPS_PER_SECOND,
+    WALL_SECONDS,
+    Column("fitness_min", float, "generation"),
+    Column("episode_length_mean", float, "generation"),
+    Column("eval_length", float, "evaluation"),
+    Column("generation_timesteps", int, "generation"),
+    # the steps the whole program stepped: the longest episode of any trial
+    Column("steps_run", int, "generation", wall_clock=True),
+    Column("epsilon", float, "generation"),
+    Column("eval_distance", float, "evaluation"),
+)
+"""The schema of an ES run's metrics.csv, in column order."""
+METRIC_COLUMNS = names(METRICS)
+"""Columns of an ES run's metrics.csv."""
+WALL_CLOCK_COLUMNS = wall_clock(METRICS)
+"""Columns that depend on the machine's speed, or on the other trials of the program, rather than on the seed."""
+
+
+class ES:
+    """ES as an algorithm of `rcnjax.loop`. Its generation, of one trial on one device's share of the population,
+    runs as small named steps: `perturb`, roll out, `es.tell` (fitness shaping, gradient, optimiser), observation
+    statistics, holding a trial that has used its budget, `metrics`. Its only cross-device operations are the `comm` it is called with
+    (`rcnjax.mesh.OVER_MESH` inside `over_mesh`, `rcnjax.mesh.LOCAL` for one undivided share)."""
+
+    columns = METRICS
+
+    def __init__(self, config: Config, model: Model, shares: int):
+        self.config, self.model = config, model
+        cfg = config.es
+        # OpenAI's ES code adds the L2 term to a gradient estimate without the 1/sigma factor; dividing by sigma
+        # here keeps the meaning of its coefficients (0.005 with sigma 0.02) for our properly scaled estimate.
+        self.optimizer = es.make_optimizer(cfg.optimizer, cfg.learning_rate, cfg.lr_decay,
+                                           cfg.weight_decay / cfg.sigma)
+        self.explore = cfg.explore_timesteps > 0
+        self.per_step = cfg.explore == "per_step"
+        self.rollout = make_rollout(model.env, model.policy, config.episode_length, config.chunk_length,
+                                    cfg.input_clip, explore=self.explore,
+                                    epsilon_decay=1.0 / cfg.explore_timesteps if self.per_step else 0.0)
+        # Each device rolls out its share of the perturbed members and of the evaluation episodes.
+        self.shares = shares
+        self.local_pop, self.local_evals = config.population // shares, -(-config.eval_episodes // shares)
+
+    def init(self, key: jax.Array) -> TrainState:
+        """The state of one trial before its first generation."""
+        params_key, run_key = jax.random.split(key)
+        config, policy, env = self.config, self.model.policy, self.model.env
+        params = init_params(policy, params_key, env.observation_size)
+        if config.es.zero_init:
+            params = jax.tree_util.tree_map(jnp.zeros_like, params)
+        carry = ((policy.initial_carry((config.population,)), policy.initial_carry((config.eval_episodes,)))
+                 if config.carry == "persist" else ())
+        return TrainState(
+            carry=carry,
+            params=params,
+            opt_state=self.optimizer.init(params),
+            obs_stats=normalize.init_stats(env.observation_size),
+            key=run_key,
+            generation=jnp.zeros((), jnp.int32),
+            timesteps=jnp.zeros((), jnp.int32),
+        )
+
+    def perturb(self, state: TrainState, active: jax.Array, comm: mesh_lib.Collectives) -> Members:
+        """This share's members: its perturbations of the mean, then its evaluation episodes of the mean itself,
+        with their rollout keys, exploration epsilons and whether each starts alive (none of a trial that has
+        used its budget: `active` false; on C physics they then cost nothing)."""
+        config, cfg, local_pop, local_evals = self.config, self.config.es, self.local_pop, self.local_evals
+        key = jax.random.fold_in(state.key, state.generation)
+        evaluate = (state.generation + 1) % config.eval_every == 0
+        noise_key, rollout_key = jax.random.split(key)
+        if cfg.shared_noise:  # from the run's seed, not the trial's key: every trial draws the same noise
+            noise_key = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(config.seed), state.generation))[0]
+        shard = comm.index()
+        mean, unravel = ravel_pytree(state.params)
+        noise = es.sample_noise(noise_key, shard * local_pop, local_pop, mean.shape[0], cfg.antithetic)
+        # Evaluation episodes of the unperturbed policy ride in the same batch; when not evaluating (and the
+        # padding when evals do not split evenly) they start dead: they cost their share of the vmapped step but
+        # accrue nothing and never extend the loop.
+        members = jnp.concatenate([mean + cfg.sigma * noise, jnp.broadcast_to(mean, (local_evals, mean.shape[0]))])
+        eval_ids = shard * local_evals + jnp.arange(local_evals)
+        member_ids = jnp.concatenate([shard * local_pop + jnp.arange(local_pop), config.population + eval_ids])
+        eval_alive = active & evaluate & (eval_ids < config.eval_episodes)
+        epsilon = (jnp.clip(1.0 - state.timesteps / cfg.explore_timesteps, 0.0, 1.0) if self.explore
+                   else jnp.zeros(()))
+        if self.per_step:
+            epsilons = self.per_step_epsilons(state, member_ids)
+        else:
+            epsilons = jnp.concatenate([jnp.full((local_pop,), epsilon), jnp.zeros((local_evals,))])
+        return Members(
+            noise=noise, params=jax.vmap(unravel)(members),
+            keys=jax.vmap(jax.random.fold_in, (None, 0))(rollout_key, member_ids),
+            epsilons=epsilons,
+            alive=jnp.concatenate([jnp.full((local_pop,), active), eval_alive]), evaluate=evaluate,
+            eval_alive=eval_alive, epsilon=epsilon)
+
+    def per_step_epsilons(self, state: TrainState, member_ids: jax.Array) -> jax.Array:
+        """Each member's epsilon at its first step under `es.explore=per_step` (the rollout lowers it by
+        1 / explore_timesteps per step after that).
+
+        The paper's code (vliu15/rcn at 933a7db, `es/wrapper.py`, `get_reward`) runs the generation's episodes
+        one after another, the evaluation episode last, and lowers epsilon before every env step, so an episode's
+        epsilon depends on the lengths of the episodes before it. The batch runs them at once, so member j
+        starts as if j episodes of the run's mean length so far (episode_length before the first generation) had
+        run before it in this generation: exact where every episode runs episode_length steps (HalfCheetah-v4,
+        Swimmer-v4), an estimate where episodes end early.
+        """
+        config = self.config
+        evaluations = (state.generation // config.eval_every) * config.eval_episodes
+        episodes = state.generation * config.population + evaluations
+        mean_length = jnp.where(episodes > 0, state.timesteps / jnp.maximum(episodes, 1), config.episode_length)
+        steps_before = state.timesteps + member_ids * mean_length + 1  # the original lowers it before a step
+        return jnp.clip(1.0 - steps_before / config.es.explore_timesteps, 0.0, 1.0)
+
+    def metrics(self, state, new_state, batch: Members, result, fitness, active, comm) -> dict[str, jax.Array]:
+        """The generation's metrics for one trial: the columns of METRICS that come from the program."""
+        local_pop = self.local_pop
+        evaluated_mean = (lambda x: comm.sum(jnp.sum(jnp.where(batch.eval_alive, x[local_pop:], 0)))
+                          / self.config.eval_episodes)
+        return {
+            "generation": new_state.generation,
+            "timesteps": new_state.timesteps,
+            "active": active,
+            "fitness_mean": jnp.mean(fitness),
+            "fitness_max": jnp.max(fitness),
+            "fitness_min": jnp.min(fitness),
+            "episode_length_mean": comm.sum(jnp.sum(result.lengths[:local_pop])) / self.config.population,
+            "eval_return": evaluated_mean(result.returns),
+            "eval_length": evaluated_mean(result.lengths),
+            "eval_distance": evaluated_mean(result.distances),
+            "evaluated": batch.evaluate,
+            "generation_timesteps": new_state.timesteps - state.timesteps,
+            "steps_run": comm.max(result.steps_run),
+            "epsilon": batch.epsilon,
+        }
+
+    def generation(self, state: TrainState, comm: mesh_lib.Collectives = mesh_lib.OVER_MESH):
+        """(the trial's new state, its metrics)."""
+        cfg, local_pop = self.config.es, self.local_pop
+        # A trial that has used its budget stands still while the others finish: its members start dead, and its
+        # state is kept (its metrics are not reported).
+        active = state.timesteps < self.config.timesteps
+        batch = self.perturb(state, active, comm)
+        result = self.rollout(batch.params, state.obs_stats, batch.keys, batch.epsilons, batch.alive,
+                              self.local_carry(state.carry, comm))
+        # ARS's alive shift: the survival bonus lowered in training only, so standing still stops paying.
+        shifted = result.returns[:local_pop] - cfg.alive_shift * result.lengths[:local_pop]
+        params, opt_state, fitness = es.tell(state.params, state.opt_state, batch.noise, shifted,
+                                             self.optimizer, cfg.sigma, cfg.fitness_shaping,
+                                             self.config.population, comm)
+        obs_stats = state.obs_stats
+        if cfg.normalize_obs:
+            obs_stats = normalize.update(obs_stats, comm.sum(result.moments), state.obs_stats.mean)
+        new_state = state.replace(params=params, opt_state=opt_state, obs_stats=obs_stats,
+                                  carry=self.gathered_carry(result.carry, comm) if state.carry else (),
+                                  generation=state.generation + 1,
+                                  timesteps=state.timesteps + comm.sum(jnp.sum(result.lengths)))
+        new_state = jax.tree_util.tree_map(lambda new, old: jnp.where(active, new, old), new_state, state)
+        return new_state, self.metrics(state, new_state, batch, result, fitness, active, comm)
+
+    def local_carry(self, carry, comm):
+        """This share's members' starting carries under carry=persist (its rows of the state's carries; zeros for
+        the padding of uneven evaluation shares); None (the policy's initial carry) otherwise."""
+        if not carry:
+            return None
+        members, evals = carry
+        shard, local_pop, local_evals = comm.index(), self.local_pop, self.local_evals
+        padded = jax.tree_util.tree_map(
+            lambda x: jnp.concatenate([x, jnp.zeros((self.shares * local_evals - x.shape[0], *x.shape[1:]), x.dtype)]),
+            evals)
+        take = lambda tree, start, count: jax.tree_util.tree_map(
+            lambda x: jax.lax.dynamic_slice_in_dim(x, start, count), tree)
+        ours = (take(members, shard * local_pop, local_pop), take(padded, shard * local_evals, local_evals))
+        return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), *ours)
+
+    def gathered_carry(self, local, comm):
+        """The state's carries (members', evaluations') from every share's end-of-episode carries."""
+        local_pop, evals = self.local_pop, self.config.eval_episodes
+        members = jax.tree_util.tree_map(lambda x: comm.gather(x[:local_pop]), local)
+        evaluations = jax.tree_util.tree_map(lambda x: comm.gather(x[local_pop:])[:evals], local)
+        return members, evaluations

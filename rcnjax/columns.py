@@ -1,0 +1,35 @@
+"""The metrics.csv schema's parts: a column, and the columns every algorithm's schema holds."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class Column(NamedTuple):
+    """One column of metrics.csv."""
+
+    name: str
+    kind: type  # int or float
+    source: str  # "generation": from the generation's metrics; "evaluation": the same, empty when not evaluated;
+    # "host": measured around the program ("trial", and the wall-clock columns)
+    wall_clock: bool = False  # depends on the machine's speed or on the other trials, not on the seed
+
+
+GENERATION = Column("generation", int, "generation")
+TRIAL = Column("trial", int, "host")
+TIMESTEPS = Column("timesteps", int, "generation")
+EVAL_RETURN = Column("eval_return", float, "evaluation")
+STEPS_PER_SECOND = Column("steps_per_second", float, "host", wall_clock=True)
+WALL_SECONDS = Column("wall_seconds", float, "host", wall_clock=True)
+LOOP_COLUMNS = (GENERATION, TRIAL, TIMESTEPS, EVAL_RETURN, STEPS_PER_SECOND, WALL_SECONDS)
+"""The columns every algorithm's schema holds: the loop writes trial and the wall clock, and the run layer reads
+eval_return (best policies, summaries)."""
+
+
+def names(columns: tuple[Column, ...]) -> tuple[str, ...]:
+    return tuple(c.name for c in columns)
+
+
+def wall_clock(columns: tuple[Column, ...]) -> tuple[str, ...]:
+    """The columns that depend on the machine's speed, or on the other trials of the program, not on the seed."""
+    return tuple(c.name for c in columns if c.wall_clock)

@@ -1,0 +1,34 @@
+"""A config's env and policy: what training, loading and evaluating a policy share (no devices, no algorithm)."""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+
+from rcnjax.config import Config, validate
+from rcnjax.envs import action_bounds, make_env
+from rcnjax.policies import init_params, make_policy, param_count
+
+
+class Model(NamedTuple):
+    config: Config
+    env: Any
+    policy: Any
+
+    @property
+    def param_count(self) -> int:
+        shapes = jax.eval_shape(lambda: init_params(self.policy, jax.random.PRNGKey(0), self.env.observation_size))
+        return param_count(shapes)
+
+
+def make_model(config: Config) -> Model:
+    """The env and policy of a config."""
+    validate(config)
+    env = make_env(config.env, iterations=config.solver.iterations, ls_iterations=config.solver.ls_iterations,
+                   physics=config.physics, terminate=config.terminate)
+    low, high = action_bounds(env)
+    policy = make_policy(config.arch, env.action_size, hidden_size=config.hidden_size, use_bias=config.use_bias,
+                         action_low=low, action_high=high, action_bound=config.action_bound,
+                         output_tanh=config.output_tanh, gates=config.gates, observation_size=env.observation_size)
+    return Model(config, env, policy)

@@ -1,0 +1,54 @@
+"""The names a config chooses from, as plain data (this module imports nothing of rcnjax, JAX, MuJoCo or brax,
+so a config is checked and `--help` answers without loading them). The modules that define each thing check
+their tables against these (tests/test_envs.py, tests/test_policies.py)."""
+
+from __future__ import annotations
+
+GYM_NAMES = ("Hopper-v4", "Walker2d-v4", "HalfCheetah-v4", "Swimmer-v4", "Ant-v4", "Humanoid-v4",
+             "InvertedPendulum-v4", "Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Swimmer-v5", "Ant-v5",
+             "Humanoid-v5", "InvertedPendulum-v5", "InvertedDoublePendulum-v5")
+"""Gymnasium's MuJoCo v4 and v5 tasks (`rcnjax.gym_tasks`)."""
+BRAX_NAMES = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid", "swimmer", "inverted_pendulum",
+              "inverted_double_pendulum", "reacher")
+"""brax's tasks and our swimmer (`rcnjax.envs`)."""
+ENV_NAMES = GYM_NAMES + BRAX_NAMES
+"""Every task: Gymnasium's v4 and v5 tasks, then brax's (and our swimmer)."""
+PHYSICS = ("auto", "mjx", "c")
+"""Physics backends: MJX (JAX, any accelerator), MuJoCo's C engine through a callback (CPU), or auto: C where JAX
+runs on a CPU (faster there, and accurate: it keeps the model's own solver settings) and MJX on accelerators."""
+NOT_ON_C = ("humanoid",)
+"""Tasks whose observations need pipeline fields (cinert, cvel, cfrc_ext) that `rcnjax.cphysics` leaves out."""
+
+DEFAULT_HIDDEN_SIZE = {"mlp": 64, "scn": 16, "rnn": 32, "rcn": 32, "gru": 32, "lstm": 32, "tcn": 16}
+ARCH_NAMES = tuple(DEFAULT_HIDDEN_SIZE)
+ACTION_BOUNDS = ("tanh", "clip")
+GATES = ("standard", "original")
+"""GRU and LSTM gate forms: the textbook ones, or those of the paper's original code (`rcnjax.policies`)."""
+
+FITNESS_SHAPINGS = ("centered_rank", "zscore")
+OPTIMIZERS = ("adam", "sgd")
+
+
+def resolve_physics(name: str, physics: str) -> str:
+    """The backend `physics` means for task `name` here: auto is C on a CPU (where C supports the task), else MJX."""
+    if physics != "auto":
+        return physics
+    import jax  # only when a run resolves it, not when a config is read
+
+    return "c" if jax.default_backend() == "cpu" and name not in NOT_ON_C else "mjx"
+
+
+def check_physics(name: str, physics: str) -> None:
+    """Raises ValueError, naming what to use instead, where `physics` cannot run task `name`."""
+    if physics not in PHYSICS:
+        raise ValueError(f"unknown physics {physics!r}; valid choices: {', '.join(PHYSICS)}")
+    if physics == "c" and name in NOT_ON_C:
+        raise ValueError(f"physics='c' does not support env={name} yet (its observation reads body inertias and "
+                         f"contact forces that the C backend does not return); use physics=mjx, or env=Humanoid-v4 "
+                         f"(Gymnasium's humanoid, which physics=c runs)")
+
+
+def unknown_env_message(name: str) -> str:
+    """The error for an unknown task name: both families, and how they differ."""
+    return (f"unknown env {name!r}; valid choices: Gymnasium's v4 and v5 tasks, exact ({', '.join(GYM_NAMES)}), or "
+            f"brax's faster approximate tasks ({', '.join(BRAX_NAMES)})")

@@ -1,0 +1,151 @@
+"""A run folder's files, written and read in one place: config.json, metrics.csv (one row per trial and
+generation), summary.csv (statistics across trials, written when the run finishes) and, through
+`rcnjax.checkpoint`, its policies. Every reader of a run (plot, eval, resume, the reproduction report, the
+benchmarks and the experiment scripts) goes through `RunFolder`.
+
+Rows are typed by the schema (`rcnjax.columns.Column.kind`); an empty cell (a generation that did not evaluate, or a
+column added after the run started) reads as None. Writes are atomic or row by row, so a kill leaves every
+complete row and the previous config.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import pathlib
+from typing import Any, Iterable
+
+from rcnjax.columns import Column
+from rcnjax.config import from_dict, to_dict
+from rcnjax.files import write_atomic
+
+
+class RunFolder:
+    """The files of one run folder (which need not exist yet)."""
+
+    def __init__(self, path: str | pathlib.Path):
+        self.path = pathlib.Path(path)
+
+    def __repr__(self) -> str:
+        return f"RunFolder({str(self.path)!r})"
+
+    @property
+    def config_file(self) -> pathlib.Path:
+        return self.path / "config.json"
+
+    @property
+    def metrics_file(self) -> pathlib.Path:
+        return self.path / "metrics.csv"
+
+    @property
+    def summary_file(self) -> pathlib.Path:
+        return self.path / "summary.csv"
+
+    def is_run(self) -> bool:
+        """Whether the folder holds a run's config (and so can be resumed, evaluated or plotted)."""
+        return self.config_file.is_file()
+
+    @property
+    def finished(self) -> bool:
+        """Whether the run reached its budget (summary.csv is written only then)."""
+        return self.summary_file.is_file()
+
+    # config.json
+    def config_dict(self) -> dict[str, Any]:
+        return json.loads(self.config_file.read_text())
+
+    def config(self):
+        """The run's `rcnjax.config.Config`."""
+        return from_dict(self.config_dict())
+
+    def write_config(self, config) -> None:
+        write_atomic(self.config_file, json.dumps(to_dict(config), indent=2) + "\n")
+
+    # metrics.csv
+    def raw_rows(self) -> list[dict[str, str]]:
+        """metrics.csv's complete rows as written (strings; a row cut short by a kill is left out)."""
+        if not self.metrics_file.exists():
+            return []
+        with open(self.metrics_file, newline="") as f:
+            return [r for r in csv.DictReader(f) if None not in r and None not in r.values()]
+
+    def rows(self, columns: Iterable[Column] | None = None) -> list[dict[str, Any]]:
+        """metrics.csv's complete rows, each value of its column's type in `columns` (a schema), None where empty.
+        Without a schema a value is an int where it was written as one, else a float (the writer writes ints
+        as digits and floats with a point, an exponent, nan or inf)."""
+        kinds = {c.name: c.kind for c in columns or ()}
+        return [{k: _typed(v, kinds.get(k)) for k, v in r.items()} for r in self.raw_rows()]
+
+    def evaluations(self) -> dict[int, list[tuple[int, float]]]:
+        """{trial: [(timesteps, eval_return), ...]} of the generations that evaluated."""
+        trials: dict[int, list[tuple[int, float]]] = {}
+        for r in self.raw_rows():
+            if r.get("eval_return") not in ("", None):
+                trials.setdefault(int(r.get("trial") or 0), []).append((int(r["timesteps"]), float(r["eval_return"])))
+        return trials
+
+    def kept_rows(self, generations, columns: tuple[str, ...]) -> list[dict]:
+        """Complete rows up to each trial's checkpointed generation (`generations[trial]`), in `columns` (a column
+        added since the run started is left empty): what a resumed run keeps."""
+        complete = [r for r in self.raw_rows() if r.get("generation", "").isdigit() and r.get("trial", "").isdigit()
+                    and int(r["trial"]) < len(generations)]
+        return [{k: r.get(k, "") for k in columns} for r in complete
+                if int(r["generation"]) <= generations[int(r["trial"])]]
+
+    def open_metrics(self, columns: tuple[str, ...], kept: list[dict]) -> "MetricsWriter":
+        """metrics.csv rewritten whole (atomically) with the `kept` rows, then open for appending row by row."""
+        text = io.StringIO()
+        writer = csv.DictWriter(text, fieldnames=columns, lineterminator="\r\n")
+        writer.writeheader()
+        writer.writerows(kept)
+        write_atomic(self.metrics_file, text.getvalue())
+        return MetricsWriter(self.metrics_file, columns)
+
+    # summary.csv
+    def summary(self) -> list[dict[str, str]] | None:
+        """summary.csv's rows, or None while the run has not finished."""
+        if not self.finished:
+            return None
+        with open(self.summary_file, newline="") as f:
+            return list(csv.DictReader(f))
+
+    def write_summary(self, rows: list[dict], columns: tuple[str, ...]) -> None:
+        text = io.StringIO()
+        writer = csv.DictWriter(text, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+        write_atomic(self.summary_file, text.getvalue())
+
+    # policies
+    def load_policy(self, which: str = "best", trial: int = 0, overrides: dict | None = None):
+        """(model, params, obs_stats, meta) of one trial's `best` (falling back to `last`) or `last` policy; see
+        `rcnjax.checkpoint.load_policy`."""
+        from rcnjax.checkpoint import load_policy  # orbax and JAX, only when a policy is wanted
+
+        return load_policy(self, which, trial, overrides)
+
+
+def _typed(value: str, kind: type | None):
+    if value == "":
+        return None
+    if kind is None:
+        kind = int if value.lstrip("-").isdigit() else float
+    return kind(value)
+
+
+class MetricsWriter:
+    """metrics.csv opened for appending rows (None written as an empty cell), flushed after each batch."""
+
+    def __init__(self, path: pathlib.Path, columns: tuple[str, ...]):
+        self.columns = columns
+        self.file = open(path, "a", newline="")
+        self.writer = csv.DictWriter(self.file, fieldnames=columns)
+
+    def write(self, rows: list[dict]) -> None:
+        for r in rows:
+            self.writer.writerow({k: ("" if r[k] is None else r[k]) for k in self.columns})
+        self.file.flush()
+
+    def close(self) -> None:
+        self.file.close()
