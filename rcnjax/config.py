@@ -14,9 +14,10 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from rcnjax import options
-from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NAMES, FITNESS_SHAPINGS, GATES,
-                          OPTIMIZERS, PHYSICS, check_physics, resolve_physics, unknown_env_message)
+from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NAMES, ES_NAMES, FITNESS_SHAPINGS,
+                          GATES, OPTIMIZERS, PHYSICS, check_physics, resolve_physics, unknown_env_message)
 from rcnjax.options import checked, choice
+from rcnjax.procs import cores
 
 CARRIES = ("reset", "persist")
 
@@ -28,8 +29,10 @@ ConfigError = options.OptionError
 class ESConfig:
     """Evolution Strategies hyperparameters; `es=openai` (the default), `es=paper` or `es=paper-code` is a preset."""
 
-    name: str = choice("openai", ("openai", "paper", "paper-code"))
-    """Preset these values came from: openai (Salimans et al. 2017), paper (the RCN paper's ES) or paper-code."""
+    name: str = choice("openai", ES_NAMES)
+    """Preset these values came from: openai (Salimans et al. 2017), paper (the RCN paper's ES) or paper-code; or
+    evosax:<Strategy>, one of evosax's strategies at its default hyperparameters (CMA_ES, Sep_CMA_ES, LM_MA_ES,
+    SNES, xNES, PGPE, ARS, Open_ES, SimpleES)."""
     sigma: float = checked(0.02, "positive")
     """Standard deviation of the parameter perturbations."""
     learning_rate: float = checked(0.01, "positive")
@@ -346,8 +349,6 @@ def validate_launch(launch: Launch) -> None:
     """Raises ConfigError where the multi-process settings do not fit together."""
     dist = launch.dist
     if launch.procs > 1:
-        from rcnjax.procs import cores
-
         if dist.enabled:
             raise ConfigError("procs= starts and joins its processes itself; drop the dist.* settings")
         if launch.procs > len(cores()):

@@ -22,7 +22,7 @@ from typing import Optional
 
 from rcnjax import options as options_lib
 from rcnjax.config import SolverConfig
-from rcnjax.names import PHYSICS
+from rcnjax.names import GYM_NAMES, PHYSICS
 from rcnjax.files import write_atomic
 from rcnjax.options import OptionError, checked, choice
 from rcnjax.run_folder import RunFolder
@@ -154,7 +154,6 @@ def evaluate_in_gymnasium(model, params, obs_stats, episodes: int, seed: int) ->
     import numpy as np
 
     from rcnjax import normalize
-    from rcnjax.envs import GYM_NAMES
 
     config = model.config
     if config.env not in GYM_NAMES:

@@ -9,14 +9,14 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from rcnjax.procs import cores
+
 AXIS = "population"
 """Name of the mesh axis the population is split along."""
 
 
 def cpu_count() -> int:
     """Cores this process may run on."""
-    from rcnjax.procs import cores
-
     return len(cores())
 
 

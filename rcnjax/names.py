@@ -25,6 +25,12 @@ ACTION_BOUNDS = ("tanh", "clip")
 GATES = ("standard", "original")
 """GRU and LSTM gate forms: the textbook ones, or those of the paper's original code (`rcnjax.policies`)."""
 
+EVOSAX_PREFIX = "evosax:"
+EVOSAX_STRATEGIES = ("CMA_ES", "Sep_CMA_ES", "LM_MA_ES", "SNES", "xNES", "PGPE", "ARS", "Open_ES", "SimpleES")
+"""evosax's distribution-based strategies that `es.name=evosax:<Strategy>` runs (`rcnjax.algos.evosax_es`)."""
+ES_NAMES = ("openai", "paper", "paper-code", *(EVOSAX_PREFIX + s for s in EVOSAX_STRATEGIES))
+"""`es.name`: rcnjax's own ES presets, or an evosax strategy."""
+
 FITNESS_SHAPINGS = ("centered_rank", "zscore")
 OPTIMIZERS = ("adam", "sgd")
 

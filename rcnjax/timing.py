@@ -8,7 +8,9 @@ import jax
 import numpy as np
 
 from rcnjax.config import Config
+from rcnjax.envs import c_engine, make_env
 from rcnjax.loop import compile_generation, make_setup
+from rcnjax.mesh import cpu_count
 
 
 def time_generation(config: Config, repeats: int = 3, falling: bool = False) -> dict:
@@ -42,9 +44,6 @@ def c_bound(env: str, population: int, episode_length: int, solver: tuple | None
     unless `solver` is given)."""
     import mujoco
     from mujoco import rollout
-
-    from rcnjax.envs import c_engine, make_env
-    from rcnjax.mesh import cpu_count
 
     iterations, ls_iterations = solver or (None, None)
     engine = c_engine(make_env(env, iterations=iterations, ls_iterations=ls_iterations, physics="c"))

@@ -1,12 +1,12 @@
-"""The algorithms the training loop (`rcnjax.loop`) runs, by the name a config gives (`algo=`)."""
+"""The algorithms the training loop (`rcnjax.loop`) runs, chosen by the config."""
 
 from __future__ import annotations
 
 from rcnjax.algos.es import ES
-
-ALGORITHMS = {"es": ES}
+from rcnjax.algos.evosax_es import EvosaxES, strategy_name
 
 
 def make_algorithm(config, model, shares: int):
-    """The algorithm of `config` for `model`, its population split into `shares`."""
-    return ALGORITHMS["es"](config, model, shares)
+    """The algorithm of `config` for `model`, its population split into `shares`: rcnjax's ES, or ES with an
+    evosax strategy (`es.name=evosax:<Strategy>`)."""
+    return (EvosaxES if strategy_name(config) else ES)(config, model, shares)

@@ -47,6 +47,7 @@ class Members(NamedTuple):
     evaluate: jax.Array  # () bool, whether this generation evaluates the mean
     eval_alive: jax.Array  # (local evals,) which evaluation episodes run
     epsilon: jax.Array  # () the exploration probability of the perturbed members
+    asked: Any = None  # evosax: the strategy's state after `ask` (what `tell` continues)
 
 
 METRICS = (
@@ -129,11 +130,11 @@ class ES:
             noise_key = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(config.seed), state.generation))[0]
         shard = comm.index()
         mean, unravel = ravel_pytree(state.params)
-        noise = es.sample_noise(noise_key, shard * local_pop, local_pop, mean.shape[0], cfg.antithetic)
+        candidates, noise, asked = self.candidates(state, noise_key, shard, mean)
         # Evaluation episodes of the unperturbed policy ride in the same batch; when not evaluating (and the
         # padding when evals do not split evenly) they start dead: they cost their share of the vmapped step but
         # accrue nothing and never extend the loop.
-        members = jnp.concatenate([mean + cfg.sigma * noise, jnp.broadcast_to(mean, (local_evals, mean.shape[0]))])
+        members = jnp.concatenate([candidates, jnp.broadcast_to(mean, (local_evals, mean.shape[0]))])
         eval_ids = shard * local_evals + jnp.arange(local_evals)
         member_ids = jnp.concatenate([shard * local_pop + jnp.arange(local_pop), config.population + eval_ids])
         eval_alive = active & evaluate & (eval_ids < config.eval_episodes)
@@ -148,7 +149,20 @@ class ES:
             keys=jax.vmap(jax.random.fold_in, (None, 0))(rollout_key, member_ids),
             epsilons=epsilons,
             alive=jnp.concatenate([jnp.full((local_pop,), active), eval_alive]), evaluate=evaluate,
-            eval_alive=eval_alive, epsilon=epsilon)
+            eval_alive=eval_alive, epsilon=epsilon, asked=asked)
+
+    def candidates(self, state: TrainState, key: jax.Array, shard, mean: jax.Array):
+        """(this share's perturbed members (local population, dim), what `update` needs of them, None): the
+        mean plus sigma times this share's rows of the generation's noise."""
+        cfg = self.config.es
+        noise = es.sample_noise(key, shard * self.local_pop, self.local_pop, mean.shape[0], cfg.antithetic)
+        return mean + cfg.sigma * noise, noise, None
+
+    def update(self, state: TrainState, batch: Members, fitness: jax.Array, comm):
+        """(new params, new opt_state, every member's fitness) from this share's members' fitness: `es.tell`."""
+        cfg = self.config.es
+        return es.tell(state.params, state.opt_state, batch.noise, fitness, self.optimizer, cfg.sigma,
+                       cfg.fitness_shaping, self.config.population, comm)
 
     def per_step_epsilons(self, state: TrainState, member_ids: jax.Array) -> jax.Array:
         """Each member's epsilon at its first step under `es.explore=per_step` (the rollout lowers it by
@@ -201,9 +215,7 @@ class ES:
                               self.local_carry(state.carry, comm))
         # ARS's alive shift: the survival bonus lowered in training only, so standing still stops paying.
         shifted = result.returns[:local_pop] - cfg.alive_shift * result.lengths[:local_pop]
-        params, opt_state, fitness = es.tell(state.params, state.opt_state, batch.noise, shifted,
-                                             self.optimizer, cfg.sigma, cfg.fitness_shaping,
-                                             self.config.population, comm)
+        params, opt_state, fitness = self.update(state, batch, shifted, comm)
         obs_stats = state.obs_stats
         if cfg.normalize_obs:
             obs_stats = normalize.update(obs_stats, comm.sum(result.moments), state.obs_stats.mean)

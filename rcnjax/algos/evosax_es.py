@@ -1,0 +1,72 @@
+"""evosax's distribution-based strategies as algorithms of the loop (`es.name=evosax:<Strategy>`).
+
+The generation is ES's (`rcnjax.algos.es.ES`: the same members, rollout, evaluation of the mean, observation
+statistics and metrics), with the candidates and the update the strategy's: every device asks the strategy
+for the whole population with the same key (so `ask` is replicated and only fitness crosses devices), rolls out
+its share, gathers everyone's fitness and tells the strategy, replicated. The strategy's state is ES's
+`opt_state` field, so it is checkpointed and resumed as ES's optimiser state is. evosax minimises: it is told
+the negated returns. The strategies run at evosax's default hyperparameters (the `es.sigma`, `es.learning_rate`
+and `es.optimizer` keys are ES's own and do not reach them).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from evosax import algorithms as evosax_algorithms
+from jax.flatten_util import ravel_pytree
+
+from rcnjax.algos.es import ES, Members, TrainState
+from rcnjax.config import ConfigError
+from rcnjax.names import EVOSAX_PREFIX, EVOSAX_STRATEGIES
+from rcnjax.policies import init_params
+
+FULL_COVARIANCE = {"CMA_ES": "evosax:Sep_CMA_ES or evosax:LM_MA_ES", "xNES": "evosax:SNES"}
+"""Strategies that keep a parameters x parameters matrix, and what to use instead on a large policy."""
+MATRIX_LIMIT = 4096
+"""The most parameters a full-covariance strategy is given (a 4096 x 4096 float32 matrix is 64 MiB)."""
+
+
+def strategy_name(config) -> str | None:
+    """The evosax strategy a config names (`es.name=evosax:CMA_ES`), or None for rcnjax's own ES."""
+    name = config.es.name
+    return name[len(EVOSAX_PREFIX):] if name.startswith(EVOSAX_PREFIX) else None
+
+
+class EvosaxES(ES):
+    """ES with an evosax strategy's candidates and update."""
+
+    def __init__(self, config, model, shares: int):
+        super().__init__(config, model, shares)
+        name = strategy_name(config)
+        assert name in EVOSAX_STRATEGIES, name
+        solution = jax.eval_shape(lambda: init_params(model.policy, jax.random.PRNGKey(0),
+                                                      model.env.observation_size))
+        dim = sum(int(jnp.size(x)) for x in jax.tree_util.tree_leaves(solution))
+        if name in FULL_COVARIANCE and dim > MATRIX_LIMIT:
+            raise ConfigError(f"es.name=evosax:{name} keeps a {dim} x {dim} matrix for this policy's {dim} "
+                              f"parameters ({4 * dim * dim / 2**30:.1f} GiB), more than it is given here "
+                              f"({MATRIX_LIMIT} parameters); use {FULL_COVARIANCE[name]}")
+        solution = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), solution)
+        self.strategy = getattr(evosax_algorithms, name)(population_size=config.population, solution=solution)
+        self.strategy_params = self.strategy.default_params
+
+    def init(self, key: jax.Array) -> TrainState:
+        state = super().init(key)
+        strategy_state = self.strategy.init(jax.random.fold_in(key, 1), state.params, self.strategy_params)
+        return state.replace(opt_state=strategy_state)
+
+    def candidates(self, state: TrainState, key: jax.Array, shard, mean: jax.Array):
+        """This share's rows of the population the strategy asks for (the same on every device)."""
+        population, asked = self.strategy.ask(key, state.opt_state, self.strategy_params)
+        flat = jax.vmap(lambda tree: ravel_pytree(tree)[0])(population)
+        ours = jax.lax.dynamic_slice_in_dim(flat, shard * self.local_pop, self.local_pop)
+        return ours, flat, asked
+
+    def update(self, state: TrainState, batch: Members, fitness: jax.Array, comm):
+        everyone = comm.gather(fitness)
+        _, unravel = ravel_pytree(state.params)
+        population = jax.vmap(unravel)(batch.noise)
+        key = jax.random.fold_in(jax.random.fold_in(state.key, state.generation), 2)
+        strategy_state, _ = self.strategy.tell(key, population, -everyone, batch.asked, self.strategy_params)
+        return self.strategy.get_mean(strategy_state), strategy_state, everyone
