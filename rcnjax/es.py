@@ -12,6 +12,7 @@ import optax
 from jax.flatten_util import ravel_pytree
 
 from rcnjax.mesh import LOCAL, Collectives
+from rcnjax.names import FITNESS_SHAPINGS, OPTIMIZERS  # noqa: F401  (the names its functions take)
 
 
 

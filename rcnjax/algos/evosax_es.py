@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from evosax import algorithms as evosax_algorithms
 from jax.flatten_util import ravel_pytree
 
 from rcnjax.algos.es import ES, Members, TrainState
@@ -47,6 +46,10 @@ class EvosaxES(ES):
             raise ConfigError(f"es.name=evosax:{name} keeps a {dim} x {dim} matrix for this policy's {dim} "
                               f"parameters ({4 * dim * dim / 2**30:.1f} GiB), more than it is given here "
                               f"({MATRIX_LIMIT} parameters); use {FULL_COVARIANCE[name]}")
+        # evosax computes arrays when imported, which starts JAX's backend: imported only when a strategy is
+        # wanted, so that a multi-process run can still initialise jax.distributed first.
+        from evosax import algorithms as evosax_algorithms
+
         solution = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), solution)
         self.strategy = getattr(evosax_algorithms, name)(population_size=config.population, solution=solution)
         self.strategy_params = self.strategy.default_params
