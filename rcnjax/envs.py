@@ -28,6 +28,7 @@ from etils import epath
 
 from rcnjax.cphysics import make_on_c
 from rcnjax.gym_tasks import GymEnv
+# Names re-exported from here too (BRAX_NAMES, NOT_ON_C, PHYSICS: the tests and benchmarks import them from envs).
 from rcnjax.names import BRAX_NAMES, ENV_NAMES, GYM_NAMES, NOT_ON_C, PHYSICS, check_physics, resolve_physics
 from rcnjax.names import unknown_env_message
 

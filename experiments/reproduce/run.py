@@ -30,6 +30,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, FUTURE_WORK, PROTOCOLS, TASKS, cells  # noqa: E402
 
 from rcnjax import options as options_lib, procs  # noqa: E402
+from rcnjax.run_folder import RunFolder  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
 KEPT = ("config.json", "metrics.csv", "summary.csv")
@@ -140,7 +141,7 @@ def main(argv: list[str]) -> int:
         for cell in queue:  # a list iterator's next() is atomic under the GIL: each cell goes to one job
             if failures or stops:
                 return
-            if (result_dir(cell, repo) / "summary.csv").is_file():
+            if RunFolder(result_dir(cell, repo)).finished:
                 print(f"[reproduce] {cell.name} ({cell.protocol}): done, skipped", flush=True)
                 continue
             status = run_cell(cell, pathlib.Path(options["runs"]), repo, extra, core)
