@@ -15,15 +15,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import pathlib
-import subprocess
 import sys
 import tempfile
 
 from gym_tasks import COUNTERPART, c_bound, gymnasium_rate  # benchmarks/gym_tasks.py, beside this file
 
-from rcnjax import options as options_lib
+from rcnjax import campaign, options as options_lib
 from rcnjax.procs import cores
-from rcnjax.run_folder import RunFolder
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,12 +43,11 @@ def train_rate(task: str, population: int, episode_length: int, generations: int
         run_dir = pathlib.Path(folder) / "run"
         words = [f"env={task}", "arch=mlp", "physics=c", f"population={population}", "terminate=false",
                  f"episode_length={episode_length}", "eval_every=1000000000", "eval_episodes=1",
-                 f"timesteps={population * episode_length * generations}", "compile_cache=off",
-                 f"run_dir={run_dir}", f"procs={procs}"]
-        done = subprocess.run([sys.executable, "-m", "rcnjax.train", *words], capture_output=True, text=True)
-        if done.returncode:
-            raise RuntimeError(f"{' '.join(words)}: exit {done.returncode}\n{done.stderr[-2000:]}")
-        rows = RunFolder(run_dir).rows()
+                 f"timesteps={population * episode_length * generations}", "compile_cache=off", f"procs={procs}"]
+        done = campaign.train(words, run_dir)
+        if done.status:
+            raise RuntimeError(f"{' '.join(words)}: exit {done.status}\n{done.stderr[-2000:]}")
+        rows = done.folder.rows()
     return max(r["steps_per_second"] for r in rows[1:])
 
 

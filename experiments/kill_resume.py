@@ -8,10 +8,10 @@ import json
 import pathlib
 import random
 import signal
-import subprocess
 import sys
 import time
 
+from rcnjax import campaign  # noqa: E402
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS as WALL  # noqa: E402
 from rcnjax.run_folder import RunFolder  # noqa: E402
 
@@ -27,26 +27,24 @@ def main():
     for d in (straight, killed):
         if d.exists():
             sys.exit(f"{d} exists; remove runs/kill-resume first")
-    train = [sys.executable, "-m", "rcnjax.train", *args]
-    first = subprocess.Popen([*train, f"run_dir={straight}"], stdout=subprocess.DEVNULL)
-    second = subprocess.Popen([*train, f"run_dir={killed}"], stdout=subprocess.DEVNULL)
+    first, second = campaign.start(args, straight), campaign.start(args, killed)
     kill_at = random.Random(0).randint(8, 14)  # rows written before the kill; the kill lands mid-generation
     while len(rows(killed)) < kill_at:
         time.sleep(0.01)
     time.sleep(random.Random(1).uniform(0.0, 2.0))
     second.send_signal(signal.SIGKILL)
-    second.wait()
+    second.communicate()
     rows_at_kill = len(rows(killed))
-    tic = time.time()
-    subprocess.run([sys.executable, "-m", "rcnjax.train", f"resume={killed}"], check=True, stdout=subprocess.DEVNULL)
-    resume_seconds = time.time() - tic
-    assert first.wait() == 0
+    resumed = campaign.train(args, killed)  # the folder holds a checkpoint: resume=
+    assert resumed.status == 0, resumed.stderr[-2000:]
+    out, err = first.communicate()
+    assert first.returncode == 0, err[-2000:]
     a = [{k: v for k, v in r.items() if k not in WALL} for r in rows(straight)]
     b = [{k: v for k, v in r.items() if k not in WALL} for r in rows(killed)]
     result = {
         "args": args, "rows_when_killed": rows_at_kill, "rows_uninterrupted": len(a), "rows_resumed": len(b),
         "identical_except_wall_clock": a == b, "final_uninterrupted": a[-1], "final_resumed": b[-1],
-        "resume_seconds": round(resume_seconds, 1),
+        "resume_seconds": round(resumed.wall_seconds, 1),
     }
     out = pathlib.Path("experiments/examples/kill_resume.json")
     out.write_text(json.dumps(result, indent=2) + "\n")

@@ -6,7 +6,7 @@ Each arm trains RCN with the default ES on seeds 0..N-1 (one `trials=N` run) at 
   mjx-default  MJX with (4, 50): brax's own setting, at the smaller budget a CPU can afford (hopper only).
 Then every trial's best policy is evaluated (10 deterministic episodes, seed 0) on each arm's physics, so a policy
 that only works on the physics it trained with would show. A finished arm (its run folder has summary.csv) is
-reused; delete runs/solver to start over. Writes experiments/solver/compare.{json,md}, the curves PNG and each
+reused and an interrupted one resumed; delete runs/solver to start over. Writes experiments/solver/compare.{json,md}, the curves PNG and each
 arm's metrics and summary CSVs.
 """
 
@@ -15,8 +15,8 @@ import pathlib
 import shutil
 import subprocess
 import sys
-import time
 
+from rcnjax import campaign
 from rcnjax.run_folder import RunFolder
 
 OUT = pathlib.Path("experiments/solver")
@@ -44,19 +44,17 @@ def words(overrides: dict) -> list[str]:
 
 
 def train(env: str, arm: str, trials: int, timesteps: int) -> dict:
+    """Trains one arm (a finished folder is reused, an interrupted one resumed)."""
     run_dir = RUNS / f"{env}-{arm}"
-    command = [sys.executable, "-m", "rcnjax.train", f"env={env}", "arch=rcn", f"trials={trials}",
-               f"timesteps={timesteps}", *words(PHYSICS[arm]), f"run_dir={run_dir}"]
+    args = [f"env={env}", "arch=rcn", f"trials={trials}", f"timesteps={timesteps}", *words(PHYSICS[arm])]
     record = {"env": env, "arm": arm, "trials": trials, "timesteps": timesteps, "run_dir": str(run_dir),
-              "command": " ".join(["python", *command[1:]])}
-    if RunFolder(run_dir).finished:
-        return {**record, "reused": True}
-    shutil.rmtree(run_dir, ignore_errors=True)
-    start = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True)
-    if done.returncode:
+              "command": " ".join(["python", *campaign.command(args, run_dir)[1:]])}
+    done = campaign.train(args, run_dir)
+    if done.status:
         sys.exit(done.stderr[-2000:])
-    return {**record, "wall_seconds": time.perf_counter() - start, "done": done.stdout.splitlines()[-1]}
+    if done.reused:
+        return {**record, "reused": True}
+    return {**record, "wall_seconds": done.wall_seconds, "done": done.stdout.strip().splitlines()[-1]}
 
 
 def last_evals(run_dir: pathlib.Path, budget: int) -> dict[int, float]:

@@ -11,8 +11,8 @@ import pathlib
 import shutil
 import subprocess
 import sys
-import time
 
+from rcnjax import campaign
 from rcnjax.procs import cores
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS
 from rcnjax.run_folder import RunFolder
@@ -25,14 +25,11 @@ IGNORED = (*WALL_CLOCK_COLUMNS, "trial")
 
 
 def run(args, run_dir):
-    start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "rcnjax.train", *args, f"run_dir={run_dir}"], capture_output=True,
-                          text=True)
-    wall = time.perf_counter() - start
-    if done.returncode:
+    """(wall seconds, compile seconds, the run's last line) of a fresh run of `args`."""
+    done = campaign.train(args, run_dir, reuse=False)
+    if done.status:
         sys.exit(done.stderr[-2000:])
-    compile_line = next(line for line in done.stdout.splitlines() if "compiled in" in line)
-    return wall, float(compile_line.rsplit("compiled in ", 1)[1].rstrip("s")), done.stdout.splitlines()[-1]
+    return done.wall_seconds, done.compile_seconds, done.stdout.strip().splitlines()[-1]
 
 
 def rows(run_dir, trial=None):

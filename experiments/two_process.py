@@ -11,7 +11,6 @@ import os
 import pathlib
 import shutil
 import socket
-import subprocess
 import sys
 import time
 
@@ -19,16 +18,14 @@ C_MODE = sys.argv[1:] == ["c"]
 RUNS = pathlib.Path("runs/two-process-c" if C_MODE else "runs/two-process")
 ARGS = (["env=HalfCheetah-v4", "arch=mlp", "physics=c", "population=256", "timesteps=1300000", "compile_cache=off"]
         if C_MODE else ["env=hopper", "arch=rcn", "timesteps=300000"])
-from rcnjax.procs import pinned  # noqa: E402
+from rcnjax import campaign  # noqa: E402
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS as IGNORED  # noqa: E402
 from rcnjax.run_folder import RunFolder  # noqa: E402
 
 
-def launch(args, devices, core=None):
+def launch(args, run_dir, devices, core=None):
     env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}"}
-    command = [sys.executable, "-m", "rcnjax.train", *args]
-    return subprocess.Popen(command if core is None else pinned(command, core), env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return campaign.start(args, run_dir, core, env)
 
 
 def rows(run_dir):
@@ -38,7 +35,7 @@ def rows(run_dir):
 def main():
     shutil.rmtree(RUNS, ignore_errors=True)
     start = time.perf_counter()
-    single = launch([*ARGS, f"run_dir={RUNS / 'single'}"], 2)
+    single = launch(ARGS, RUNS / "single", 2)
     out, err = single.communicate()
     single_wall = time.perf_counter() - start
     assert single.returncode == 0, err[-2000:]
@@ -46,8 +43,8 @@ def main():
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     start = time.perf_counter()
-    processes = [launch([*ARGS, f"run_dir={RUNS / 'dist'}", f"dist.coordinator=127.0.0.1:{port}",
-                         "dist.num_processes=2", f"dist.process_id={i}"], 1, i if C_MODE else None)
+    processes = [launch([*ARGS, f"dist.coordinator=127.0.0.1:{port}", "dist.num_processes=2", f"dist.process_id={i}"],
+                        RUNS / "dist", 1, i if C_MODE else None)
                  for i in range(2)]
     outputs = [p.communicate() for p in processes]
     dist_wall = time.perf_counter() - start

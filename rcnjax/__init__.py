@@ -14,7 +14,7 @@ if not _os.environ.get("DISPLAY"):
 _WHERE = {
     "ARCH_NAMES": "rcnjax.names", "ENV_NAMES": "rcnjax.names",
     "Config": "rcnjax.config", "ConfigError": "rcnjax.config", "ESConfig": "rcnjax.config",
-    "Launch": "rcnjax.config", "SolverConfig": "rcnjax.config", "from_args": "rcnjax.config",
+    "Launch": "rcnjax.config", "SolverConfig": "rcnjax.config", "from_dict": "rcnjax.config",
     "from_words": "rcnjax.config",
     "make_env": "rcnjax.envs", "make_policy": "rcnjax.policies", "make_rollout": "rcnjax.rollout",
     "RunResult": "rcnjax.runs", "resume": "rcnjax.runs", "run": "rcnjax.runs",

@@ -15,7 +15,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 from rcnjax.algos import make_algorithm
-from rcnjax.config import apply_overrides
+from rcnjax.config import from_dict
 from rcnjax.loop import state_template
 from rcnjax.mesh import to_host
 from rcnjax.model import make_model
@@ -124,7 +124,7 @@ def load_policy(run_dir, which: str = "best", trial: int = 0, overrides: dict | 
     that leave the parameter shapes alone, such as `physics` or `solver.iterations`) set up the env differently
     from the run, for example to test a policy on other physics."""
     folder = run_dir if isinstance(run_dir, RunFolder) else RunFolder(run_dir)
-    config = apply_overrides(folder.config(), overrides or {})
+    config = from_dict(overrides or {}, base=folder.config())
     model = make_model(config)
     checkpoints = Checkpoints(folder.path)
     try:

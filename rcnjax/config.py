@@ -1,7 +1,8 @@
 """The experiment's config and the launch's settings: frozen dataclasses, presets and validation.
 
 `Config` is what a run computes (config.json holds it); `Launch` is how it is launched (run folder, devices,
-processes, checkpointing, compilation cache), which never changes a result. Both are read from the same
+processes, checkpointing, compilation cache), which never changes a result. Each checks itself when it is
+constructed (a `Config` that exists is valid), and two builders read them: `from_words` and `from_dict`. Both are read from the same
 `key=value` words by `rcnjax.options`, which takes each field's choices and checks from its metadata.
 """
 
@@ -143,6 +144,9 @@ class Config:
     solver: SolverConfig = field(default_factory=SolverConfig)
     """MJX solver settings."""
 
+    def __post_init__(self):
+        _validate(self)
+
     @property
     def resolved_physics(self) -> str:
         """The physics backend a run of this config uses on this machine (auto resolved)."""
@@ -169,10 +173,16 @@ class Launch:
     """Number of newest checkpoints kept (the best policy is kept apart)."""
     compile_cache: Optional[str] = None
     """Folder of JAX's persistent compilation cache; none: the user's cache folder (~/.cache/rcnjax/jax); off."""
+    generations_per_call: int = checked(1, "positive")
+    """Generations run as one program between host calls (a lax.scan; checkpoints land on its calls). 1: on a
+    CPU, 4 and 16 gave no steady gain (0.74-1.38x the time of 1, experiments/bench/calls.md)."""
     procs: int = checked(1, "positive")
     """Processes the command line starts on this machine, one per core (physics=c: past Python's lock)."""
     dist: DistConfig = field(default_factory=DistConfig)
     """Multi-process settings."""
+
+    def __post_init__(self):
+        _validate_launch(self)
 
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -230,23 +240,25 @@ LAUNCH_KEYS = tuple(options.leaves(Launch))
 flatten = options.flatten
 
 
-def apply_overrides(config: Config, overrides: dict[str, Any]) -> Config:
-    """Returns `config` with dotted-key overrides applied; `es=NAME` first applies that preset's values, and an
-    `env=` whose task has `TASK_DEFAULTS` adds those that the overrides leave out (under es=openai)."""
+def _build(base: Config, overrides: dict[str, Any]) -> Config:
+    """`base` with dotted-key overrides applied, constructed (and so validated) once; `es=NAME` first applies that
+    preset's values, and an `env=` whose task has `TASK_DEFAULTS` adds those that the overrides leave out (under
+    es=openai)."""
+    values = flatten(dataclasses.asdict(base))
     overrides = dict(overrides)
     preset = overrides.pop("es", None)
     if preset is not None:
         preset = str(preset)
         if preset not in PRESETS:
             raise ConfigError(f"es={preset!r} is not a preset; valid choices: {', '.join(PRESETS)}")
-        config = options.apply(dataclasses.replace(config, es=ESConfig()), PRESETS[preset])
+        values.update({f"es.{k}": v for k, v in flatten(dataclasses.asdict(ESConfig())).items()})
+        values.update(PRESETS[preset])
     if "env" in overrides and preset in (None, "openai"):
-        task = TASK_DEFAULTS.get(str(overrides["env"]), {})
-        overrides = {**{k: v for k, v in task.items() if k not in overrides}, **overrides}
-    config = options.apply(config, overrides, extra_keys=(*LAUNCH_KEYS, "es", "config"))
+        values.update(TASK_DEFAULTS.get(str(overrides["env"]), {}))
+    values.update(overrides)
     if preset == "paper-code" and "use_bias" not in overrides:
-        config = dataclasses.replace(config, use_bias=config.arch in ORIGINAL_BIASES)
-    return config
+        values["use_bias"] = str(values["arch"]) in ORIGINAL_BIASES
+    return options.build(Config, values, extra_keys=(*LAUNCH_KEYS, "es", "config"))
 
 
 def field_docs() -> dict[str, str]:
@@ -254,8 +266,8 @@ def field_docs() -> dict[str, str]:
     return {**options.field_docs(Config), **options.field_docs(Launch)}
 
 
-def load_file(path: str) -> dict[str, Any]:
-    """Reads a saved config (JSON, or YAML) as flat dotted overrides."""
+def _load_file(path: str) -> dict[str, Any]:
+    """A saved config (JSON, or YAML) as flat dotted overrides."""
     file = pathlib.Path(path)
     if not file.is_file():
         raise ConfigError(f"config={path!r}: no such file")
@@ -274,49 +286,22 @@ def load_file(path: str) -> dict[str, Any]:
     return flatten(tree)
 
 
-def parse_args(args: list[str]) -> dict[str, str]:
-    """Splits `key=value` words into an ordered dict; anything else is an error."""
-    return options.split_words(args)
+def from_words(words: list[str], base: Config | None = None) -> tuple[Config, Launch]:
+    """The config and the launch of a command line's `key=value` words, applied over `base` (default: the
+    defaults); `config=FILE` loads a file first (a file's launch keys, written by older versions into
+    config.json, are read as launch keys too)."""
+    overrides = options.split_words(words)
+    loaded = _load_file(overrides.pop("config")) if "config" in overrides else {}
+    overrides = {**loaded, **overrides}
+    launch = options.build(Launch, {k: v for k, v in overrides.items() if k in LAUNCH_KEYS})
+    return _build(base or Config(), {k: v for k, v in overrides.items() if k not in LAUNCH_KEYS}), launch
 
 
-def split_launch(overrides: dict[str, Any]) -> tuple[dict[str, Any], Launch]:
-    """(the experiment's overrides, the launch built from the rest): launch keys are taken out of `overrides`."""
-    launch = {k: v for k, v in overrides.items() if k in LAUNCH_KEYS}
-    result = options.apply(Launch(), launch)
-    options.check(result)
-    validate_launch(result)
-    return {k: v for k, v in overrides.items() if k not in LAUNCH_KEYS}, result
-
-
-def from_args(args: list[str], base: Config | None = None) -> Config:
-    """Builds and validates a config from `key=value` words; `config=FILE` loads a saved config first. Launch
-    keys (run_dir=, devices=, ...) are refused here: `from_words` reads both."""
-    config, launch = from_words(args, base)
-    given = [k for k in parse_args(args) if k in LAUNCH_KEYS]
-    if given:
-        raise ConfigError(f"{', '.join(given)} set how a run is launched, not the config; read them with "
-                          f"rcnjax.config.from_words (config, launch), or pass a Launch")
-    return config
-
-
-def from_words(args: list[str], base: Config | None = None) -> tuple[Config, Launch]:
-    """The config and the launch of a command line's `key=value` words (`config=FILE` loads a file first; a
-    file's launch keys, written by older versions into config.json, are read as launch keys too)."""
-    overrides = parse_args(args)
-    loaded = load_file(overrides.pop("config")) if "config" in overrides else {}
-    experiment, launch = split_launch({**loaded, **overrides})
-    config = apply_overrides(base or Config(), experiment)
-    validate(config)
-    return config, launch
-
-
-def from_dict(tree: dict[str, Any]) -> Config:
-    """Rebuilds a config from `to_dict`'s output (for example a run's config.json; launch keys that older
-    versions wrote there are ignored)."""
-    flat = {k: v for k, v in flatten(tree).items() if k not in LAUNCH_KEYS}
-    config = apply_overrides(Config(), flat)
-    validate(config)
-    return config
+def from_dict(tree: dict[str, Any], base: Config | None = None) -> Config:
+    """The config of a nested or dotted dict (for example a run's config.json, `to_dict`'s output, or
+    {"timesteps": 2_000_000}) applied over `base` (default: the defaults); launch keys that older versions
+    wrote into config.json are ignored."""
+    return _build(base or Config(), {k: v for k, v in flatten(tree).items() if k not in LAUNCH_KEYS})
 
 
 def to_dict(config: Config) -> dict[str, Any]:
@@ -324,11 +309,11 @@ def to_dict(config: Config) -> dict[str, Any]:
     return dataclasses.asdict(config)
 
 
-def validate(config: Config) -> None:
+def _validate(config: Config) -> None:
     """Raises ConfigError naming the first invalid value and what would be valid."""
+    options.check(config)
     if config.env not in ENV_NAMES:
         raise ConfigError(f"env={config.env!r} is not valid: {unknown_env_message(config.env).split('; ', 1)[1]}")
-    options.check(config)
     if config.population < 2:
         raise ConfigError(f"population={config.population} is not valid: ES needs at least 2")
     try:
@@ -345,8 +330,9 @@ def validate(config: Config) -> None:
         )
 
 
-def validate_launch(launch: Launch) -> None:
-    """Raises ConfigError where the multi-process settings do not fit together."""
+def _validate_launch(launch: Launch) -> None:
+    """Raises ConfigError where a launch value, or the multi-process settings together, are not valid."""
+    options.check(launch)
     dist = launch.dist
     if launch.procs > 1:
         if dist.enabled:

@@ -132,15 +132,11 @@ class TrainResult(NamedTuple):
         return self.state.obs_stats
 
 
-def metrics_rows(columns: tuple[Column, ...], metrics: dict[str, Any], seconds: float, wall: float) -> list[dict]:
-    """The host-side rows of one generation, one per trial still training: the `columns`, in order.
-
-    `steps_per_second` is the whole program's rate: every trial's alive env steps over the generation's time.
-    """
-    active = np.asarray(metrics["active"], bool)
-    rate = float(np.sum(metrics["generation_timesteps"][active])) / max(seconds, 1e-9)
+def metrics_rows(columns: tuple[Column, ...], metrics: dict[str, Any], rate: float, wall: float) -> list[dict]:
+    """The host-side rows of one generation, one per trial still training: the `columns`, in order, with the
+    loop's `steps_per_second` (`rate`) and `wall_seconds` (`wall`)."""
     rows = []
-    for trial in np.flatnonzero(active):
+    for trial in np.flatnonzero(np.asarray(metrics["active"], bool)):
         host = {"trial": int(trial), "steps_per_second": rate, "wall_seconds": wall}
         evaluated = bool(metrics["evaluated"][trial])
         rows.append({c.name: host[c.name] if c.source == "host" else
@@ -155,6 +151,31 @@ def compile_generation(setup: Setup, state):
     replicated = mesh_lib.replicated(setup.mesh)
     step = jax.jit(setup.generation, donate_argnums=0, in_shardings=replicated, out_shardings=replicated)
     return step.lower(state).compile()
+
+
+def compile_call(setup: Setup, state, generations: int):
+    """`generations` generations as one program (a `lax.scan` of the generation), compiled ahead of time for
+    `state`'s shapes: state -> (state, metrics, policies), metrics and each generation's policy
+    ({"params", "obs_stats"}) on a leading generation axis. A trial past its budget is left as it is, so a call
+    that runs past the end of the run changes nothing."""
+    if generations == 1:  # the generation itself, with a unit axis on what it returns
+        def call(states):
+            states, metrics = setup.generation(states)
+            return states, *jax.tree_util.tree_map(lambda x: x[None], (metrics, _policy(states)))
+    else:
+        def call(states):
+            def body(states, _):
+                states, metrics = setup.generation(states)
+                return states, (metrics, _policy(states))
+            states, (metrics, policies) = jax.lax.scan(body, states, None, length=generations)
+            return states, metrics, policies
+    replicated = mesh_lib.replicated(setup.mesh)
+    step = jax.jit(call, donate_argnums=0, in_shardings=replicated, out_shardings=replicated)
+    return step.lower(state).compile()
+
+
+def _policy(state) -> dict:
+    return {"params": state.params, "obs_stats": state.obs_stats}
 
 
 def train(
@@ -176,26 +197,29 @@ def train(
       on_start: called once with the setup, the compile time in seconds and whether the generation program
         came from the persistent compilation cache, before the first generation.
       on_generation: called after each generation with its metrics rows (see `metrics_rows`; one per trial
-        still training) and the new state.
-      should_stop: polled after every generation; True ends the loop early (the CLI's Ctrl-C).
+        still training), a function giving that generation's policies ({"params", "obs_stats"}, leading trial
+        axis) and the state after it: None where the generation ended inside a call of several
+        (`Launch.generations_per_call`), whose state only the call's last generation sees.
+      should_stop: polled after every call; True ends the loop early (the CLI's Ctrl-C).
       wall_offset: seconds already spent by the run before `state` (continues the wall_seconds column).
       setup: `make_setup(config, launch)`, when the caller has built it already (or with another algorithm).
-      launch: the devices (and compilation cache) to run on; None: all devices.
+      launch: the devices, compilation cache and generations per call to run with; None: the defaults.
 
     Returns:
       The final states and the metrics of the generations run here.
 
     This loop is not pure: it times generations and calls the callbacks; each generation itself is one jitted
-    program over the mesh, compiled once, ahead of the loop. An algorithm that draws generation g's randomness
+    program over the mesh (or `generations_per_call` of them, one scan), compiled once, ahead of the loop. An algorithm that draws generation g's randomness
     from fold_in(key, g) (ES does) makes a run continued from a checkpoint take exactly the steps it would have
     taken uninterrupted.
     """
     setup = setup or make_setup(config, launch)
+    launch = launch or Launch()
     start = time.perf_counter()
     if state is None:
         state = setup.initial_state()
     with compile_cache.count_hits() as hits:
-        step = compile_generation(setup, state)
+        step = compile_call(setup, state, launch.generations_per_call)
     compile_seconds = time.perf_counter() - start
     if on_start:
         on_start(setup, compile_seconds, hits[0] > 0)
@@ -204,14 +228,21 @@ def train(
     timesteps = mesh_lib.to_host(state.timesteps)
     while np.any(timesteps < config.timesteps) and not (should_stop and should_stop()):
         tick = time.perf_counter()
-        state, metrics = step(state)
+        state, metrics, policies = step(state)
         metrics = mesh_lib.to_host(metrics)
         now = time.perf_counter()
-        timesteps = metrics["timesteps"]
-        new_rows = metrics_rows(setup.algorithm.columns, metrics, now - tick, now - loop_start)
-        rows.extend(new_rows)
-        if on_generation:
-            on_generation(new_rows, state)
+        timesteps = metrics["timesteps"][-1]
+        # Every generation of a call gets the call's rate (all trials' alive env steps over its time) and its end.
+        active = np.asarray(metrics["active"], bool)
+        rate = float(np.sum(metrics["generation_timesteps"][active])) / max(now - tick, 1e-9)
+        last = int(np.flatnonzero(active.any(axis=1))[-1]) if active.any() else -1
+        for g in range(last + 1):
+            new_rows = metrics_rows(setup.algorithm.columns, jax.tree_util.tree_map(lambda x: x[g], metrics),
+                                    rate, now - loop_start)
+            rows.extend(new_rows)
+            if on_generation:
+                policy = lambda g=g: jax.tree_util.tree_map(lambda x: x[g], policies)
+                on_generation(new_rows, policy, state if g == last else None)
     return TrainResult(
         config=config,
         state=state,

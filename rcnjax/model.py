@@ -6,7 +6,7 @@ from typing import Any, NamedTuple
 
 import jax
 
-from rcnjax.config import Config, validate
+from rcnjax.config import Config
 from rcnjax.envs import action_bounds, make_env
 from rcnjax.policies import init_params, make_policy, param_count
 
@@ -24,7 +24,6 @@ class Model(NamedTuple):
 
 def make_model(config: Config) -> Model:
     """The env and policy of a config."""
-    validate(config)
     env = make_env(config.env, iterations=config.solver.iterations, ls_iterations=config.solver.ls_iterations,
                    physics=config.physics, terminate=config.terminate)
     low, high = action_bounds(env)

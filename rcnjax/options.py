@@ -92,22 +92,32 @@ def split_words(words: list[str]) -> dict[str, str]:
     return pairs
 
 
-def _with(instance, key: str, value: Any):
-    head, _, rest = key.partition(".")
-    if rest:
-        return dataclasses.replace(instance, **{head: _with(getattr(instance, head), rest, value)})
-    return dataclasses.replace(instance, **{head: value})
+def build(cls, values: dict[str, Any], extra_keys: tuple[str, ...] = ()):
+    """An instance of the options dataclass `cls` from flat dotted `values` (read by their field's type), each
+    dataclass constructed once (so a `__post_init__` check sees the whole); left-out keys take their defaults;
+    unknown keys are an error that lists the valid ones (with `extra_keys`, keys the caller handles itself)."""
+    fields = leaves(cls)
+    for key in values:
+        if key not in fields:
+            raise OptionError(f"unknown key {key!r}; valid keys: {', '.join([*fields, *extra_keys])}")
+    return _build(cls, {k: coerce(k, v, fields[k][1]) for k, v in values.items()})
+
+
+def _build(cls, values: dict[str, Any]):
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(hints[f.name]):
+            inner = {k.partition(".")[2]: v for k, v in values.items() if k.partition(".")[0] == f.name}
+            kwargs[f.name] = _build(hints[f.name], inner)
+        elif f.name in values:
+            kwargs[f.name] = values[f.name]
+    return cls(**kwargs)
 
 
 def apply(instance, overrides: dict[str, Any], extra_keys: tuple[str, ...] = ()):
-    """`instance` with dotted-key overrides applied (values read by their field's type); unknown keys are an
-    error that lists the valid ones (with `extra_keys`, keys the caller handles itself)."""
-    fields = leaves(type(instance))
-    for key, value in overrides.items():
-        if key not in fields:
-            raise OptionError(f"unknown key {key!r}; valid keys: {', '.join([*fields, *extra_keys])}")
-        instance = _with(instance, key, coerce(key, value, fields[key][1]))
-    return instance
+    """`instance` with dotted-key overrides applied (see `build`)."""
+    return build(type(instance), {**flatten(dataclasses.asdict(instance)), **overrides}, extra_keys)
 
 
 def flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
@@ -139,7 +149,7 @@ def check(instance) -> None:
 
 def parse(cls, words: list[str]):
     """An instance of the options dataclass `cls` from `key=value` words, checked."""
-    instance = apply(cls(), split_words(words))
+    instance = build(cls, split_words(words))
     check(instance)
     return instance
 

@@ -13,6 +13,8 @@ import subprocess
 import sys
 import time
 
+from rcnjax.signals import two_signal_stop
+
 LAUNCHED = "RCNJAX_PROCS"
 """The environment variable that tells a process `launch` started how many processes it started (for the hints
 a process prints, such as the command that resumes the run)."""
@@ -52,34 +54,28 @@ def launch(words: list[str], procs: int) -> int:
                                          f"dist.coordinator={coordinator}", f"dist.num_processes={procs}",
                                          f"dist.process_id={i}"], core), env=env, start_new_session=True)
                 for i, core in enumerate(cores()[:procs])]
-    signals = {"count": 0}
 
-    def stop(signum, frame):
-        signals["count"] += 1
-        if signals["count"] == 1:
-            print("\ninterrupt: every process finishes this generation, then saves a checkpoint (Ctrl-C again to "
-                  "abort)", file=sys.stderr, flush=True)
+    def send(signum):
         for child in children:
             if child.poll() is None:
-                child.send_signal(signal.SIGTERM if signals["count"] == 1 else signal.SIGKILL)
+                child.send_signal(signum)
 
-    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
     failure = None
-    try:
-        while any(child.poll() is None for child in children):
-            failure = failure or next((_status(c) for c in children if _status(c) not in (None, 0, 130)), None)
-            if failure:
-                for child in children:
-                    child.kill()
-            time.sleep(0.1)
-    finally:
-        for child in children:
-            child.kill()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+    with two_signal_stop(lambda: send(signal.SIGTERM), lambda: send(signal.SIGKILL), "\ninterrupt: every process "
+                         "finishes this generation, then saves a checkpoint (Ctrl-C again to abort)") as received:
+        try:
+            while any(child.poll() is None for child in children):
+                failure = failure or next((_status(c) for c in children if _status(c) not in (None, 0, 130)), None)
+                if failure:
+                    for child in children:
+                        child.kill()
+                time.sleep(0.1)
+        finally:
+            for child in children:
+                child.kill()
     codes = [_status(child) for child in children]
     failure = failure or next((c for c in codes if c not in (0, 130)), None)
-    if signals["count"] and failure in (None, 128 + signal.SIGTERM, 128 + signal.SIGKILL):
+    if received and failure in (None, 128 + signal.SIGTERM, 128 + signal.SIGKILL):
         return 130  # stopped on request (before JAX's preemption notifier was up, SIGTERM ends a process at once)
     return failure or max(codes)
 

@@ -1,5 +1,6 @@
 """A run folder's files, written and read in one place: config.json, metrics.csv (one row per trial and
-generation), summary.csv (statistics across trials, written when the run finishes) and, through
+generation), summary.csv (statistics across trials, written when the run finishes), compile.json (the newest
+launch's compile time) and, through
 `rcnjax.checkpoint`, its policies. Every reader of a run (plot, eval, resume, the reproduction report, the
 benchmarks and the experiment scripts) goes through `RunFolder`.
 
@@ -42,6 +43,10 @@ class RunFolder:
     def summary_file(self) -> pathlib.Path:
         return self.path / "summary.csv"
 
+    @property
+    def compile_file(self) -> pathlib.Path:
+        return self.path / "compile.json"
+
     def is_run(self) -> bool:
         """Whether the folder holds a run's config (and so can be resumed, evaluated or plotted)."""
         return self.config_file.is_file()
@@ -61,6 +66,15 @@ class RunFolder:
 
     def write_config(self, config) -> None:
         write_atomic(self.config_file, json.dumps(to_dict(config), indent=2) + "\n")
+
+    # compile.json: how the newest launch of the run got its program
+    def compile_record(self) -> dict[str, Any] | None:
+        """{"seconds": compile seconds, "cached": whether the program came from the compilation cache} of the
+        newest launch (None before its first compile)."""
+        return json.loads(self.compile_file.read_text()) if self.compile_file.is_file() else None
+
+    def write_compile_record(self, seconds: float, cached: bool) -> None:
+        write_atomic(self.compile_file, json.dumps({"seconds": seconds, "cached": cached}) + "\n")
 
     # metrics.csv
     def raw_rows(self) -> list[dict[str, str]]:

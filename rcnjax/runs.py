@@ -79,8 +79,7 @@ def resume_config(run_dir: str | pathlib.Path, overrides: dict[str, Any] | None 
     if not folder.is_run():
         raise RunError(f"resume={str(run_dir)!r} holds no config.json; give the folder of an earlier run")
     saved = folder.config()
-    config = config_lib.apply_overrides(saved, overrides or {})
-    config_lib.validate(config)
+    config = config_lib.from_dict(overrides or {}, base=saved)
     old, new = config_lib.flatten(config_lib.to_dict(saved)), config_lib.flatten(config_lib.to_dict(config))
     changed = [k for k in config_lib.SHAPE_KEYS if old[k] != new[k]]
     if changed:
@@ -129,8 +128,10 @@ def run(
       launch: devices, processes, checkpointing and compilation cache (`rcnjax.config.Launch`); None: defaults.
       resume: continue `run_dir` from its newest readable checkpoint (from generation 0 when it has none); a new
         run (False) refuses a folder that already holds files.
-      on_start, on_generation: called as by `rcnjax.loop.train`, after the run layer's own work (rows written,
-        best policy and checkpoint saved).
+      on_start: called as by `rcnjax.loop.train`.
+      on_generation: called after each generation, after the run layer's own work (rows written, best policy
+        and checkpoint saved), with its rows and the state after it (None inside a call of several generations,
+        `Launch.generations_per_call`).
       should_stop: polled after every generation; True saves a checkpoint and returns (`stopped`). Under several
         processes a SIGTERM to any of them stops every one at the same generation (JAX's preemption sync point).
       say: where the run's messages go (resume and fallback notices); process 0's only.
@@ -139,7 +140,6 @@ def run(
     launch = launch or config_lib.Launch()
     run_dir = pathlib.Path(run_dir or launch.run_dir or default_run_dir(config))
     launch = dataclasses.replace(launch, run_dir=str(run_dir))
-    config_lib.validate(config)
     mesh.initialize_distributed(launch.dist)  # before JAX touches a backend
     if launch.procs > 1:
         raise RunError("procs= is the command line's (python -m rcnjax.train ... procs=N); from Python, start one "
@@ -241,16 +241,18 @@ class _Run:
         self.folder.write_summary(summarize(rows), SUMMARY_COLUMNS)
         return final_eval_return(rows)
 
-    def generation_done(self, rows: list[dict], state) -> None:
-        """After each generation: the best policies, the periodic checkpoint, the rows."""
-        self.best, improved = pick_best(self.best, rows, lambda: mesh.to_host(
-            {"params": state.params, "obs_stats": state.obs_stats}))
+    def generation_done(self, rows: list[dict], policy: Callable[[], Any], state) -> None:
+        """After each generation: the best policies, the periodic checkpoint (at the first state the host sees
+        at or past each multiple of checkpoint_every), the rows."""
+        self.best, improved = pick_best(self.best, rows, lambda: mesh.to_host(policy()))
         if improved:
             self.checkpoints.save_best(self.best.policy, {"eval_return": self.best.eval_return.tolist(),
                                                           "generation": self.best.generation})
         self.generation, self.wall_seconds = max(r["generation"] for r in rows), rows[0]["wall_seconds"]
-        if self.generation % self.launch.checkpoint_every == 0:
+        every = self.launch.checkpoint_every
+        if state is not None and self.generation // every > self.saved // every:
             self.checkpoints.save(state, {"wall_seconds": self.wall_seconds})
+            self.saved = self.generation
         if self.main_process:
             self.write_rows(rows)
 
@@ -258,14 +260,21 @@ class _Run:
         config = self.config
         state, rows, self.wall_seconds = self.restore(resume)
         self.best, self.generation = self.restore_best(state), None
+        self.saved = int(mesh.to_host(state.generation).max()) if state is not None else 0  # last checkpoint's
         self.say("config: " + json.dumps(config_lib.to_dict(config)))
         if self.main_process:
             first = int(mesh.to_host(state.generation).max()) + 1 if state is not None else 1
             self.open_writers(rows, first, resume)
         preempted = _preemption_check()
 
-        def after_generation(new_rows, new_state):
-            self.generation_done(new_rows, new_state)
+        def started(setup, compile_seconds, cached):
+            if self.main_process:
+                self.folder.write_compile_record(compile_seconds, cached)
+            if on_start:
+                on_start(setup, compile_seconds, cached)
+
+        def after_generation(new_rows, policy, new_state):
+            self.generation_done(new_rows, policy, new_state)
             if on_generation:
                 on_generation(new_rows, new_state)
 
@@ -273,8 +282,8 @@ class _Run:
             return preempted(self.generation) | bool(should_stop and should_stop())
 
         try:
-            result = train(config, state=state, on_start=on_start, on_generation=after_generation,
-                           should_stop=stop, wall_offset=self.wall_seconds, setup=self.setup)
+            result = train(config, state=state, on_start=started, on_generation=after_generation,
+                           should_stop=stop, wall_offset=self.wall_seconds, setup=self.setup, launch=self.launch)
             self.checkpoints.save(result.state, {"wall_seconds": self.wall_seconds})
         finally:
             if self.main_process:

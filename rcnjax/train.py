@@ -14,8 +14,9 @@ import statistics
 import sys
 
 from rcnjax import config as config_lib
-from rcnjax import procs
+from rcnjax import options, procs
 from rcnjax.names import ARCH_NAMES, BRAX_NAMES, GYM_NAMES
+from rcnjax.signals import two_signal_stop
 
 USAGE = """usage: python -m rcnjax.train [key=value ...]
        python -m rcnjax.train resume=RUN_DIR [key=value ...]
@@ -115,15 +116,16 @@ def main(argv: list[str] | None = None) -> int:
     from rcnjax.runs import RunError, resume_config
 
     try:
-        overrides = config_lib.parse_args(args)
-        resume = overrides.pop("resume", None)
-        if resume is not None:
-            if "run_dir" in overrides or "config" in overrides:
-                raise RunError("resume= continues the run in its own folder; drop run_dir= and config=")
-            overrides, launch = config_lib.split_launch({**overrides, "run_dir": resume})
-            config = resume_config(resume, overrides)
-        else:
+        pairs = options.split_words(args)
+        resume = pairs.pop("resume", None)
+        if resume is None:
             config, launch = config_lib.from_words(args)
+        else:
+            if "run_dir" in pairs or "config" in pairs:
+                raise RunError("resume= continues the run in its own folder; drop run_dir= and config=")
+            launch_words = [f"{k}={v}" for k, v in pairs.items() if k in config_lib.LAUNCH_KEYS]
+            _, launch = config_lib.from_words([*launch_words, f"run_dir={resume}"])
+            config = resume_config(resume, {k: v for k, v in pairs.items() if k not in config_lib.LAUNCH_KEYS})
     except (config_lib.ConfigError, RunError) as error:
         return _fail(str(error))
     if launch.procs > 1:
@@ -175,18 +177,14 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
 
     stop = {"requested": False}
 
-    def request_stop(signum, frame):
-        if stop["requested"]:  # a second Ctrl-C: give up at once
-            raise KeyboardInterrupt
-        stop["requested"] = True
-        print("\ninterrupt: finishing this generation, then saving a checkpoint (Ctrl-C again to abort)",
-              file=sys.stderr, flush=True)
+    def abort():  # a second Ctrl-C: give up at once
+        raise KeyboardInterrupt
 
-    previous = {signal.SIGINT: signal.signal(signal.SIGINT, request_stop)}
     # SIGTERM (what SLURM and other schedulers send before preemption) stops a run as Ctrl-C does; under several
     # processes JAX's preemption notifier takes it and the run layer stops every process at one generation.
-    if not launch.dist.enabled:
-        previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, request_stop)
+    signums = (signal.SIGINT,) if launch.dist.enabled else (signal.SIGINT, signal.SIGTERM)
+    stopping = two_signal_stop(lambda: stop.update(requested=True), abort, "\ninterrupt: finishing this "
+                               "generation, then saving a checkpoint (Ctrl-C again to abort)", signums)
     printing, eta = {"tty": False}, Eta(config.timesteps)
 
     def on_start(setup, compile_seconds, cached):
@@ -199,12 +197,9 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
             row = _overview(rows)
             _print_progress(row, config.timesteps, eta.update(row["timesteps"], row["wall_seconds"]), printing["tty"])
 
-    try:
+    with stopping:
         outcome = runs.run(config, launch=launch, resume=resuming, on_start=on_start, on_generation=on_generation,
                            should_stop=lambda: stop["requested"])
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
     if printing["tty"]:
         print()
     if jax.process_index() != 0:

@@ -7,15 +7,15 @@ import sys
 
 import pytest
 
-from rcnjax.config import from_args
+from rcnjax.config import from_words
 from rcnjax.timing import time_generation
 
 BENCH = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "bench.py"
 
 
 def test_time_generation_counts_the_steps_of_a_compiled_generation():
-    config = from_args(["env=inverted_pendulum", "physics=c", "population=4", "eval_episodes=1", "episode_length=20",
-                        "chunk_length=20", "terminate=false", "eval_every=1000"])
+    config = from_words(["env=inverted_pendulum", "physics=c", "population=4", "eval_episodes=1", "episode_length=20",
+                        "chunk_length=20", "terminate=false", "eval_every=1000"])[0]
     result = time_generation(config, repeats=2)
     assert result["steps_run"] == 20 and len(result["generation_seconds_all"]) == 2
     assert result["steps_per_second"] == pytest.approx(4 * 20 / result["generation_seconds"])

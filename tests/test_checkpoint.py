@@ -10,7 +10,10 @@ import jax
 import numpy as np
 import pytest
 
-from rcnjax import from_args, make_setup
+import rcnjax
+from rcnjax import from_words, make_setup
+from rcnjax.config import Launch
+from rcnjax.run_folder import RunFolder
 from rcnjax.loop import train
 from rcnjax.checkpoint import Checkpoints
 from rcnjax.train import main
@@ -37,7 +40,7 @@ def stop_after(count):
 
 
 def test_round_trip_of_the_whole_state(tmp_path):
-    setup = make_setup(from_args([*SMALL, "trials=2"]))
+    setup = make_setup(from_words([*SMALL, "trials=2"])[0])
     state, _ = jax.jit(setup.generation)(setup.initial_state())
     checkpoints = Checkpoints(tmp_path, keep=2)
     checkpoints.save(state, {"wall_seconds": 1.5})
@@ -50,23 +53,23 @@ def test_round_trip_of_the_whole_state(tmp_path):
 def assert_resume_is_exact(config, tmp_path):
     """Two generations, a checkpoint, a restore and two more equal four generations straight through."""
     record, stop = stop_after(4)
-    straight = train(config, on_generation=lambda row, s: record(row), should_stop=stop)
+    straight = train(config, on_generation=lambda row, policy, s: record(row), should_stop=stop)
 
     record, stop = stop_after(2)
-    first = train(config, on_generation=lambda row, s: record(row), should_stop=stop)
+    first = train(config, on_generation=lambda row, policy, s: record(row), should_stop=stop)
     checkpoints = Checkpoints(tmp_path)
     checkpoints.save(first.state, {})
     restored, _ = checkpoints.restore(make_setup(config).state_template())
     checkpoints.close()
     record, stop = stop_after(2)
-    second = train(config, state=restored, on_generation=lambda row, s: record(row), should_stop=stop)
+    second = train(config, state=restored, on_generation=lambda row, policy, s: record(row), should_stop=stop)
 
     assert without_wall_clock(first.metrics + second.metrics) == without_wall_clock(straight.metrics)
     assert_trees_equal(second.state, straight.state)
 
 
 def test_resume_is_exact(tmp_path):
-    assert_resume_is_exact(from_args([*SMALL, "timesteps=100000"]), tmp_path)
+    assert_resume_is_exact(from_words([*SMALL, "timesteps=100000"])[0], tmp_path)
 
 
 def cli(args, **kwargs):
@@ -186,3 +189,28 @@ def test_no_readable_checkpoint_exits_2_naming_the_folder(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "no readable checkpoint in" in err and str(run_dir / "checkpoints") in err and err.count("\n") == 1
     assert (run_dir / "metrics.csv").is_file()  # nothing deleted
+
+
+def test_several_generations_per_call_run_the_same_generations(tmp_path):
+    """A lax.scan of three generations per host call gives the rows and the state of one generation per call
+    (and a call that runs past the budget changes nothing); through the run layer its checkpoints land on the
+    calls and a stop resumes exactly."""
+    config = from_words([*SMALL, "timesteps=60000", "trials=2"])[0]
+    one = train(config)
+    three = train(config, launch=Launch(generations_per_call=3))
+    assert len(one.metrics) % 6 != 0  # the last call runs past the budget
+    assert without_wall_clock(three.metrics) == without_wall_clock(one.metrics)
+    assert_trees_equal(three.state, one.state)
+
+    launch = Launch(generations_per_call=3, checkpoint_every=2)
+    record, stop = stop_after(4)  # polled after each call: two calls, six generations
+    stopped = rcnjax.run(config, tmp_path / "run", launch=launch, say=lambda m: None,
+                         on_generation=lambda rows, state: record(rows), should_stop=stop)
+    checkpoints = Checkpoints(tmp_path / "run")
+    steps = sorted(checkpoints.last.all_steps())
+    checkpoints.close()
+    assert stopped.stopped and steps == [3, 6]  # generations 2 and 4 fell inside calls
+    resumed = rcnjax.resume(tmp_path / "run", launch=launch, say=lambda m: None)
+    assert not resumed.stopped
+    assert_trees_equal(resumed.result.state, one.state)
+    assert without_wall_clock(RunFolder(tmp_path / "run").rows()) == without_wall_clock(one.metrics)

@@ -1,6 +1,7 @@
 """Config parsing and the train CLI: overrides, bad input, and the files of a short run."""
 
 import csv
+import dataclasses
 import json
 import subprocess
 import sys
@@ -8,7 +9,7 @@ import sys
 import pytest
 
 from rcnjax import config as config_lib
-from rcnjax.config import ConfigError, from_args
+from rcnjax.config import ConfigError, from_words
 from rcnjax.train import Eta, main
 from rcnjax.algos.es import METRIC_COLUMNS, WALL_CLOCK_COLUMNS
 
@@ -17,31 +18,42 @@ REQUIRED_COLUMNS = ["generation", "timesteps", "fitness_mean", "fitness_max", "e
 
 
 def test_defaults_and_dotted_overrides():
-    config = from_args(["env=walker2d", "arch=gru", "es.sigma=0.05", "seed=3", "timesteps=1e7", "use_bias=true",
-                        "population=128", "solver.iterations=2", "hidden_size=8"])
+    config = from_words(["env=walker2d", "arch=gru", "es.sigma=0.05", "seed=3", "timesteps=1e7", "use_bias=true",
+                        "population=128", "solver.iterations=2", "hidden_size=8"])[0]
     assert (config.env, config.arch, config.es.sigma, config.seed) == ("walker2d", "gru", 0.05, 3)
     assert config.timesteps == 10_000_000 and config.use_bias is True and config.population == 128
     assert config.solver.iterations == 2 and config.resolved_hidden_size == 8
-    assert from_args([]).resolved_hidden_size == 32  # rcn's default
+    assert from_words([])[0].resolved_hidden_size == 32  # rcn's default
 
 
 def test_paper_preset_then_overrides_win():
-    config = from_args(["es.sigma=0.2", "es=paper"])
+    config = from_words(["es.sigma=0.2", "es=paper"])[0]
     assert config.es.name == "paper" and config.population == 20 and config.es.sigma == 0.2
     assert config.es.fitness_shaping == "zscore" and config.action_bound == "clip"
     assert config.es.explore_timesteps == 1_000_000 and not config.es.normalize_obs
 
 
 def test_config_file_then_overrides(tmp_path):
-    saved = config_lib.to_dict(from_args(["env=ant", "arch=lstm", "es=paper"]))
+    saved = config_lib.to_dict(from_words(["env=ant", "arch=lstm", "es=paper"])[0])
     (tmp_path / "a.json").write_text(json.dumps(saved))
     (tmp_path / "b.yaml").write_text("env: swimmer\nes:\n  sigma: 0.3\n")
-    assert from_args([f"config={tmp_path / 'a.json'}", "seed=9"]) == from_args(
-        ["env=ant", "arch=lstm", "es=paper", "seed=9"])
-    config = from_args([f"config={tmp_path / 'b.yaml'}", "arch=mlp"])
+    assert from_words([f"config={tmp_path / 'a.json'}", "seed=9"])[0] == from_words(
+        ["env=ant", "arch=lstm", "es=paper", "seed=9"])[0]
+    config = from_words([f"config={tmp_path / 'b.yaml'}", "arch=mlp"])[0]
     assert (config.env, config.arch, config.es.sigma) == ("swimmer", "mlp", 0.3)
-    assert config_lib.from_dict(saved) == from_args(["env=ant", "arch=lstm", "es=paper"])
+    assert config_lib.from_dict(saved) == from_words(["env=ant", "arch=lstm", "es=paper"])[0]
 
+
+
+def test_a_config_checks_itself_when_it_is_constructed():
+    with pytest.raises(ConfigError, match="population=7 is not valid: antithetic pairs"):
+        config_lib.Config(population=7)
+    with pytest.raises(ConfigError, match="env='nope' is not valid"):
+        dataclasses.replace(from_words([])[0], env="nope")
+    # Keys given together are checked together: an odd population with antithetic pairs turned off is valid.
+    assert from_words(["population=7", "es.antithetic=false"])[0].population == 7
+    with pytest.raises(ConfigError, match="generations_per_call=0 is not valid"):
+        config_lib.Launch(generations_per_call=0)
 
 BAD = {
     "env=nope": "env='nope' is not valid: valid choices: Gymnasium's v4 and v5 tasks, exact (Hopper-v4",
@@ -62,7 +74,7 @@ BAD = {
 @pytest.mark.parametrize("word", BAD)
 def test_bad_input_is_one_clear_line_and_exit_2(word, capsys):
     with pytest.raises(ConfigError, match=None):
-        from_args([word])
+        from_words([word])[0]
     assert main([word]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and BAD[word] in err, err
@@ -137,7 +149,7 @@ def test_the_python_run_layer_writes_the_cli_folder_and_resumes_exactly(tmp_path
     words = ["env=inverted_pendulum", "physics=mjx", "population=4", "eval_episodes=2", "episode_length=40",
              "chunk_length=20", "timesteps=600"]
     assert main([*words, "checkpoint_every=2", f"run_dir={tmp_path / 'cli'}"]) == 0
-    config, launch = from_args(words), rcnjax.Launch(checkpoint_every=2)
+    config, launch = from_words(words)[0], rcnjax.Launch(checkpoint_every=2)
     generations = []
     stopped = rcnjax.run(config, tmp_path / "py", launch=launch,
                          on_generation=lambda rows, state: generations.append(rows),
@@ -163,9 +175,9 @@ def test_a_population_that_cannot_split_over_the_devices_is_refused(tmp_path, ca
 
 def test_dist_settings_must_come_together():
     with pytest.raises(ConfigError, match="give dist.num_processes=N and dist.process_id=I too"):
-        from_args(["dist.coordinator=127.0.0.1:1234"])
+        from_words(["dist.coordinator=127.0.0.1:1234"])[0]
     with pytest.raises(ConfigError, match="dist.process_id=2 is not valid: it must be from 0 to"):
-        from_args(["dist.coordinator=127.0.0.1:1234", "dist.num_processes=2", "dist.process_id=2"])
+        from_words(["dist.coordinator=127.0.0.1:1234", "dist.num_processes=2", "dist.process_id=2"])[0]
 
 
 def test_eta_follows_recent_generations_not_a_pause_long_ago():

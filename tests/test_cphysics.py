@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax import from_args
+from rcnjax import from_words
 from rcnjax.loop import train
 from rcnjax.envs import make_env
 
@@ -46,8 +46,8 @@ def test_c_physics_gives_mjx_returns(name):
 
 
 def test_c_physics_trains_with_the_same_loop():
-    result = train(from_args(["env=hopper", "physics=c", "population=8", "eval_episodes=2", "episode_length=100",
-                              "chunk_length=20", "timesteps=2000"]))
+    result = train(from_words(["env=hopper", "physics=c", "population=8", "eval_episodes=2", "episode_length=100",
+                              "chunk_length=20", "timesteps=2000"])[0])
     assert len(result.metrics) >= 2
     assert np.isfinite([r["fitness_mean"] for r in result.metrics]).all()
     assert result.metrics[0]["generation_timesteps"] > 0

@@ -48,11 +48,11 @@ def test_alive_only_stepping_matches_stepping_everyone(name, monkeypatch):
 
 
 def test_a_trial_that_has_used_its_budget_steps_no_member():
-    from rcnjax.config import Launch, from_args
+    from rcnjax.config import Launch, from_words
     from rcnjax.loop import make_setup
 
-    config = from_args(["env=Hopper-v4", "physics=c", "population=4", "eval_episodes=1", "episode_length=40",
-                        "chunk_length=20", "trials=2", "timesteps=1000"])
+    config = from_words(["env=Hopper-v4", "physics=c", "population=4", "eval_episodes=1", "episode_length=40",
+                        "chunk_length=20", "trials=2", "timesteps=1000"])[0]
     setup = make_setup(config, Launch(devices=1))
     start = setup.initial_state()
     generation = jax.jit(setup.generation)

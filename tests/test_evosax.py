@@ -5,7 +5,7 @@ import jax
 import numpy as np
 import pytest
 
-from rcnjax import from_args
+from rcnjax import from_words
 from rcnjax.config import Launch
 from rcnjax.loop import train
 from rcnjax.names import EVOSAX_STRATEGIES
@@ -20,7 +20,7 @@ FAST = [s for s in EVOSAX_STRATEGIES if s not in ("CMA_ES",)]  # CMA-ES compiles
 
 @pytest.mark.parametrize("strategy", FAST)
 def test_every_strategy_runs_generations(strategy):
-    result = train(from_args([*SMALL, f"es.name=evosax:{strategy}", "timesteps=1600"]), launch=Launch(devices=1))
+    result = train(from_words([*SMALL, f"es.name=evosax:{strategy}", "timesteps=1600"])[0], launch=Launch(devices=1))
     returns = [r["eval_return"] for r in result.metrics]
     assert len(returns) >= 3 and np.isfinite(returns).all()
     assert len({round(r, 6) for r in returns}) > 1  # the mean moved
@@ -28,18 +28,18 @@ def test_every_strategy_runs_generations(strategy):
 
 @pytest.mark.slow
 def test_cma_es_runs():
-    result = train(from_args([*SMALL, "es.name=evosax:CMA_ES", "timesteps=800"]), launch=Launch(devices=1))
+    result = train(from_words([*SMALL, "es.name=evosax:CMA_ES", "timesteps=800"])[0], launch=Launch(devices=1))
     assert np.isfinite([r["eval_return"] for r in result.metrics]).all()
 
 
 def test_a_full_covariance_strategy_refuses_a_large_policy_naming_what_to_use():
     with pytest.raises(ValueError, match=r"keeps a 19992 x 19992 matrix.*use evosax:Sep_CMA_ES or evosax:LM_MA_ES"):
-        train(from_args(["env=Humanoid-v4", "arch=rcn", "physics=c", "es.name=evosax:CMA_ES", "population=4"]))
+        train(from_words(["env=Humanoid-v4", "arch=rcn", "physics=c", "es.name=evosax:CMA_ES", "population=4"])[0])
 
 
 @pytest.mark.parametrize("strategy", ["SNES", "Sep_CMA_ES"])
 def test_a_strategy_resumes_exactly(strategy, tmp_path):
-    assert_resume_is_exact(from_args([*SMALL, f"es.name=evosax:{strategy}", "timesteps=100000"]), tmp_path)
+    assert_resume_is_exact(from_words([*SMALL, f"es.name=evosax:{strategy}", "timesteps=100000"])[0], tmp_path)
 
 
 @pytest.mark.xfail(strict=True, reason="known gap: PGPE's run on two MJX devices leaves the one-device run within "
@@ -48,7 +48,7 @@ def test_a_strategy_is_the_same_on_one_device_and_two():
     # physics=c runs one device per process, so the devices are MJX's here
     args = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100",
             "chunk_length=20", "es.name=evosax:PGPE", "timesteps=1200", "seed=3"]
-    one, two = (train(from_args(args), launch=Launch(devices=n)) for n in (1, 2))
+    one, two = (train(from_words(args)[0], launch=Launch(devices=n)) for n in (1, 2))
     assert_rows_close(one.metrics, two.metrics, rtol=1e-4)
     for x, y in zip(jax.tree_util.tree_leaves(one.params), jax.tree_util.tree_leaves(two.params)):
         np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-5)

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax import from_args, make_setup
+from rcnjax import from_words, make_setup
 from rcnjax.config import ConfigError, Launch
 from rcnjax.mesh import LOCAL
 from rcnjax.normalize import init_stats
@@ -71,18 +71,18 @@ def test_original_lstm_gates_let_a_perturbation_of_zero_weights_reach_the_action
 
 
 def test_paper_code_preset_gathers_the_options_and_the_original_biases():
-    rnn = from_args(["es=paper-code", "arch=rnn", "env=HalfCheetah-v4"])
+    rnn = from_words(["es=paper-code", "arch=rnn", "env=HalfCheetah-v4"])[0]
     assert (rnn.gates, rnn.carry, rnn.es.explore, rnn.es.shared_noise, rnn.es.name) == (
         "original", "persist", "per_step", True, "paper-code")
     assert rnn.population == 20 and rnn.es.optimizer == "sgd" and rnn.use_bias
-    assert from_args(["es=paper-code", "arch=lstm"]).use_bias
-    assert not from_args(["es=paper-code", "arch=rcn"]).use_bias
-    assert not from_args(["es=paper-code", "arch=rnn", "use_bias=false"]).use_bias
-    assert from_args(["es=paper-code", "arch=rcn", "carry=reset"]).carry == "reset"  # single options on top
+    assert from_words(["es=paper-code", "arch=lstm"])[0].use_bias
+    assert not from_words(["es=paper-code", "arch=rcn"])[0].use_bias
+    assert not from_words(["es=paper-code", "arch=rnn", "use_bias=false"])[0].use_bias
+    assert from_words(["es=paper-code", "arch=rcn", "carry=reset"])[0].carry == "reset"  # single options on top
     with pytest.raises(ConfigError, match="es.explore=per_step"):
-        from_args(["es.explore=per_step"])
+        from_words(["es.explore=per_step"])[0]
     with pytest.raises(ConfigError, match="valid choices: reset, persist"):
-        from_args(["carry=forever"])
+        from_words(["carry=forever"])[0]
 
 
 def test_per_step_epsilon_falls_within_an_episode():
@@ -110,7 +110,7 @@ def test_per_step_epsilon_falls_within_an_episode():
 
 
 def test_per_step_epsilons_of_a_generation_follow_the_members_order():
-    config = from_args([*SMALL, "es=paper-code", "es.explore_timesteps=100000", "eval_episodes=2"])
+    config = from_words([*SMALL, "es=paper-code", "es.explore_timesteps=100000", "eval_episodes=2"])[0]
     model = make_model(config)
     generation = ES(config, model, shares=1)
     state = generation.init(jax.random.PRNGKey(0)).replace(timesteps=jnp.asarray(4400, jnp.int32),
@@ -127,7 +127,7 @@ def test_per_step_epsilons_of_a_generation_follow_the_members_order():
 def test_shared_noise_gives_every_trial_the_same_perturbations():
     noises = {}
     for shared in (False, True):
-        config = from_args([*SMALL, f"es.shared_noise={shared}", "trials=2"])
+        config = from_words([*SMALL, f"es.shared_noise={shared}", "trials=2"])[0]
         model = make_model(config)
         generation = ES(config, model, shares=1)
         states = [generation.init(jax.random.PRNGKey(seed)) for seed in (0, 1)]
@@ -141,7 +141,7 @@ PERSIST = [*SMALL, "arch=rcn", "carry=persist", "timesteps=100000"]
 
 
 def test_persisted_carry_continues_from_where_each_member_ended():
-    config = from_args(PERSIST)
+    config = from_words(PERSIST)[0]
     setup = make_setup(config)
     step = jax.jit(setup.generation)
     state = setup.initial_state()
@@ -157,7 +157,7 @@ def test_persisted_carry_continues_from_where_each_member_ended():
 
 
 def test_persisted_carry_is_the_same_on_one_and_two_devices_and_resumes_exactly(tmp_path):
-    config = from_args([*PERSIST, "eval_episodes=3"])  # 3 evaluations: the two devices' shares are uneven
+    config = from_words([*PERSIST, "eval_episodes=3"])[0]  # 3 evaluations: the two devices' shares are uneven
     states = []
     for devices in (1, 2):  # two generations: the second starts from the carries the shares gathered
         setup = make_setup(config, Launch(devices=devices))

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax import from_args, make_policy
+from rcnjax import from_words, make_policy
 from rcnjax.loop import train
 from rcnjax.envs import make_env
 from rcnjax.normalize import init_stats, normalize
@@ -18,7 +18,7 @@ SMALL = ["env=inverted_pendulum", "physics=c", "population=8", "eval_episodes=2"
 
 
 def test_paper_preset_settings():
-    paper, openai = from_args(["es=paper"]), from_args([])
+    paper, openai = from_words(["es=paper"])[0], from_words([])[0]
     assert paper.eval_episodes == 1 and paper.output_tanh and paper.es.input_clip is None
     assert openai.eval_episodes == 4 and not openai.output_tanh and openai.es.input_clip == 5.0
 
@@ -48,8 +48,8 @@ def test_output_tanh_bounds_the_feed_forward_branch(arch):
 
 
 def test_alive_shift_lowers_training_fitness_by_the_episode_lengths():
-    plain = train(from_args([*SMALL]))
-    shifted = train(from_args([*SMALL, "es.alive_shift=1.0"]))
+    plain = train(from_words([*SMALL])[0])
+    shifted = train(from_words([*SMALL, "es.alive_shift=1.0"])[0])
     first, other = plain.metrics[0], shifted.metrics[0]
     # The first generation rolls out the same members; fitness is each return minus its length.
     assert other["fitness_mean"] == pytest.approx(first["fitness_mean"] - first["episode_length_mean"], abs=1e-4)

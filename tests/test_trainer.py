@@ -4,7 +4,7 @@ import jax
 import numpy as np
 import pytest
 
-from rcnjax import Config, from_args, make_setup
+from rcnjax import Config, from_words, make_setup
 from rcnjax.config import Launch
 from rcnjax.loop import train
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS
@@ -13,7 +13,7 @@ SMALL = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=
 
 
 def test_generation_compiles_once_over_generations():
-    setup = make_setup(from_args([*SMALL, "eval_every=2"]))
+    setup = make_setup(from_words([*SMALL, "eval_every=2"])[0])
     assert setup.mesh.size == 2  # the population is sharded over both test devices by default
     traces = []
 
@@ -35,7 +35,7 @@ def test_generation_compiles_once_over_generations():
 def test_timesteps_count_alive_steps_of_every_episode_evaluation_included():
     states, metrics, quiet = {}, {}, {}
     for every in (1, 2):  # generation 0 is evaluated with eval_every=1, not with eval_every=2
-        setup = make_setup(from_args([*SMALL, f"eval_every={every}"]))
+        setup = make_setup(from_words([*SMALL, f"eval_every={every}"])[0])
         states[every], metrics[every] = jax.jit(setup.generation)(setup.initial_state())
     evaluated, skipped, m = states[1], states[2], metrics[1]
     per_member = m["episode_length_mean"][0] * 8 + m["eval_length"][0] * 2
@@ -64,7 +64,7 @@ def test_sharded_generation_equals_single_device():
     """The same key gives the same run on one device and split over two (the sums cross devices in another
     order, hence a float tolerance)."""
     args = [*SMALL, "timesteps=3000", "seed=5"]
-    one, two = (train(from_args(args), launch=Launch(devices=n)) for n in (1, 2))
+    one, two = (train(from_words(args)[0], launch=Launch(devices=n)) for n in (1, 2))
     assert_rows_close(one.metrics, two.metrics, rtol=1e-4)
     for x, y in zip(jax.tree_util.tree_leaves(one.params), jax.tree_util.tree_leaves(two.params)):
         np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-5)
@@ -73,10 +73,10 @@ def test_sharded_generation_equals_single_device():
 def test_vmapped_trials_equal_separate_runs():
     """Trial i of trials=3 is the single run with seed + i, row by row, to the end of its own budget."""
     args = [*SMALL, "timesteps=2500", "seed=7"]
-    together = train(from_args([*args, "trials=3"]))
+    together = train(from_words([*args, "trials=3"])[0])
     assert together.state.generation.shape == (3,)
     for trial in range(3):
-        alone = train(from_args([*SMALL, "timesteps=2500", f"seed={7 + trial}"]))
+        alone = train(from_words([*SMALL, "timesteps=2500", f"seed={7 + trial}"])[0])
         rows = [{**r, "trial": 0} for r in together.metrics if r["trial"] == trial]
         assert_rows_close(rows, alone.metrics, rtol=1e-4)
         for x, y in zip(jax.tree_util.tree_leaves(together.params), jax.tree_util.tree_leaves(alone.params)):
@@ -84,7 +84,7 @@ def test_vmapped_trials_equal_separate_runs():
 
 
 def test_same_seed_gives_identical_metrics_and_parameters():
-    config = from_args([*SMALL, "timesteps=3000", "seed=3"])
+    config = from_words([*SMALL, "timesteps=3000", "seed=3"])[0]
     first, second = train(config), train(config)
     assert len(first.metrics) == len(second.metrics) >= 2
     for a, b in zip(first.metrics, second.metrics):
@@ -92,12 +92,12 @@ def test_same_seed_gives_identical_metrics_and_parameters():
             k: v for k, v in b.items() if k not in WALL_CLOCK_COLUMNS}
     for x, y in zip(jax.tree_util.tree_leaves(first.params), jax.tree_util.tree_leaves(second.params)):
         np.testing.assert_array_equal(x, y)
-    other = train(from_args([*SMALL, "timesteps=3000", "seed=4"]))
+    other = train(from_words([*SMALL, "timesteps=3000", "seed=4"])[0])
     assert other.metrics[0]["fitness_mean"] != first.metrics[0]["fitness_mean"]
 
 
 def test_paper_preset_runs_with_its_protocol():
-    config = from_args(["es=paper", *SMALL[3:], "env=inverted_pendulum", "physics=mjx", "timesteps=2000"])
+    config = from_words(["es=paper", *SMALL[3:], "env=inverted_pendulum", "physics=mjx", "timesteps=2000"])[0]
     assert config.population == 20 and config.es.optimizer == "sgd" and not config.es.antithetic
     result = train(config)
     assert result.metrics[0]["epsilon"] == 1.0  # exploration starts fully random
@@ -109,22 +109,22 @@ def test_paper_preset_runs_with_its_protocol():
 def test_inverted_pendulum_learns(arch):
     """End to end, with every setting at its default (the command a user would type): ES reaches the 1000-step
     return of the task well inside 1M timesteps (measured: best 1000 for both at about 40 s of training)."""
-    result = train(from_args(["env=inverted_pendulum", f"arch={arch}", "timesteps=1000000"]))
+    result = train(from_words(["env=inverted_pendulum", f"arch={arch}", "timesteps=1000000"])[0])
     best = max(r["eval_return"] for r in result.metrics if r["eval_return"] is not None)
     assert best >= 950, [r["eval_return"] for r in result.metrics]
 
 
 def test_task_defaults_apply_where_the_command_names_the_task_and_leaves_the_key_out():
-    from rcnjax.config import apply_overrides
+    from rcnjax.config import from_dict
 
-    assert from_args(["env=inverted_pendulum"]).es.learning_rate == 0.03
-    assert from_args(["env=InvertedPendulum-v4"]).es.learning_rate == 0.03
-    assert from_args(["env=inverted_pendulum", "es.learning_rate=0.01"]).es.learning_rate == 0.01
-    assert from_args(["env=hopper"]).es.learning_rate == 0.01
-    assert from_args(["env=inverted_pendulum", "es=paper"]).es.learning_rate == 0.01  # a preset keeps its own
+    assert from_words(["env=inverted_pendulum"])[0].es.learning_rate == 0.03
+    assert from_words(["env=InvertedPendulum-v4"])[0].es.learning_rate == 0.03
+    assert from_words(["env=inverted_pendulum", "es.learning_rate=0.01"])[0].es.learning_rate == 0.01
+    assert from_words(["env=hopper"])[0].es.learning_rate == 0.01
+    assert from_words(["env=inverted_pendulum", "es=paper"])[0].es.learning_rate == 0.01  # a preset keeps its own
     # A saved run's config keeps its value when it resumes with other keys changed.
-    saved = from_args(["env=inverted_pendulum", "es.learning_rate=0.01"])
-    assert apply_overrides(saved, {"timesteps": "2000000"}).es.learning_rate == 0.01
+    saved = from_words(["env=inverted_pendulum", "es.learning_rate=0.01"])[0]
+    assert from_dict({"timesteps": "2000000"}, base=saved).es.learning_rate == 0.01
 
 
 @pytest.mark.slow

@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import pathlib
 import shutil
-import signal
 import subprocess
 import sys
 import threading
@@ -29,7 +28,7 @@ from typing import Optional
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, FUTURE_WORK, PROTOCOLS, TASKS, cells  # noqa: E402
 
-from rcnjax import options as options_lib, procs  # noqa: E402
+from rcnjax import campaign, options as options_lib, procs  # noqa: E402
 from rcnjax.run_folder import RunFolder  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -40,29 +39,15 @@ def result_dir(cell, repo: pathlib.Path) -> pathlib.Path:
     return repo / "experiments" / "reproduce" / "cells" / cell.protocol / cell.name
 
 
-RUNNING: set[subprocess.Popen] = set()
-"""The cells' train processes now running (each in a session of its own: a stop reaches them through `stop`)."""
-
-
 def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = (), core: int | None = None) -> int:
     """Trains (or resumes) one cell, on `core` alone where given; copies its kept files when it finishes. Returns
     the train exit status."""
     run_dir = runs / cell.protocol / cell.name
-    if (run_dir / "checkpoints").is_dir() and any((run_dir / "checkpoints").iterdir()):
-        command = [sys.executable, "-m", "rcnjax.train", f"resume={run_dir}"]
-    else:
-        command = [sys.executable, "-m", "rcnjax.train", *(f"{k}={v}" for k, v in cell.overrides().items()),
-                   f"run_dir={run_dir}", *extra]
+    words = [*(f"{k}={v}" for k, v in cell.overrides().items()), *extra]
     where = "" if core is None else f" on core {core}"
-    print(f"[reproduce] {cell.name} ({cell.protocol}){where}: {' '.join(command[1:])}", flush=True)
-    if core is not None:  # pinned before it starts: its C stepping and XLA see one core
-        command = procs.pinned(command, core)
-    process = subprocess.Popen(command, start_new_session=True)
-    RUNNING.add(process)
-    try:
-        status = process.wait()
-    finally:
-        RUNNING.discard(process)
+    print(f"[reproduce] {cell.name} ({cell.protocol}){where}: {' '.join(campaign.command(words, run_dir)[1:])}",
+          flush=True)
+    status = campaign.train(words, run_dir, core, quiet=False, reuse=False).status
     if status == 0:
         out = result_dir(cell, repo)
         out.mkdir(parents=True, exist_ok=True)
@@ -127,15 +112,7 @@ def main(argv: list[str]) -> int:
               f"{len(cores)}", file=sys.stderr)
         return 2
     repo = pathlib.Path(options["repo"]).resolve()
-    queue, failures, committing, stops = iter(chosen), [], threading.Lock(), []
-
-    def stop(signum, frame):  # Ctrl-C or SIGTERM: each running cell saves a checkpoint and stops; twice: killed
-        stops.append(signum)
-        if len(stops) == 1:
-            print("\n[reproduce] interrupt: each running cell finishes its generation and saves a checkpoint "
-                  "(Ctrl-C again to abort)", file=sys.stderr, flush=True)
-        for process in list(RUNNING):
-            process.send_signal(signal.SIGINT if len(stops) == 1 else signal.SIGKILL)
+    queue, failures, committing = iter(chosen), [], threading.Lock()
 
     def work(core):  # one job: the next cell not yet taken, until none is left, one fails or a stop comes
         for cell in queue:  # a list iterator's next() is atomic under the GIL: each cell goes to one job
@@ -154,14 +131,15 @@ def main(argv: list[str]) -> int:
                 with committing:
                     commit(cell, repo)
 
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, stop)
     pinned_to = cores[:options["jobs"]] if options["jobs"] > 1 else [None]  # one job: on every core
     jobs = [threading.Thread(target=work, args=(core,)) for core in pinned_to]
-    for job in jobs:
-        job.start()
-    for job in jobs:
-        job.join()
+    # Ctrl-C or SIGTERM: each running cell saves a checkpoint and stops; twice: killed.
+    with campaign.stopping_runs("[reproduce] interrupt: each running cell finishes its generation and saves a "
+                                "checkpoint (Ctrl-C again to abort)") as stops:
+        for job in jobs:
+            job.start()
+        for job in jobs:
+            job.join()
     if stops:
         print("run.py: interrupted; run it again to resume the interrupted cells from their checkpoints",
               file=sys.stderr)
