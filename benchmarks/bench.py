@@ -106,7 +106,7 @@ def measure_brax_es(env: str, population: int, episode_length: int, solver: tupl
     with contextlib.redirect_stdout(io.StringIO()):
         from brax.training.agents.es import train as brax_es
 
-    from rcnjax.envs import make_env
+    from rcnjax.tasks.registry import make_env
 
     iterations, ls_iterations = solver or (None, None)
     task = make_env(env, iterations=iterations, ls_iterations=ls_iterations, terminate=False)
@@ -154,7 +154,7 @@ def race_brax_es(env: str, timesteps: int, population: int, seed: int = 0) -> di
     with contextlib.redirect_stdout(io.StringIO()):
         from brax.training.agents.es import train as brax_es
 
-    from rcnjax.envs import make_env
+    from rcnjax.tasks.registry import make_env
 
     evals = []
     start = time.perf_counter()
@@ -226,7 +226,7 @@ def plan(envs, archs, population: int, episode_length: int, brax: bool, brax_def
     """The measurements of one bench run, in order; brax's trainer at its own default physics runs for the envs
     in `brax_defaults` only (at brax's solver settings it is slow: 3 epochs of halfcheetah take over 10 minutes),
     and MJX on one device as well as on all of them when `one_device`."""
-    from rcnjax.envs import NOT_ON_C
+    from rcnjax.tasks.registry import NOT_ON_C
     from rcnjax.mesh import cpu_count
 
     cores = cpu_count()
@@ -254,7 +254,7 @@ def plan(envs, archs, population: int, episode_length: int, brax: bool, brax_def
 
 def brax_default_solver(env: str) -> list:
     """The solver settings of brax's own model of a task (what brax's trainer runs by default)."""
-    from rcnjax.envs import make_env
+    from rcnjax.tasks.registry import make_env
 
     sys_ = make_env(env, iterations=None, ls_iterations=None).unwrapped.sys.mj_model
     return [int(sys_.opt.iterations), int(sys_.opt.ls_iterations)]

@@ -45,8 +45,8 @@ def measure(task: str, population: int, episode_length: int) -> dict:
     import mujoco
     from mujoco import rollout
 
-    from rcnjax import gym_tasks
-    from rcnjax.cengine import from_bits
+    from rcnjax.tasks import gymnasium as gym_tasks
+    from rcnjax.tasks.physics_c import from_bits
     from rcnjax.config import Config
     from rcnjax.mesh import cpu_count
     from rcnjax.timing import time_generation

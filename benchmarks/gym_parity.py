@@ -11,7 +11,7 @@ warnings.filterwarnings("ignore")
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
 from test_gym_tasks import compare  # noqa: E402
 
-from rcnjax.gym_tasks import NAMES, TASKS  # noqa: E402
+from rcnjax.tasks.gymnasium import NAMES, TASKS  # noqa: E402
 
 physics = sys.argv[1]
 for name in sys.argv[2].split(",") if len(sys.argv) > 2 else NAMES:

@@ -16,7 +16,7 @@ _WHERE = {
     "Config": "rcnjax.config", "ConfigError": "rcnjax.config", "ESConfig": "rcnjax.config",
     "Launch": "rcnjax.config", "SolverConfig": "rcnjax.config", "from_dict": "rcnjax.config",
     "from_words": "rcnjax.config",
-    "make_env": "rcnjax.envs", "make_policy": "rcnjax.policies", "make_rollout": "rcnjax.rollout",
+    "make_env": "rcnjax.tasks.registry", "make_policy": "rcnjax.policies", "make_rollout": "rcnjax.rollout",
     "RunResult": "rcnjax.runs", "resume": "rcnjax.runs", "run": "rcnjax.runs",
     "TrainResult": "rcnjax.loop", "make_setup": "rcnjax.loop", "TrainState": "rcnjax.algos.es",
 }

@@ -7,7 +7,7 @@ from typing import Any, NamedTuple
 import jax
 
 from rcnjax.config import Config
-from rcnjax.envs import action_bounds, make_env
+from rcnjax.tasks.registry import action_bounds, make_env
 from rcnjax.policies import init_params, make_policy, param_count
 
 

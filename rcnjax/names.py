@@ -7,17 +7,17 @@ from __future__ import annotations
 GYM_NAMES = ("Hopper-v4", "Walker2d-v4", "HalfCheetah-v4", "Swimmer-v4", "Ant-v4", "Humanoid-v4",
              "InvertedPendulum-v4", "Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Swimmer-v5", "Ant-v5",
              "Humanoid-v5", "InvertedPendulum-v5", "InvertedDoublePendulum-v5")
-"""Gymnasium's MuJoCo v4 and v5 tasks (`rcnjax.gym_tasks`)."""
+"""Gymnasium's MuJoCo v4 and v5 tasks (`rcnjax.tasks.gymnasium`)."""
 BRAX_NAMES = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid", "swimmer", "inverted_pendulum",
               "inverted_double_pendulum", "reacher")
-"""brax's tasks and our swimmer (`rcnjax.envs`)."""
+"""brax's tasks and our swimmer (`rcnjax.tasks.registry`)."""
 ENV_NAMES = GYM_NAMES + BRAX_NAMES
 """Every task: Gymnasium's v4 and v5 tasks, then brax's (and our swimmer)."""
 PHYSICS = ("auto", "mjx", "c")
 """Physics backends: MJX (JAX, any accelerator), MuJoCo's C engine through a callback (CPU), or auto: C where JAX
 runs on a CPU (faster there, and accurate: it keeps the model's own solver settings) and MJX on accelerators."""
 NOT_ON_C = ("humanoid",)
-"""Tasks whose observations need pipeline fields (cinert, cvel, cfrc_ext) that `rcnjax.cphysics` leaves out."""
+"""Tasks whose observations need pipeline fields (cinert, cvel, cfrc_ext) that `rcnjax.tasks.brax_on_c` leaves out."""
 
 DEFAULT_HIDDEN_SIZE = {"mlp": 64, "scn": 16, "rnn": 32, "rcn": 32, "gru": 32, "lstm": 32, "tcn": 16}
 ARCH_NAMES = tuple(DEFAULT_HIDDEN_SIZE)

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from rcnjax import normalize
-from rcnjax.gym_tasks import SKIP
+from rcnjax.tasks.protocol import SKIP
 
 
 @struct.dataclass

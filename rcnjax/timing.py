@@ -8,7 +8,7 @@ import jax
 import numpy as np
 
 from rcnjax.config import Config
-from rcnjax.envs import c_engine, make_env
+from rcnjax.tasks.registry import c_engine, make_env
 from rcnjax.loop import compile_generation, make_setup
 from rcnjax.mesh import cpu_count
 

@@ -28,6 +28,7 @@ def test_a_run_trains_then_is_reused_and_a_checkpointed_folder_resumes(tmp_path)
     rows = done.folder.raw_rows()
     assert campaign.train(TINY, tmp_path / "run").reused
     # A folder that holds a checkpoint is resumed from its own config.json (of the words, only launch keys pass).
-    assert campaign.command([*TINY, "procs=1"], tmp_path / "run")[3:] == [f"resume={tmp_path / 'run'}", "procs=1"]
+    assert campaign.command([*TINY, "procs=1"], tmp_path / "run")[3:] == [f"resume={tmp_path / 'run'}",
+                                                                            "checkpoint_every=1", "procs=1"]
     assert not campaign.RUNNING
     assert done.folder.raw_rows() == rows

@@ -5,8 +5,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from rcnjax.cengine import CEngine
-from rcnjax.gym_tasks import TASKS, load_model
+from rcnjax.tasks.physics_c import CEngine
+from rcnjax.tasks.gymnasium import TASKS, load_model
 
 MEMBERS, STEPS = 6, 15
 

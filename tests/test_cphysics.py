@@ -7,7 +7,7 @@ import pytest
 
 from rcnjax import from_words
 from rcnjax.loop import train
-from rcnjax.envs import make_env
+from rcnjax.tasks.registry import make_env
 
 BATCH, STEPS = 4, 30
 

@@ -6,8 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax.cengine import CEngine
-from rcnjax.envs import make_env
+from rcnjax.tasks.physics_c import CEngine
+from rcnjax.tasks.registry import make_env
 from rcnjax.normalize import init_stats
 from rcnjax.policies import init_params, make_policy
 from rcnjax.rollout import make_rollout

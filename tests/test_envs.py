@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax.envs import BRAX_NAMES, ENV_NAMES, GYM_NAMES, action_bounds, make_env
+from rcnjax.tasks.registry import BRAX_NAMES, ENV_NAMES, GYM_NAMES, action_bounds, make_env
 
 SIZES = {  # (observations, actions)
     "hopper": (11, 3), "halfcheetah": (17, 6), "walker2d": (17, 6), "ant": (27, 8), "humanoid": (244, 17),
@@ -21,13 +21,13 @@ GYM_SIZES = {"Hopper-v4": (11, 3), "HalfCheetah-v4": (17, 6), "Walker2d-v4": (17
 
 
 def test_registry_is_complete():
-    from rcnjax.envs import _BRAX_CLASSES
-    from rcnjax.gym_tasks import TASKS
+    from rcnjax.tasks.registry import BRAX_TASKS
+    from rcnjax.tasks.gymnasium import TASKS
 
     assert set(BRAX_NAMES) == set(SIZES) and set(GYM_NAMES) == set(GYM_SIZES)
     assert set(ENV_NAMES) == set(SIZES) | set(GYM_SIZES)
     # The plain names a config checks against (rcnjax.names) are the tables' own.
-    assert tuple(TASKS) == GYM_NAMES and tuple(_BRAX_CLASSES) == BRAX_NAMES
+    assert tuple(TASKS) == GYM_NAMES and tuple(BRAX_TASKS) == BRAX_NAMES
 
 
 def test_a_config_and_help_load_neither_jax_nor_mujoco_nor_brax():

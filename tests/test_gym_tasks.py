@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax.envs import GYM_NAMES, action_bounds, make_env
+from rcnjax.tasks.registry import GYM_NAMES, action_bounds, make_env
 
 gym = pytest.importorskip("gymnasium")
 warnings.filterwarnings("ignore", message=".*is out of date.*")
@@ -24,7 +24,7 @@ def _deviation(ours, theirs) -> float:
 
 
 def _gym_env(name, terminate):
-    from rcnjax.gym_tasks import TASKS
+    from rcnjax.tasks.gymnasium import TASKS
 
     kwargs = {} if TASKS[name].healthy_reward == 0 else {"terminate_when_unhealthy": terminate}
     return gym.make(name, **kwargs).unwrapped
@@ -147,7 +147,7 @@ def test_a_policy_evaluated_in_gymnasium_matches_c_physics(tmp_path):
 
 def test_the_pendulums_pay_their_constant_reward_as_gymnasium_does_also_without_termination():
     """v4 pays 1 on every step, fallen or not (Gymnasium's InvertedPendulum-v4); v5 pays int(not terminated)."""
-    from rcnjax.gym_tasks import TASKS
+    from rcnjax.tasks.gymnasium import TASKS
 
     fallen = {"qpos": np.array([[0.0, 0.5]]), "qvel": np.zeros((1, 2))}
     upright = {"qpos": np.array([[0.0, 0.1]]), "qvel": np.zeros((1, 2))}

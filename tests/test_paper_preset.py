@@ -8,7 +8,7 @@ import pytest
 
 from rcnjax import from_words, make_policy
 from rcnjax.loop import train
-from rcnjax.envs import make_env
+from rcnjax.tasks.registry import make_env
 from rcnjax.normalize import init_stats, normalize
 from rcnjax.policies import init_params
 from rcnjax.rollout import make_rollout

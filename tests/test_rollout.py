@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rcnjax import normalize
-from rcnjax.envs import action_bounds, make_env
+from rcnjax.tasks.registry import action_bounds, make_env
 from rcnjax.policies import init_params, make_policy
 from rcnjax.rollout import make_rollout
 

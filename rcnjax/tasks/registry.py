@@ -1,16 +1,20 @@
 """The environment registry: two families of tasks, on either physics backend.
 
-- Gymnasium's MuJoCo v4 tasks (`Hopper-v4`, `HalfCheetah-v4`, ...; `rcnjax.gym_tasks`): exactly Gymnasium's
+- Gymnasium's MuJoCo v4 tasks (`Hopper-v4`, `HalfCheetah-v4`, ...; `rcnjax.tasks.gymnasium`): exactly Gymnasium's
   models, observations, rewards, termination and resets, so returns compare with published Gym results. Their
   models integrate with RK4 and collide every geom, which costs up to 4x brax's in C.
 - brax's tasks (`hopper`, `halfcheetah`, ...) and our `swimmer`: the fast approximate choice. brax's model files
   integrate with Euler, turn most collisions off and tune contacts; humanoid's observation (244 values) and reward
-  differ from Gym's; and the solver runs fewer iterations on MJX (`_SOLVER_DEFAULTS`).
+  differ from Gym's; and the solver runs fewer iterations on MJX (`BraxTask.mjx_solver`).
+
+Each brax task is one `BraxTask` record (class, model file, MJX solver, action rescaling, health check); each
+Gymnasium task one `rcnjax.tasks.gymnasium.GymTask`.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import warnings
 
@@ -26,8 +30,8 @@ with contextlib.redirect_stdout(io.StringIO()):
     from brax.io import mjcf
 from etils import epath
 
-from rcnjax.cphysics import make_on_c
-from rcnjax.gym_tasks import GymEnv
+from rcnjax.tasks.brax_on_c import make_on_c
+from rcnjax.tasks.gymnasium import GymEnv
 # Names re-exported from here too (BRAX_NAMES, NOT_ON_C, PHYSICS: the tests and benchmarks import them from envs).
 from rcnjax.names import BRAX_NAMES, ENV_NAMES, GYM_NAMES, NOT_ON_C, PHYSICS, check_physics, resolve_physics
 from rcnjax.names import unknown_env_message
@@ -37,22 +41,6 @@ warnings.filterwarnings("ignore", message="Brax System, piplines and environment
 
 EPISODE_LENGTH = 1000
 """Gym-v2 MuJoCo tasks truncate episodes at 1000 steps."""
-
-# Default MJX solver settings (iterations, ls_iterations) for brax's contact-rich tasks. A vmapped Newton loop runs
-# until the slowest member of the batch converges, so fewer iterations is 2.5-10x faster (measured on hopper on
-# CPU); brax itself uses (1, 4) for ant and humanoid. They apply to MJX only: C keeps the model's own values, and
-# so does every Gymnasium task. halfcheetah keeps its model's (4, 50) on MJX too: (1, 4) changed what ES learns
-# there (3 seeds x 1M timesteps: 822, 1421, -1 against 941, 2173, 1732 on C at the model's settings).
-_SOLVER_DEFAULTS = {
-    "hopper": (1, 4),
-    "walker2d": (1, 4),
-    "ant": (1, 4),
-    "humanoid": (1, 4),
-}
-
-
-_RESCALED = ("humanoid", "inverted_pendulum")
-"""brax tasks that map actions in [-1, 1] onto the actuators' ctrlrange themselves."""
 
 class Swimmer(PipelineEnv):
     """Swimmer-v2 on MJX: reward is forward velocity minus 1e-4 |a|^2, no termination.
@@ -93,34 +81,52 @@ class Swimmer(PipelineEnv):
         return jnp.concatenate([pipeline_state.q[2:], pipeline_state.qd])
 
 
-_BRAX_CLASSES = {
-    "hopper": hopper.Hopper,
-    "halfcheetah": half_cheetah.Halfcheetah,
-    "walker2d": walker2d.Walker2d,
-    "ant": ant.Ant,
-    "humanoid": humanoid.Humanoid,
-    "swimmer": Swimmer,
-    "inverted_pendulum": inverted_pendulum.InvertedPendulum,
-    "inverted_double_pendulum": inverted_double_pendulum.InvertedDoublePendulum,
-    "reacher": reacher.Reacher,
-}
-"""brax's task classes (and our swimmer), by name."""
+@dataclasses.dataclass(frozen=True)
+class BraxTask:
+    """One of brax's tasks (or our swimmer): everything rcnjax needs to know of it in one record."""
 
-_ASSETS = {"halfcheetah": "half_cheetah.xml"}
+    cls: type  # the brax class (a PipelineEnv)
+    model_file: str  # in brax's envs/assets
+    mjx_solver: tuple[int, int] | None = None  # (iterations, ls_iterations) on MJX; None: the model's own
+    rescales_actions: bool = False  # maps actions in [-1, 1] onto the actuators' ctrlrange itself
+    health_check: bool = False  # terminates when unhealthy (`terminate=false` turns it off)
+
+
+# MJX solver settings: a vmapped Newton loop runs until the slowest member of the batch converges, so fewer
+# iterations is 2.5-10x faster (measured on hopper on CPU); brax itself uses (1, 4) for ant and humanoid. They apply
+# to MJX only: C keeps the model's own values, and so does every Gymnasium task. halfcheetah keeps its model's
+# (4, 50) on MJX too: (1, 4) changed what ES learns there (3 seeds x 1M timesteps: 822, 1421, -1 against 941,
+# 2173, 1732 on C at the model's settings).
+BRAX_TASKS = {
+    "hopper": BraxTask(hopper.Hopper, "hopper.xml", mjx_solver=(1, 4), health_check=True),
+    "halfcheetah": BraxTask(half_cheetah.Halfcheetah, "half_cheetah.xml"),
+    "walker2d": BraxTask(walker2d.Walker2d, "walker2d.xml", mjx_solver=(1, 4), health_check=True),
+    "ant": BraxTask(ant.Ant, "ant.xml", mjx_solver=(1, 4), health_check=True),
+    "humanoid": BraxTask(humanoid.Humanoid, "humanoid.xml", mjx_solver=(1, 4), rescales_actions=True,
+                         health_check=True),
+    "swimmer": BraxTask(Swimmer, "swimmer.xml"),
+    "inverted_pendulum": BraxTask(inverted_pendulum.InvertedPendulum, "inverted_pendulum.xml", rescales_actions=True),
+    "inverted_double_pendulum": BraxTask(inverted_double_pendulum.InvertedDoublePendulum,
+                                         "inverted_double_pendulum.xml"),
+    "reacher": BraxTask(reacher.Reacher, "reacher.xml"),
+}
+"""brax's tasks (and our swimmer), by name (the names are `rcnjax.names.BRAX_NAMES`)."""
 
 
 def asset_path(name: str) -> str:
     """Path of the MJCF file brax ships for a task (the model both physics backends load)."""
-    return str(epath.resource_path("brax") / "envs/assets" / _ASSETS.get(name, f"{name}.xml"))
+    return str(epath.resource_path("brax") / "envs/assets" / BRAX_TASKS[name].model_file)
 
 
 class _SizedEnv(Wrapper):
-    """Caches `observation_size`: brax computes it by running `reset` op by op on every access, which costs
-    about 20 s for hopper on CPU; here it is found once, from the abstract shape of `reset`'s output."""
+    """A brax task as rcnjax uses it: caches `observation_size` (brax computes it by running `reset` op by op on
+    every access, about 20 s for hopper on CPU; here it is found once, from the abstract shape of `reset`'s
+    output) and says whether the task rescales its actions itself (`BraxTask.rescales_actions`)."""
 
-    def __init__(self, env):
+    def __init__(self, env, rescales_actions: bool):
         super().__init__(env)
         self._observation_size = int(jax.eval_shape(env.reset, jax.random.PRNGKey(0)).obs.shape[-1])
+        self.rescales_actions = rescales_actions
 
     @property
     def observation_size(self) -> int:
@@ -151,7 +157,7 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
       name: one of `ENV_NAMES`: a Gymnasium v4 or v5 task (exact) or a brax task (fast, approximate).
       iterations: MJX constraint-solver iterations; None takes this registry's default for the task.
       ls_iterations: MJX line-search iterations; None takes this registry's default for the task.
-      physics: "mjx", "c" for MuJoCo's C engine called from inside jit (`rcnjax.cphysics`, `rcnjax.gym_tasks`)
+      physics: "mjx", "c" for MuJoCo's C engine called from inside jit (`rcnjax.tasks.brax_on_c`, `rcnjax.tasks.gymnasium`)
         with the same model, observations, rewards, termination and resets, or "auto" (`resolve_physics`).
       terminate: False turns off the health-check termination of the tasks that have one (hopper, walker2d,
         ant, humanoid), so that every episode runs its full length (benchmarks).
@@ -168,9 +174,10 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     if name in GYM_NAMES:
         return GymEnv(name, physics=physics, terminate=terminate, iterations=iterations, ls_iterations=ls_iterations,
                       **options)
-    if not terminate and name in ("hopper", "walker2d", "ant", "humanoid"):
+    task = BRAX_TASKS[name]
+    if not terminate and task.health_check:
         options = {**options, "terminate_when_unhealthy": False}
-    default_iterations, default_ls = _SOLVER_DEFAULTS.get(name, (None, None)) if physics == "mjx" else (None, None)
+    default_iterations, default_ls = task.mjx_solver if physics == "mjx" and task.mjx_solver else (None, None)
     iterations = default_iterations if iterations is None else iterations
     ls_iterations = default_ls if ls_iterations is None else ls_iterations
     solver = {}
@@ -178,21 +185,19 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
         solver["opt.iterations"] = int(iterations)
     if ls_iterations is not None:
         solver["opt.ls_iterations"] = int(ls_iterations)
-    cls, options = _BRAX_CLASSES[name], {"backend": "mjx", **options}
+    options = {"backend": "mjx", **options}
     with _models_on_this_process():
         if physics == "c":
-            env = make_on_c(cls, asset_path(name), solver, **options)
+            env = make_on_c(task.cls, asset_path(name), solver, **options)
         else:
-            env = cls(**options)
+            env = task.cls(**options)
             if solver:
                 env.sys = env.sys.tree_replace(solver)
-    if name in _RESCALED:
-        env.rescales_actions = True
-    return _SizedEnv(env)
+    return _SizedEnv(env, task.rescales_actions)
 
 
 def c_engine(env):
-    """The `rcnjax.cengine.CEngine` a task built with physics=c steps on."""
+    """The `rcnjax.tasks.physics_c.CEngine` a task built with physics=c steps on."""
     env = env.unwrapped
     return env.c_physics.engine if hasattr(env, "c_physics") else env.engine
 
@@ -201,6 +206,6 @@ def action_bounds(env) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """The task's action interface as (low, high) tuples, one value per action: the actuators' control range,
     or [-1, 1] for the brax tasks that rescale actions onto it themselves (so the range is applied once)."""
     ctrlrange = env.sys.mj_model.actuator_ctrlrange
-    if getattr(env.unwrapped, "rescales_actions", False):
+    if env.rescales_actions:
         return (-1.0,) * len(ctrlrange), (1.0,) * len(ctrlrange)
     return tuple(float(x) for x in ctrlrange[:, 0]), tuple(float(x) for x in ctrlrange[:, 1])

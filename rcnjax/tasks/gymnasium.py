@@ -30,13 +30,10 @@ import numpy as np
 from brax.envs.base import State
 from flax import struct
 
-from rcnjax.cengine import CEngine, from_bits, host_call, to_bits
+from rcnjax.tasks.physics_c import CEngine, from_bits, host_call, to_bits
+from rcnjax.tasks.protocol import SKIP
 
-ASSETS = pathlib.Path(__file__).parent / "assets" / "gymnasium"
-
-SKIP = "skip_physics"
-"""Key of an env state's `info` that, where True, asks C physics not to step the member (its state passes through
-unchanged); the rollout sets it for members whose episode has ended, so they cost nothing."""
+ASSETS = pathlib.Path(__file__).parents[1] / "assets" / "gymnasium"
 
 
 def _qpos_qvel(start: int, clip: float | None = None):
@@ -247,6 +244,8 @@ class GymEnv:
     `step` leaves a member whose incoming `state.info[SKIP]` is set untouched (no physics, zero reward).
     """
 
+    rescales_actions = False  # actions are the actuators' own controls, as in Gymnasium
+
     def __init__(self, name: str, physics: str = "c", terminate: bool = True, iterations: int | None = None,
                  ls_iterations: int | None = None):
         self.task = TASKS[name]
@@ -259,7 +258,7 @@ class GymEnv:
         self._body_mass = np.asarray(self.model.body_mass)
         self.observation_size = int(np.shape(self.task.observation(np, self._fields(mujoco.MjData(self.model))))[-1])
         self._backend = CStepper(self) if physics == "c" else MJXStepper(self)
-        self.engine = self._backend.engine if physics == "c" else None  # the C engine (`rcnjax.cengine`)
+        self.engine = self._backend.engine if physics == "c" else None  # the C engine (`rcnjax.tasks.physics_c`)
 
     @property
     def unwrapped(self):
@@ -301,7 +300,7 @@ class GymEnv:
 
 
 class CStepper:
-    """MuJoCo's C engine for a `GymEnv` (`rcnjax.cengine`): a member's float64 state row and forward-reward x
+    """MuJoCo's C engine for a `GymEnv` (`rcnjax.tasks.physics_c`): a member's float64 state row and forward-reward x
     position cross into JAX as their raw bits, and each control step is Gymnasium's `step` exactly."""
 
     def __init__(self, env: GymEnv, nthread: int | None = None):

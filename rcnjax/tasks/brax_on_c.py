@@ -1,4 +1,4 @@
-"""`physics=c` for brax's tasks: their own observations, rewards, termination and resets, on `rcnjax.cengine`.
+"""`physics=c` for brax's tasks: their own observations, rewards, termination and resets, on `rcnjax.tasks.physics_c`.
 
 A brax task reads positions, velocities and body frames (brax's `x` and `xd`) of its pipeline state; here that
 state is a `CPipelineState`, which also carries the member's C state row (float64, the solver's warm start
@@ -25,8 +25,8 @@ import numpy as np
 from brax.base import Motion, Transform
 from flax import struct
 
-from rcnjax.cengine import CEngine, from_bits, host_call, to_bits
-from rcnjax.gym_tasks import SKIP
+from rcnjax.tasks.physics_c import CEngine, from_bits, host_call, to_bits
+from rcnjax.tasks.protocol import SKIP
 
 _VELOCITY_SENSORS = (mujoco.mjtSensor.mjSENS_FRAMELINVEL, mujoco.mjtSensor.mjSENS_FRAMEANGVEL)
 
