@@ -226,7 +226,6 @@ def plan(envs, archs, population: int, episode_length: int, brax: bool, brax_def
     """The measurements of one bench run, in order; brax's trainer at its own default physics runs for the envs
     in `brax_defaults` only (at brax's solver settings it is slow: 3 epochs of halfcheetah take over 10 minutes),
     and MJX on one device as well as on all of them when `one_device`."""
-    from rcnjax.tasks.registry import NOT_ON_C
     from rcnjax.mesh import cpu_count
 
     cores = cpu_count()
@@ -237,8 +236,7 @@ def plan(envs, archs, population: int, episode_length: int, brax: bool, brax_def
             for devices in sorted({1, cores} if one_device else {cores}):
                 specs.append({"kind": "rcnjax", "env": env, "arch": arch, "physics": "mjx", "devices": devices,
                               **common})
-            if env not in NOT_ON_C:
-                specs.append({"kind": "rcnjax", "env": env, "arch": arch, "physics": "c", "devices": 1, **common})
+            specs.append({"kind": "rcnjax", "env": env, "arch": arch, "physics": "c", "devices": 1, **common})
         specs.append({"kind": "c_bound", "env": env, **common})
         if brax:
             specs.append({"kind": "brax_es", "env": env, "devices": cores, **common})

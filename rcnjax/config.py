@@ -16,7 +16,7 @@ from typing import Any, Optional
 
 from rcnjax import options
 from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NAMES, ES_NAMES, FITNESS_SHAPINGS,
-                          GATES, OPTIMIZERS, PHYSICS, check_physics, resolve_physics, unknown_env_message)
+                          GATES, OPTIMIZERS, PHYSICS, resolve_physics, unknown_env_message)
 from rcnjax.options import checked, choice
 from rcnjax.procs import cores
 
@@ -316,10 +316,6 @@ def _validate(config: Config) -> None:
         raise ConfigError(f"env={config.env!r} is not valid: {unknown_env_message(config.env).split('; ', 1)[1]}")
     if config.population < 2:
         raise ConfigError(f"population={config.population} is not valid: ES needs at least 2")
-    try:
-        check_physics(config.env, config.physics)
-    except ValueError as error:
-        raise ConfigError(str(error)) from None
     if config.es.explore == "per_step" and not config.es.explore_timesteps:
         raise ConfigError("es.explore=per_step is not valid with es.explore_timesteps=0 (no exploration): set "
                           "es.explore_timesteps (the paper's code: 1000000) or es.explore=per_generation")

@@ -16,8 +16,6 @@ ENV_NAMES = GYM_NAMES + BRAX_NAMES
 PHYSICS = ("auto", "mjx", "c")
 """Physics backends: MJX (JAX, any accelerator), MuJoCo's C engine through a callback (CPU), or auto: C where JAX
 runs on a CPU (faster there, and accurate: it keeps the model's own solver settings) and MJX on accelerators."""
-NOT_ON_C = ("humanoid",)
-"""Tasks whose observations need pipeline fields (cinert, cvel, cfrc_ext) that `rcnjax.tasks.brax_on_c` leaves out."""
 
 DEFAULT_HIDDEN_SIZE = {"mlp": 64, "scn": 16, "rnn": 32, "rcn": 32, "gru": 32, "lstm": 32, "tcn": 16}
 ARCH_NAMES = tuple(DEFAULT_HIDDEN_SIZE)
@@ -36,22 +34,18 @@ OPTIMIZERS = ("adam", "sgd")
 
 
 def resolve_physics(name: str, physics: str) -> str:
-    """The backend `physics` means for task `name` here: auto is C on a CPU (where C supports the task), else MJX."""
+    """The backend `physics` means for task `name` here: auto is C on a CPU, else MJX."""
     if physics != "auto":
         return physics
     import jax  # only when a run resolves it, not when a config is read
 
-    return "c" if jax.default_backend() == "cpu" and name not in NOT_ON_C else "mjx"
+    return "c" if jax.default_backend() == "cpu" else "mjx"
 
 
 def check_physics(name: str, physics: str) -> None:
     """Raises ValueError, naming what to use instead, where `physics` cannot run task `name`."""
     if physics not in PHYSICS:
         raise ValueError(f"unknown physics {physics!r}; valid choices: {', '.join(PHYSICS)}")
-    if physics == "c" and name in NOT_ON_C:
-        raise ValueError(f"physics='c' does not support env={name} yet (its observation reads body inertias and "
-                         f"contact forces that the C backend does not return); use physics=mjx, or env=Humanoid-v4 "
-                         f"(Gymnasium's humanoid, which physics=c runs)")
 
 
 def unknown_env_message(name: str) -> str:

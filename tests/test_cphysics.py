@@ -53,11 +53,21 @@ def test_c_physics_trains_with_the_same_loop():
     assert result.metrics[0]["generation_timesteps"] > 0
 
 
-def test_c_physics_refuses_humanoid_with_a_clear_error(tmp_path, capsys):
-    from rcnjax.train import main
-
-    with pytest.raises(ValueError, match="physics='c' does not support env=humanoid yet"):
-        make_env("humanoid", physics="c")
-    assert main(["env=humanoid", "physics=c", f"run_dir={tmp_path / 'run'}"]) == 2
-    assert "physics='c' does not support env=humanoid yet" in capsys.readouterr().err
-    assert not (tmp_path / "run").exists()
+def test_brax_humanoid_runs_on_c_from_the_model_brax_loads():
+    """brax fuses humanoid's jointless bodies (14 in the file, 12 in brax's model); the C physics loads the same
+    fused model, so brax's observation (body inertias and velocities from x and xd) is computed from C's frames.
+    At the reset they agree with MJX's outside the free joint's quaternion (C normalises brax's noisy one); the
+    first steps' rewards agree closely (the contact solvers then part: MJX's float32, C's float64)."""
+    key = jax.random.PRNGKey(3)
+    results, models = {}, {}
+    for physics in ("mjx", "c"):
+        env = make_env("humanoid", physics=physics, iterations=100, ls_iterations=50)
+        models[physics] = env.unwrapped.c_physics.model if physics == "c" else env.unwrapped.sys.mj_model
+        first = jax.vmap(env.reset)(jax.random.split(key, BATCH)).obs
+        results[physics] = (jax.device_get(first), *jax.device_get(jax.jit(rollout, static_argnums=0)(env, key)))
+    assert models["c"].nbody == models["mjx"].nbody == 12
+    (mjx_first, mjx_reward, mjx_done, _), (c_first, c_reward, c_done, _) = results["mjx"], results["c"]
+    outside_quaternion = np.r_[0:1, 5:c_first.shape[-1]]  # obs starts at q[2:]: z, then the quaternion q[3:7]
+    np.testing.assert_allclose(c_first[:, outside_quaternion], mjx_first[:, outside_quaternion], atol=1e-5)
+    np.testing.assert_array_equal(mjx_done[:5], c_done[:5])
+    np.testing.assert_allclose(c_reward[:5], mjx_reward[:5], rtol=1e-3)

@@ -17,12 +17,14 @@ Differences from MJX, by design: MuJoCo C runs in float64 and with the model's o
 from __future__ import annotations
 
 import functools
+import pathlib
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 from brax.base import Motion, Transform
+from brax.io import mjcf
 from flax import struct
 
 from rcnjax.tasks.physics_c import CEngine, from_bits, host_call, to_bits
@@ -32,11 +34,12 @@ _VELOCITY_SENSORS = (mujoco.mjtSensor.mjSENS_FRAMELINVEL, mujoco.mjtSensor.mjSEN
 
 
 def with_velocity_sensors(xml_path: str, source: mujoco.MjModel) -> tuple[mujoco.MjModel, int]:
-    """The task's model with, after its own sensors, linear and angular velocity sensors on every body's frame
-    (brax's xd), and `source`'s options (solver settings, integrator). Returns the model and the index of the
-    first added sensor value."""
-    spec = mujoco.MjSpec.from_file(xml_path)
-    start = mujoco.MjModel.from_xml_path(xml_path).nsensordata
+    """The task's model as brax loads it (jointless bodies fused into their parents, `mjcf.fuse_bodies`) with,
+    after its own sensors, linear and angular velocity sensors on every body's frame (brax's xd), and `source`'s
+    options (solver settings, integrator). Returns the model and the index of the first added sensor value."""
+    xml = mjcf.fuse_bodies(pathlib.Path(xml_path).read_text())
+    spec = mujoco.MjSpec.from_string(xml)
+    start = mujoco.MjModel.from_xml_string(xml).nsensordata
     for i, body in enumerate(spec.bodies[1:], 1):
         if not body.name:
             body.name = f"rcnjax_body_{i}"

@@ -32,8 +32,8 @@ from etils import epath
 
 from rcnjax.tasks.brax_on_c import make_on_c
 from rcnjax.tasks.gymnasium import GymEnv
-# Names re-exported from here too (BRAX_NAMES, NOT_ON_C, PHYSICS: the tests and benchmarks import them from envs).
-from rcnjax.names import BRAX_NAMES, ENV_NAMES, GYM_NAMES, NOT_ON_C, PHYSICS, check_physics, resolve_physics
+# Names re-exported from here too (BRAX_NAMES, PHYSICS: the tests and benchmarks import them from the registry).
+from rcnjax.names import BRAX_NAMES, ENV_NAMES, GYM_NAMES, PHYSICS, check_physics, resolve_physics
 from rcnjax.names import unknown_env_message
 
 # brax warns on every System it builds that its pipelines are unmaintained; we only use its MJX path.
