@@ -14,12 +14,7 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
-from rcnjax.algos import make_algorithm
-from rcnjax.config import from_dict
-from rcnjax.loop import state_template
 from rcnjax.mesh import to_host
-from rcnjax.model import make_model
-from rcnjax.run_folder import RunFolder
 
 
 def _saved(state) -> dict[str, Any]:
@@ -115,25 +110,3 @@ class Checkpoints:
     def close(self) -> None:
         self.last.close()
         self.best.close()
-
-
-def load_policy(run_dir, which: str = "best", trial: int = 0, overrides: dict | None = None):
-    """(model, params, obs_stats, meta) of one trial of a saved run (a path or `rcnjax.run_folder.RunFolder`): its
-    `best` policy (falling back to `last`) or `last`, on this process's first device, whatever devices the run
-    trained on. `model` (a `rcnjax.model.Model`) holds the config, env and policy. `overrides` (dotted config keys
-    that leave the parameter shapes alone, such as `physics` or `solver.iterations`) set up the env differently
-    from the run, for example to test a policy on other physics."""
-    folder = run_dir if isinstance(run_dir, RunFolder) else RunFolder(run_dir)
-    config = from_dict(overrides or {}, base=folder.config())
-    model = make_model(config)
-    checkpoints = Checkpoints(folder.path)
-    try:
-        if checkpoints.latest_step() is None and checkpoints.best.latest_step() is None:
-            raise FileNotFoundError(f"{folder.path} has no checkpoint yet")
-        if not 0 <= trial < config.trials:
-            raise ValueError(f"trial={trial} is not valid: the run has trials 0 to {config.trials - 1}")
-        template = state_template(make_algorithm(config, model, 1), config.trials)
-        params, obs_stats, meta = checkpoints.restore_policy(template, which, trial)
-    finally:
-        checkpoints.close()
-    return model, params, obs_stats, {"checkpoint": which, "trial": trial, **meta}

@@ -133,11 +133,30 @@ class RunFolder:
 
     # policies
     def load_policy(self, which: str = "best", trial: int = 0, overrides: dict | None = None):
-        """(model, params, obs_stats, meta) of one trial's `best` (falling back to `last`) or `last` policy; see
-        `rcnjax.checkpoint.load_policy`."""
-        from rcnjax.checkpoint import load_policy  # orbax and JAX, only when a policy is wanted
+        """(model, params, obs_stats, meta) of one trial: its `best` policy (falling back to `last`) or `last`, on
+        this process's first device, whatever devices the run trained on. `model` (a `rcnjax.model.Model`) holds
+        the config, env and policy. `overrides` (dotted config keys that leave the parameter shapes alone, such as
+        `physics` or `solver.iterations`) set up the env differently from the run, for example to test a policy
+        on other physics."""
+        # JAX, orbax and the task libraries load only when a policy is wanted (reading rows needs none of them).
+        from rcnjax.algos import make_algorithm
+        from rcnjax.checkpoint import Checkpoints
+        from rcnjax.loop import state_template
+        from rcnjax.model import make_model
 
-        return load_policy(self, which, trial, overrides)
+        config = from_dict(overrides or {}, base=self.config())
+        model = make_model(config)
+        checkpoints = Checkpoints(self.path)
+        try:
+            if checkpoints.latest_step() is None and checkpoints.best.latest_step() is None:
+                raise FileNotFoundError(f"{self.path} has no checkpoint yet")
+            if not 0 <= trial < config.trials:
+                raise ValueError(f"trial={trial} is not valid: the run has trials 0 to {config.trials - 1}")
+            template = state_template(make_algorithm(config, model, 1), config.trials)
+            params, obs_stats, meta = checkpoints.restore_policy(template, which, trial)
+        finally:
+            checkpoints.close()
+        return model, params, obs_stats, {"checkpoint": which, "trial": trial, **meta}
 
 
 def _typed(value: str, kind: type | None):

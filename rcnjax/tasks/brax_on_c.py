@@ -11,7 +11,8 @@ leaves them. No MJX code runs, so the generation program compiles in seconds.
 `pipeline_init` and `pipeline_step` are its methods, and a member whose incoming env state has `info[SKIP]` set
 is not stepped (its state passes through unchanged).
 
-Differences from MJX, by design: MuJoCo C runs in float64 and with the model's own solver settings.
+Differences from MJX, by design: MuJoCo C runs in float64 and with the task's own solver iterations (the registry's
+MJX defaults do not apply; brax's ant and humanoid set 1 and 4 themselves, and those apply).
 """
 
 from __future__ import annotations

@@ -94,7 +94,8 @@ class BraxTask:
 
 # MJX solver settings: a vmapped Newton loop runs until the slowest member of the batch converges, so fewer
 # iterations is 2.5-10x faster (measured on hopper on CPU); brax itself uses (1, 4) for ant and humanoid. They apply
-# to MJX only: C keeps the model's own values, and so does every Gymnasium task. halfcheetah keeps its model's
+# to MJX only: C keeps the task's own values (brax's ant and humanoid constructors set 1 and 4 themselves for brax's
+# MJX backend, and C takes those too), and so does every Gymnasium task. halfcheetah keeps its model's
 # (4, 50) on MJX too: (1, 4) changed what ES learns there (3 seeds x 1M timesteps: 822, 1421, -1 against 941,
 # 2173, 1732 on C at the model's settings).
 BRAX_TASKS = {
