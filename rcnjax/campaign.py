@@ -19,8 +19,8 @@ from rcnjax.run_folder import RunFolder
 from rcnjax.signals import two_signal_stop
 
 RUNNING: set[subprocess.Popen] = set()
-"""The runs `start` began that have not ended (each in a session of its own: a signal reaches them through
-`stopping_runs`)."""
+"""The runs `start` began (each in a session of its own, so a signal reaches them only through `stopping_runs`);
+`train` drops its run when it ends, and `signal_runs` skips those that have ended."""
 
 
 def signal_runs(signum: int) -> None:

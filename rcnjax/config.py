@@ -2,8 +2,9 @@
 
 `Config` is what a run computes (config.json holds it); `Launch` is how it is launched (run folder, devices,
 processes, checkpointing, compilation cache), which never changes a result. Each checks itself when it is
-constructed (a `Config` that exists is valid), and two builders read them: `from_words` and `from_dict`. Both are read from the same
-`key=value` words by `rcnjax.options`, which takes each field's choices and checks from its metadata.
+constructed (a `Config` that exists is valid). Two builders read them: `from_words` (a command line's `key=value`
+words, both at once) and `from_dict` (a config.json, or overrides over a config), through `rcnjax.options`, which
+takes each field's type, choices and checks from its metadata.
 """
 
 from __future__ import annotations

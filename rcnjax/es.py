@@ -6,6 +6,8 @@ optimisers below minimise, so the trainer hands them the negated ascent directio
 
 from __future__ import annotations
 
+from typing import Callable
+
 import jax
 import jax.numpy as jnp
 import optax
@@ -44,13 +46,15 @@ def zscore(fitness: jax.Array) -> jax.Array:
     return jnp.where(std > 0, (fitness - jnp.mean(fitness)) / jnp.where(std > 0, std, 1.0), 0.0)
 
 
-def shape_fitness(fitness: jax.Array, method: str) -> jax.Array:
-    """Applies the named fitness shaping (one of FITNESS_SHAPINGS)."""
-    if method == "centered_rank":
-        return centered_ranks(fitness)
-    if method == "zscore":
-        return zscore(fitness)
-    raise ValueError(f"unknown fitness shaping {method!r}; valid choices: {', '.join(FITNESS_SHAPINGS)}")
+SHAPINGS = {"centered_rank": centered_ranks, "zscore": zscore}
+"""Fitness shaping functions by name (the names are `rcnjax.names.FITNESS_SHAPINGS`)."""
+
+
+def make_shaping(name: str) -> Callable[[jax.Array], jax.Array]:
+    """The fitness shaping function `name` (one of FITNESS_SHAPINGS), chosen once when an algorithm is set up."""
+    if name not in SHAPINGS:
+        raise ValueError(f"unknown fitness shaping {name!r}; valid choices: {', '.join(FITNESS_SHAPINGS)}")
+    return SHAPINGS[name]
 
 
 def estimate_gradient(noise: jax.Array, weights: jax.Array, sigma: float, population: int | None = None) -> jax.Array:
@@ -88,14 +92,14 @@ def make_optimizer(name: str, learning_rate: float, lr_decay: float = 1.0, weigh
 
 
 def tell(params, opt_state, noise: jax.Array, fitness: jax.Array, optimizer: optax.GradientTransformation,
-         sigma: float, shaping: str, population: int, comm: Collectives = LOCAL):
+         sigma: float, shaping_fn: Callable[[jax.Array], jax.Array], population: int, comm: Collectives = LOCAL):
     """The ES update from one share of the population: (new params, new opt_state, every member's fitness).
 
     Args:
       params: the ES mean (a parameter tree) and `opt_state` its optimiser state.
       noise: (m, dim) this share's perturbations eps_i of the flattened mean.
       fitness: (m,) this share's fitness F(mean + sigma eps_i).
-      optimizer, sigma, shaping: the update rule, the perturbation scale and the fitness shaping (FITNESS_SHAPINGS).
+      optimizer, sigma, shaping_fn: the update rule, the perturbation scale and the fitness shaping (`make_shaping`).
       population: n, the members of every share together.
       comm: how shares combine (`rcnjax.mesh.LOCAL` when this share is the whole population).
 
@@ -104,7 +108,7 @@ def tell(params, opt_state, noise: jax.Array, fitness: jax.Array, optimizer: opt
     """
     everyone = comm.gather(fitness)
     count = noise.shape[0]
-    weights = jax.lax.dynamic_slice(shape_fitness(everyone, shaping), (comm.index() * count,), (count,))
+    weights = jax.lax.dynamic_slice(shaping_fn(everyone), (comm.index() * count,), (count,))
     gradient = comm.sum(estimate_gradient(noise, weights, sigma, population))
     _, unravel = ravel_pytree(params)
     updates, opt_state = optimizer.update(unravel(-gradient), opt_state, params)

@@ -208,10 +208,10 @@ def train(
     Returns:
       The final states and the metrics of the generations run here.
 
-    This loop is not pure: it times generations and calls the callbacks; each generation itself is one jitted
-    program over the mesh (or `generations_per_call` of them, one scan), compiled once, ahead of the loop. An algorithm that draws generation g's randomness
-    from fold_in(key, g) (ES does) makes a run continued from a checkpoint take exactly the steps it would have
-    taken uninterrupted.
+    This loop is not pure: it times generations and calls the callbacks; each call is one jitted program over the
+    mesh (one generation, or `generations_per_call` of them as a scan), compiled once, ahead of the loop. An
+    algorithm that draws generation g's randomness from fold_in(key, g) (ES does) makes a run continued from a
+    checkpoint take exactly the steps it would have taken uninterrupted.
     """
     setup = setup or make_setup(config, launch)
     launch = launch or Launch()

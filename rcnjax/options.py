@@ -115,11 +115,6 @@ def _build(cls, values: dict[str, Any]):
     return cls(**kwargs)
 
 
-def apply(instance, overrides: dict[str, Any], extra_keys: tuple[str, ...] = ()):
-    """`instance` with dotted-key overrides applied (see `build`)."""
-    return build(type(instance), {**flatten(dataclasses.asdict(instance)), **overrides}, extra_keys)
-
-
 def flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
     """Nested dict -> flat dict with dotted keys."""
     out = {}

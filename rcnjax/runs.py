@@ -132,8 +132,9 @@ def run(
       on_generation: called after each generation, after the run layer's own work (rows written, best policy
         and checkpoint saved), with its rows and the state after it (None inside a call of several generations,
         `Launch.generations_per_call`).
-      should_stop: polled after every generation; True saves a checkpoint and returns (`stopped`). Under several
-        processes a SIGTERM to any of them stops every one at the same generation (JAX's preemption sync point).
+      should_stop: polled after every call (every generation by default); True saves a checkpoint and returns
+        (`stopped`). Under several processes a SIGTERM to any of them stops every one at the same generation
+        (JAX's preemption sync point).
       say: where the run's messages go (resume and fallback notices); process 0's only.
       algorithm: builds the algorithm (`rcnjax.loop.AlgorithmFactory`); None: the one the config names.
     """

@@ -91,7 +91,7 @@ def test_tell_against_hand_computed_values():
     # with sigma 0.5, and SGD at lr 0.1 ascends it: 0.1 * -2/sqrt(5) = -0.0894427.
     optimizer = es.make_optimizer("sgd", 0.1)
     params = {"w": jnp.zeros(2)}
-    new, _, fitness = es.tell(params, optimizer.init(params), NOISE, FITNESS, optimizer, 0.5, "zscore", 4)
+    new, _, fitness = es.tell(params, optimizer.init(params), NOISE, FITNESS, optimizer, 0.5, es.zscore, 4)
     np.testing.assert_allclose(new["w"], [-0.2 / np.sqrt(5)] * 2, rtol=1e-6)
     np.testing.assert_array_equal(fitness, FITNESS)
 
@@ -103,11 +103,20 @@ def test_tell_split_over_two_devices_equals_the_whole():
 
     optimizer = es.make_optimizer("adam", 0.01)
     params = {"w": jnp.array([0.3, -0.2])}
-    whole = es.tell(params, optimizer.init(params), NOISE, FITNESS, optimizer, 0.02, "centered_rank", 4)
+    whole = es.tell(params, optimizer.init(params), NOISE, FITNESS, optimizer, 0.02, es.centered_ranks, 4)
     mesh = Mesh(np.asarray(jax.devices()[:2]), (AXIS,))
     share = lambda noise, fitness: es.tell(params, optimizer.init(params), noise, fitness, optimizer, 0.02,
-                                           "centered_rank", 4, OVER_MESH)
+                                           es.centered_ranks, 4, OVER_MESH)
     split = jax.shard_map(share, mesh=mesh, in_specs=(PartitionSpec(AXIS), PartitionSpec(AXIS)),
                           out_specs=PartitionSpec(), check_vma=False)(NOISE, FITNESS)
     for a, b in zip(jax.tree_util.tree_leaves(whole), jax.tree_util.tree_leaves(split)):
         np.testing.assert_allclose(a, b, rtol=1e-6)
+
+
+def test_shaping_is_a_function_chosen_by_name_once():
+    from rcnjax.names import FITNESS_SHAPINGS
+
+    assert tuple(es.SHAPINGS) == FITNESS_SHAPINGS
+    assert es.make_shaping("zscore") is es.zscore and es.make_shaping("centered_rank") is es.centered_ranks
+    with pytest.raises(ValueError, match="unknown fitness shaping 'rank'; valid choices: centered_rank, zscore"):
+        es.make_shaping("rank")

@@ -90,6 +90,7 @@ class ES:
         # here keeps the meaning of its coefficients (0.005 with sigma 0.02) for our properly scaled estimate.
         self.optimizer = es.make_optimizer(cfg.optimizer, cfg.learning_rate, cfg.lr_decay,
                                            cfg.weight_decay / cfg.sigma)
+        self.shaping_fn = es.make_shaping(cfg.fitness_shaping)
         self.explore = cfg.explore_timesteps > 0
         self.per_step = cfg.explore == "per_step"
         self.rollout = make_rollout(model.env, model.policy, config.episode_length, config.chunk_length,
@@ -162,7 +163,7 @@ class ES:
         """(new params, new opt_state, every member's fitness) from this share's members' fitness: `es.tell`."""
         cfg = self.config.es
         return es.tell(state.params, state.opt_state, batch.noise, fitness, self.optimizer, cfg.sigma,
-                       cfg.fitness_shaping, self.config.population, comm)
+                       self.shaping_fn, self.config.population, comm)
 
     def per_step_epsilons(self, state: TrainState, member_ids: jax.Array) -> jax.Array:
         """Each member's epsilon at its first step under `es.explore=per_step` (the rollout lowers it by
