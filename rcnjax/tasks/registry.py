@@ -42,6 +42,7 @@ warnings.filterwarnings("ignore", message="Brax System, piplines and environment
 EPISODE_LENGTH = 1000
 """Gym-v2 MuJoCo tasks truncate episodes at 1000 steps."""
 
+
 class Swimmer(PipelineEnv):
     """Swimmer-v2 on MJX: reward is forward velocity minus 1e-4 |a|^2, no termination.
 
