@@ -7,14 +7,17 @@ from typing import Any, NamedTuple
 import jax
 
 from rcnjax.config import Config
-from rcnjax.tasks.registry import action_bounds, make_env
 from rcnjax.policies import init_params, make_policy, param_count
+from rcnjax.tasks.protocol import Task
+from rcnjax.tasks.registry import action_bounds, make_env
 
 
 class Model(NamedTuple):
+    """A config's task and policy."""
+
     config: Config
-    env: Any
-    policy: Any
+    env: Task
+    policy: Any  # a Flax module with the carry interface (`rcnjax.policies`)
 
     @property
     def param_count(self) -> int:
