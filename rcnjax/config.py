@@ -151,7 +151,7 @@ class Config:
     @property
     def resolved_physics(self) -> str:
         """The physics backend a run of this config uses on this machine (auto resolved)."""
-        return resolve_physics(self.env, self.physics)
+        return resolve_physics(self.physics)
 
     @property
     def resolved_hidden_size(self) -> int:

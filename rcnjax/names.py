@@ -33,19 +33,15 @@ FITNESS_SHAPINGS = ("centered_rank", "zscore")
 OPTIMIZERS = ("adam", "sgd")
 
 
-def resolve_physics(name: str, physics: str) -> str:
-    """The backend `physics` means for task `name` here: auto is C on a CPU, else MJX."""
+def resolve_physics(physics: str) -> str:
+    """The backend `physics` means here: auto is C on a CPU, else MJX; an unknown name is a ValueError."""
+    if physics not in PHYSICS:
+        raise ValueError(f"unknown physics {physics!r}; valid choices: {', '.join(PHYSICS)}")
     if physics != "auto":
         return physics
     import jax  # only when a run resolves it, not when a config is read
 
     return "c" if jax.default_backend() == "cpu" else "mjx"
-
-
-def check_physics(name: str, physics: str) -> None:
-    """Raises ValueError, naming what to use instead, where `physics` cannot run task `name`."""
-    if physics not in PHYSICS:
-        raise ValueError(f"unknown physics {physics!r}; valid choices: {', '.join(PHYSICS)}")
 
 
 def unknown_env_message(name: str) -> str:

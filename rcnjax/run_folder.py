@@ -1,8 +1,7 @@
 """A run folder's files, written and read in one place: config.json, metrics.csv (one row per trial and
 generation), summary.csv (statistics across trials, written when the run finishes), compile.json (the newest
-launch's compile time) and, through
-`rcnjax.checkpoint`, its policies. Every reader of a run (plot, eval, resume, the reproduction report, the
-benchmarks and the experiment scripts) goes through `RunFolder`.
+launch's compile time) and, through `rcnjax.checkpoint`, its policies. Every reader of a run (plot, eval, resume,
+the reproduction report, the benchmarks and the experiment scripts) goes through `RunFolder`.
 
 Rows are typed by the schema (`rcnjax.columns.Column.kind`); an empty cell (a generation that did not evaluate, or a
 column added after the run started) reads as None. Writes are atomic or row by row, so a kill leaves every

@@ -18,7 +18,7 @@ from jax.flatten_util import ravel_pytree
 from rcnjax.algos.es import ES, Members, TrainState
 from rcnjax.config import ConfigError
 from rcnjax.names import EVOSAX_PREFIX, EVOSAX_STRATEGIES
-from rcnjax.policies import init_params
+from rcnjax.policies import init_params, param_count
 
 FULL_COVARIANCE = {"CMA_ES": "evosax:Sep_CMA_ES or evosax:LM_MA_ES", "xNES": "evosax:SNES"}
 """Strategies that keep a parameters x parameters matrix, and what to use instead on a large policy."""
@@ -41,7 +41,7 @@ class EvosaxES(ES):
         assert name in EVOSAX_STRATEGIES, name
         solution = jax.eval_shape(lambda: init_params(model.policy, jax.random.PRNGKey(0),
                                                       model.env.observation_size))
-        dim = sum(int(jnp.size(x)) for x in jax.tree_util.tree_leaves(solution))
+        dim = param_count(solution)
         if name in FULL_COVARIANCE and dim > MATRIX_LIMIT:
             raise ConfigError(f"es.name=evosax:{name} keeps a {dim} x {dim} matrix for this policy's {dim} "
                               f"parameters ({4 * dim * dim / 2**30:.1f} GiB), more than it is given here "

@@ -40,13 +40,13 @@ def with_velocity_sensors(xml_path: str, source: mujoco.MjModel) -> tuple[mujoco
     options (solver settings, integrator). Returns the model and the index of the first added sensor value."""
     xml = mjcf.fuse_bodies(pathlib.Path(xml_path).read_text())
     spec = mujoco.MjSpec.from_string(xml)
-    start = mujoco.MjModel.from_xml_string(xml).nsensordata
     for i, body in enumerate(spec.bodies[1:], 1):
         if not body.name:
             body.name = f"rcnjax_body_{i}"
         for kind in _VELOCITY_SENSORS:
             spec.add_sensor(type=kind, objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=body.name)
     model = spec.compile()
+    start = model.nsensordata - 6 * (model.nbody - 1)  # each body got two 3-value sensors, after the model's own
     for name in dir(source.opt):
         if not name.startswith("_"):
             try:

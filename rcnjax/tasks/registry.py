@@ -33,7 +33,7 @@ from etils import epath
 from rcnjax.tasks.brax_on_c import make_on_c
 from rcnjax.tasks.gymnasium import GymEnv
 # Names re-exported from here too (BRAX_NAMES, PHYSICS: the tests and benchmarks import them from the registry).
-from rcnjax.names import BRAX_NAMES, ENV_NAMES, GYM_NAMES, PHYSICS, check_physics, resolve_physics
+from rcnjax.names import BRAX_NAMES, ENV_NAMES, GYM_NAMES, PHYSICS, resolve_physics
 from rcnjax.names import unknown_env_message
 
 # brax warns on every System it builds that its pipelines are unmaintained; we only use its MJX path.
@@ -171,8 +171,7 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     """
     if name not in ENV_NAMES:
         raise ValueError(unknown_env_message(name))
-    check_physics(name, physics)
-    physics = resolve_physics(name, physics)
+    physics = resolve_physics(physics)
     if name in GYM_NAMES:
         return GymEnv(name, physics=physics, terminate=terminate, iterations=iterations, ls_iterations=ls_iterations,
                       **options)
