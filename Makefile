@@ -2,7 +2,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-calls bench-procs bench-train solver-compare trials-demo two-process two-process-c reproduce reproduce-report
+.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-calls bench-procs bench-train bench-strategies solver-compare sweep-demo trials-demo two-process two-process-c reproduce reproduce-report
 
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
@@ -41,6 +41,9 @@ examples:  ## the short hopper RCN run of experiments/examples: curve, rhythm, e
 solver-compare:  ## does the fast MJX solver (1, 4) change what ES learns? against (4, 50) on MJX and on MuJoCo C
 	$(PY) experiments/solver_compare.py
 
+sweep-demo:  ## HalfCheetah-v4 RCN, es.sigma x 3 trials at 1M timesteps as one program (sweep.es.sigma=), against its points one by one
+	$(PY) experiments/sweep_demo.py
+
 trials-demo:  ## hopper RCN trials=10 at 1M timesteps in one program, against single runs of its first two seeds
 	$(PY) experiments/trials_demo.py
 
@@ -58,6 +61,9 @@ bench-procs:  ## physics=c as one process and as procs=N (one pinned process per
 
 bench-calls:  ## generations per host call (generations_per_call=1, 4, 16) side by side on MJX and C
 	$(PY) benchmarks/calls.py out=experiments/bench/calls.md
+
+bench-strategies:  ## every evosax strategy beside es=openai and es=paper, Swimmer-v4 and HalfCheetah-v4, RCN-32, 5 trials x 2M (resumable; JOBS=2)
+	$(PY) benchmarks/strategies.py $(if $(JOBS),jobs=$(JOBS))
 
 bench-c-split:  ## physics=c: a generation's C steps inside and outside JAX against mujoco.rollout on the same trajectories
 	$(PY) benchmarks/c_split.py

@@ -17,15 +17,27 @@ import orbax.checkpoint as ocp
 from rcnjax.mesh import to_host
 
 
+FORMAT = 2
+"""The layout of the saved state: 2 since the hyperparameters became data (ES's optimiser state is optax's
+`inject_hyperparams` state); checkpoints of format 1 (rcnjax up to 0680d43) hold the optimiser state without it."""
+OLDEST_READER = "0680d43"
+"""The newest rcnjax commit that resumes a format 1 checkpoint."""
+
+
 def _saved(state) -> dict[str, Any]:
     """An algorithm's state (a flax struct) as the tree a checkpoint holds: its fields by name, an empty carry
-    (ES's carry=reset) left out, so checkpoints written before ES's state had a carry restore as they are."""
+    (ES's carry=reset) left out, so checkpoints written before ES's state had a carry restore as they are, and
+    the hyperparameters (`hyper`) left out: they come from the config."""
     return {f.name: getattr(state, f.name) for f in dataclasses.fields(state)
-            if f.name != "carry" or getattr(state, "carry")}
+            if f.name != "hyper" and (f.name != "carry" or getattr(state, "carry"))}
 
 
 class CheckpointError(RuntimeError):
     """No checkpoint of a run folder can be read."""
+
+
+class FormatError(CheckpointError):
+    """The checkpoints were written by an rcnjax whose saved state this one does not read."""
 
 
 def _manager(folder: pathlib.Path, keep: int) -> ocp.CheckpointManager:
@@ -47,7 +59,7 @@ class Checkpoints:
         if step in self.last.all_steps():
             return
         self.last.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(_saved(state)),
-                                                     meta=ocp.args.JsonSave(meta)))
+                                                     meta=ocp.args.JsonSave({**meta, "format": FORMAT})))
         self.last.wait_until_finished()
 
     def save_best(self, policy: dict[str, Any], meta: dict[str, Any]) -> None:
@@ -77,12 +89,17 @@ class Checkpoints:
         return self.last.latest_step()
 
     def restore(self, template, step: int | None = None) -> tuple[Any, dict[str, Any]]:
-        """The state (shaped like `template`) and metadata of generation `step` (default: the newest)."""
+        """The state (shaped like `template`; the fields a checkpoint leaves out are the template's) and metadata of
+        generation `step` (default: the newest). A checkpoint of an older format raises FormatError."""
         step = self.last.latest_step() if step is None else step
-        restored = self.last.restore(
-            step, args=ocp.args.Composite(state=ocp.args.StandardRestore(_saved(template)),
-                                          meta=ocp.args.JsonRestore()))
-        return type(template)(**restored["state"]), restored["meta"]
+        meta = self.last.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
+        if meta.get("format", 1) != FORMAT:
+            raise FormatError(
+                f"{self.last.directory} holds checkpoints of format {meta.get('format', 1)}, written by an older "
+                f"rcnjax (this one reads format {FORMAT}): its best policies still evaluate and plot; resume it "
+                f"with rcnjax at {OLDEST_READER} (git checkout {OLDEST_READER}), or start a new run")
+        restored = self.last.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(_saved(template))))
+        return template.replace(**restored["state"]), meta
 
     def restore_readable(self, template) -> tuple[Any, dict[str, Any], int, list]:
         """The newest checkpoint that can be read: (state, meta, its step, [(step, error) of newer unreadable
@@ -92,6 +109,8 @@ class Checkpoints:
             try:
                 state, meta = self.restore(template, step)
                 return state, meta, step, skipped
+            except FormatError:
+                raise
             except Exception as error:  # orbax and its JSON, tensorstore and zarr readers raise many kinds
                 skipped.append((step, f"{type(error).__name__}: {str(error).splitlines()[0][:200]}"))
         raise CheckpointError(f"no readable checkpoint in {self.last.directory}: "

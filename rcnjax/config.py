@@ -10,15 +10,17 @@ takes each field's type, choices and checks from its metadata.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import pathlib
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from rcnjax import options
-from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NAMES, ES_NAMES, FITNESS_SHAPINGS,
-                          GATES, OPTIMIZERS, PHYSICS, resolve_physics, unknown_env_message)
-from rcnjax.options import checked, choice
+from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NAMES, ES_NAMES, EVOSAX_PARAMS,
+                          EVOSAX_PREFIX, FITNESS_SHAPINGS, GATES, OPTIMIZERS, PHYSICS, resolve_physics,
+                          unknown_env_message)
+from rcnjax.options import checked, choice, mapping
 from rcnjax.procs import cores
 
 CARRIES = ("reset", "persist")
@@ -63,6 +65,13 @@ class ESConfig:
     """The trials of a run draw the same perturbations every generation (the paper's code seeds numpy once)."""
     alive_shift: float = 0.0
     """Subtracted from every training step's reward (ARS's shift of the survival bonus; evaluations unshifted)."""
+    params: tuple = mapping("number")
+    """A hyperparameter of an evosax strategy (es.name=evosax:...), evosax's default unless set; listed below."""
+
+    @property
+    def strategy(self) -> Optional[str]:
+        """The evosax strategy es.name names (evosax:CMA_ES -> CMA_ES), or None for rcnjax's own ES."""
+        return self.name[len(EVOSAX_PREFIX):] if self.name.startswith(EVOSAX_PREFIX) else None
 
     @property
     def input_clip(self) -> Optional[float]:
@@ -138,6 +147,8 @@ class Config:
     """Seed of every random number in the run (trial i of trials=N uses seed + i)."""
     trials: int = checked(1, "positive", shape=True)
     """Independent runs trained side by side in one program, seeds seed, seed + 1, ..."""
+    sweep: tuple = field(default=(), metadata={"mapping": "numbers", "shape": True})
+    """Hyperparameter values trained side by side in one program (several keys: their grid; trials= at each)."""
     physics: str = choice("auto", PHYSICS)
     """Physics backend: mjx (JAX; GPUs, TPUs and CPUs), c (MuJoCo's C engine, CPU only), auto (c on a CPU, else mjx)."""
     es: ESConfig = field(default_factory=ESConfig)
@@ -157,6 +168,26 @@ class Config:
     def resolved_hidden_size(self) -> int:
         """The hidden size actually used."""
         return DEFAULT_HIDDEN_SIZE[self.arch] if self.hidden_size is None else self.hidden_size
+
+    @property
+    def points(self) -> list[dict[str, float]]:
+        """The sweep's points in order ({swept key: value}; the first key varies slowest); [{}] without a sweep."""
+        return [dict(zip([k for k, _ in self.sweep], values))
+                for values in itertools.product(*(v for _, v in self.sweep))]
+
+    @property
+    def trial_count(self) -> int:
+        """The trials the program trains side by side: `trials` at each point of the sweep."""
+        return len(self.points) * self.trials
+
+    def trial_point(self, trial: int) -> tuple[dict[str, float], int]:
+        """(the sweep point, the seed) of trial `trial` of the program: trials run point after point, each point's
+        trial i with seed + i, as the single run of that point's config (`at`) with that seed."""
+        return self.points[trial // self.trials], self.seed + trial % self.trials
+
+    def at(self, point: dict[str, float]) -> "Config":
+        """This config at one point of its sweep (the values set, no sweep): what a single run of the point is."""
+        return _build(dataclasses.replace(self, sweep=()), point)
 
 
 @dataclass(frozen=True)
@@ -306,8 +337,11 @@ def from_dict(tree: dict[str, Any], base: Config | None = None) -> Config:
 
 
 def to_dict(config: Config) -> dict[str, Any]:
-    """The config as a nested dict of plain values."""
-    return dataclasses.asdict(config)
+    """The config as a nested dict of plain values (the sweep and es.params as {name: value} dicts)."""
+    tree = dataclasses.asdict(config)
+    tree["sweep"] = {k: list(v) for k, v in config.sweep}
+    tree["es"]["params"] = dict(config.es.params)
+    return tree
 
 
 def _validate(config: Config) -> None:
@@ -325,6 +359,36 @@ def _validate(config: Config) -> None:
             f"population={config.population} is not valid: antithetic pairs need an even population "
             f"(for example {config.population + 1}), or set es.antithetic=false"
         )
+    strategy = config.es.strategy
+    settable = EVOSAX_PARAMS.get(strategy, ())
+    for name, _ in config.es.params:
+        if name not in settable:
+            where = (f"evosax:{strategy}'s are: {', '.join(settable) or 'none'}" if strategy else
+                     "es.params.* sets an evosax strategy's hyperparameters (es.name=evosax:...); rcnjax's ES takes "
+                     "es.sigma, es.learning_rate, ...")
+            raise ConfigError(f"es.params.{name} is not valid: {where}")
+    swept = sweep_keys(config)
+    for key, _ in config.sweep:
+        if key not in swept:
+            raise ConfigError(f"sweep.{key} is not valid: es.name={config.es.name} sweeps its scalar "
+                              f"hyperparameters: {', '.join(swept)}")
+    for point in config.points if config.sweep else ():
+        try:
+            config.at(point)  # each point's values must be valid as a single run's
+        except ConfigError as error:
+            raise ConfigError(f"sweep point {', '.join(f'{k}={v:g}' for k, v in point.items())}: {error}") from None
+
+
+ES_HYPERPARAMETERS = ("es.sigma", "es.learning_rate", "es.lr_decay", "es.weight_decay", "es.alive_shift")
+"""The keys of rcnjax's own ES that are data in its training state (`sweep.KEY=`)."""
+
+
+def sweep_keys(config: Config) -> tuple[str, ...]:
+    """The keys `sweep.KEY=` takes under `config`'s algorithm: the scalar hyperparameters its state holds."""
+    strategy = config.es.strategy
+    if strategy is None:
+        return ES_HYPERPARAMETERS
+    return ("es.alive_shift", *(f"es.params.{name}" for name in EVOSAX_PARAMS[strategy]))
 
 
 def _validate_launch(launch: Launch) -> None:

@@ -57,7 +57,7 @@ def make_shaping(name: str) -> Callable[[jax.Array], jax.Array]:
     return SHAPINGS[name]
 
 
-def estimate_gradient(noise: jax.Array, weights: jax.Array, sigma: float, population: int | None = None) -> jax.Array:
+def estimate_gradient(noise: jax.Array, weights: jax.Array, sigma: float | jax.Array, population: int | None = None) -> jax.Array:
     """Monte-Carlo gradient of E[F(theta + sigma eps)]: sum_i w_i eps_i / (n sigma) (Salimans et al. eq. 1).
 
     Args:
@@ -70,29 +70,36 @@ def estimate_gradient(noise: jax.Array, weights: jax.Array, sigma: float, popula
     return weights @ noise / ((noise.shape[0] if population is None else population) * sigma)
 
 
-def make_optimizer(name: str, learning_rate: float, lr_decay: float = 1.0, weight_decay: float = 0.0):
-    """The update rule as an optax transformation.
+def make_optimizer(name: str) -> optax.GradientTransformation:
+    """The update rule as an optax transformation, its learning rate and weight decay held in its state
+    (`optax.inject_hyperparams`) so that each trial of a program can have its own (`set_hyperparameters`).
 
     Args:
-      name: "adam" (OpenAI ES) or "sgd" (the paper's code).
-      learning_rate: step size.
-      lr_decay: learning rate multiplied by this after every update (the paper's code uses 0.999).
-      weight_decay: L2 coefficient added to the gradient before the update, as in OpenAI's ES code.
+      name: "adam" (OpenAI ES) or "sgd" (the paper's code); the L2 term is added to the gradient before the
+        update, as in OpenAI's ES code.
     """
-    schedule = optax.exponential_decay(learning_rate, 1, lr_decay) if lr_decay != 1.0 else learning_rate
-    if name == "adam":
-        update = optax.adam(schedule)
-    elif name == "sgd":
-        update = optax.sgd(schedule)
-    else:
+    if name not in OPTIMIZERS:
         raise ValueError(f"unknown optimizer {name!r}; valid choices: {', '.join(OPTIMIZERS)}")
-    if weight_decay:
-        return optax.chain(optax.add_decayed_weights(weight_decay), update)
-    return update
+    update = {"adam": optax.adam, "sgd": optax.sgd}[name]
+
+    def rule(learning_rate, weight_decay):
+        return optax.chain(optax.add_decayed_weights(weight_decay), update(learning_rate))
+
+    return optax.inject_hyperparams(rule, hyperparam_dtype=jnp.float32)(learning_rate=0.0, weight_decay=0.0)
+
+
+def set_hyperparameters(opt_state, learning_rate, lr_decay, weight_decay):
+    """`opt_state` (of `make_optimizer`) set for its next update: the learning rate multiplied by `lr_decay`
+    after every update so far (as `optax.exponential_decay(learning_rate, 1, lr_decay)` computes it) and the
+    weight decay."""
+    count = opt_state.count
+    rate = jnp.where(count <= 0, learning_rate, learning_rate * jnp.power(lr_decay, count / 1))
+    return opt_state._replace(hyperparams={"learning_rate": jnp.asarray(rate, jnp.float32),
+                                           "weight_decay": jnp.asarray(weight_decay, jnp.float32)})
 
 
 def tell(params, opt_state, noise: jax.Array, fitness: jax.Array, optimizer: optax.GradientTransformation,
-         sigma: float, shaping_fn: Callable[[jax.Array], jax.Array], population: int, comm: Collectives = LOCAL):
+         sigma: float | jax.Array, shaping_fn: Callable[[jax.Array], jax.Array], population: int, comm: Collectives = LOCAL):
     """The ES update from one share of the population: (new params, new opt_state, every member's fitness).
 
     Args:

@@ -2,8 +2,12 @@
 devices, metrics rows, host-side hooks. It knows nothing of ES; an algorithm (`rcnjax.algos`) is what it runs.
 
 An algorithm is built from a config, its `Model` and the number of shares its population is split into, and has:
-- `init(key) -> state`: one trial's state, a flax struct with at least `params` and `obs_stats` (the policy),
-  `generation` and `timesteps` (alive env steps so far) fields, every field an array;
+- `hyperparameters(config) -> hyper`: the scalar hyperparameters of a config (one point of a sweep) as a tree of
+  arrays, which the state holds as data, so that trials with different values share one program;
+- `init(key, hyper) -> state`: one trial's state, a flax struct with at least `params` and `obs_stats` (the
+  policy), `generation` and `timesteps` (alive env steps so far) fields, every field an array; a `hyper` field
+  holding `hyper` is not checkpointed, but set from the config when a run is restored (so a resumed run takes
+  the config's values);
 - `generation(state, comm) -> (state, metrics)`: one generation of one trial on one device's share, whose only
   cross-device operations are those of `comm` (`rcnjax.mesh.Collectives`); `metrics` holds an array for each
   of its "generation" and "evaluation" columns, and `active` (whether the trial was still training) and
@@ -17,7 +21,6 @@ import time
 from typing import Any, Callable, NamedTuple, Protocol
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from rcnjax import compile_cache
@@ -31,7 +34,9 @@ from rcnjax.model import Model, make_model
 class Algorithm(Protocol):
     columns: tuple[Column, ...]
 
-    def init(self, key: jax.Array) -> Any: ...
+    def hyperparameters(self, config: Config) -> Any: ...
+
+    def init(self, key: jax.Array, hyper: Any) -> Any: ...
 
     def generation(self, state: Any, comm: mesh_lib.Collectives) -> tuple[Any, dict[str, jax.Array]]: ...
 
@@ -40,12 +45,30 @@ AlgorithmFactory = Callable[[Config, Model, int], Algorithm]
 """(config, model, shares) -> the algorithm."""
 
 
-def state_template(algorithm: Algorithm, trials: int, sharding: jax.sharding.Sharding | None = None):
+def trial_hyperparameters(algorithm: Algorithm, config: Config):
+    """Every trial's hyperparameters, stacked on a leading trial axis (trial t at its sweep point)."""
+    points = [algorithm.hyperparameters(config.at(config.trial_point(t)[0])) for t in range(config.trial_count)]
+    return jax.tree_util.tree_map(lambda *values: np.stack(values), *points)
+
+
+def trial_seeds(config: Config) -> np.ndarray:
+    """Every trial's seed: trial i of each sweep point has seed + i."""
+    return np.array([config.trial_point(t)[1] for t in range(config.trial_count)])
+
+
+def _init_trials(algorithm: Algorithm):
+    return jax.vmap(lambda seed, hyper: algorithm.init(jax.random.PRNGKey(seed), hyper))
+
+
+def state_template(algorithm: Algorithm, config: Config, sharding: jax.sharding.Sharding | None = None):
     """The shapes and dtypes of every trial's state (leading trial axis), placed by `sharding` (default: this
-    process's first device), computed without running anything: what a checkpoint is restored into."""
-    shapes = jax.eval_shape(jax.vmap(lambda seed: algorithm.init(jax.random.PRNGKey(seed))), jnp.arange(trials))
+    process's first device), computed without running anything: what a checkpoint is restored into. A `hyper`
+    field holds its values (from the config), which a checkpoint leaves out."""
+    hyper = trial_hyperparameters(algorithm, config)
+    shapes = jax.eval_shape(_init_trials(algorithm), trial_seeds(config), hyper)
     sharding = sharding or jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
-    return jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding), shapes)
+    template = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding), shapes)
+    return template.replace(hyper=jax.device_put(hyper, sharding)) if hasattr(template, "hyper") else template
 
 
 class Setup(NamedTuple):
@@ -70,15 +93,21 @@ class Setup(NamedTuple):
         return self.model.param_count
 
     def initial_state(self):
-        """The states of every trial, stacked on a leading axis, replicated over the mesh: trial i starts from
-        seed + i, exactly as a single run with that seed does."""
-        seeds = jnp.arange(self.config.trials) + self.config.seed
-        init = jax.vmap(lambda seed: self.algorithm.init(jax.random.PRNGKey(seed)))
-        return jax.jit(init, out_shardings=mesh_lib.replicated(self.mesh))(seeds)
+        """The states of every trial, stacked on a leading axis, replicated over the mesh: trial i of a sweep point
+        starts from seed + i, exactly as a single run of that point with that seed does."""
+        init = jax.jit(_init_trials(self.algorithm), out_shardings=mesh_lib.replicated(self.mesh))
+        return init(trial_seeds(self.config), trial_hyperparameters(self.algorithm, self.config))
 
     def state_template(self):
         """The abstract state of every trial, replicated over the mesh: what a checkpoint is restored into."""
-        return state_template(self.algorithm, self.config.trials, mesh_lib.replicated(self.mesh))
+        return state_template(self.algorithm, self.config, mesh_lib.replicated(self.mesh))
+
+    @property
+    def columns(self) -> tuple[Column, ...]:
+        """metrics.csv's columns: the algorithm's, with the swept keys' values after `trial`."""
+        columns = self.algorithm.columns
+        at = [c.name for c in columns].index("trial") + 1
+        return (*columns[:at], *(Column(key, float, "host") for key, _ in self.config.sweep), *columns[at:])
 
 
 def over_mesh(trial_generation: Callable, mesh: jax.sharding.Mesh, trials: int) -> Callable:
@@ -108,7 +137,7 @@ def make_setup(config: Config, launch: Launch | None = None, algorithm: Algorith
     missing = [c.name for c in LOOP_COLUMNS if c.name not in names]
     if missing:
         raise ValueError(f"the algorithm's columns lack the loop's {', '.join(missing)}")
-    return Setup(config, model, algo, over_mesh(algo.generation, mesh, config.trials), mesh)
+    return Setup(config, model, algo, over_mesh(algo.generation, mesh, config.trial_count), mesh)
 
 
 class TrainResult(NamedTuple):
@@ -132,12 +161,14 @@ class TrainResult(NamedTuple):
         return self.state.obs_stats
 
 
-def metrics_rows(columns: tuple[Column, ...], metrics: dict[str, Any], rate: float, wall: float) -> list[dict]:
+def metrics_rows(columns: tuple[Column, ...], metrics: dict[str, Any], rate: float, wall: float,
+                 config: Config | None = None) -> list[dict]:
     """The host-side rows of one generation, one per trial still training: the `columns`, in order, with the
-    loop's `steps_per_second` (`rate`) and `wall_seconds` (`wall`)."""
+    loop's `steps_per_second` (`rate`) and `wall_seconds` (`wall`), and each trial's sweep values (`config`'s)."""
     rows = []
     for trial in np.flatnonzero(np.asarray(metrics["active"], bool)):
-        host = {"trial": int(trial), "steps_per_second": rate, "wall_seconds": wall}
+        point = config.trial_point(int(trial))[0] if config is not None else {}
+        host = {"trial": int(trial), "steps_per_second": rate, "wall_seconds": wall, **point}
         evaluated = bool(metrics["evaluated"][trial])
         rows.append({c.name: host[c.name] if c.source == "host" else
                      None if c.source == "evaluation" and not evaluated else c.kind(metrics[c.name][trial])
@@ -189,7 +220,8 @@ def train(
     setup: Setup | None = None,
     launch: Launch | None = None,
 ) -> TrainResult:
-    """Trains `config.trials` policies until each has taken `config.timesteps` alive steps.
+    """Trains `config.trial_count` policies (`trials` at each sweep point) until each has taken `config.timesteps`
+    alive steps.
 
     Args:
       config: the run's config.
@@ -237,8 +269,8 @@ def train(
         rate = float(np.sum(metrics["generation_timesteps"][active])) / max(now - tick, 1e-9)
         last = int(np.flatnonzero(active.any(axis=1))[-1]) if active.any() else -1
         for g in range(last + 1):
-            new_rows = metrics_rows(setup.algorithm.columns, jax.tree_util.tree_map(lambda x: x[g], metrics),
-                                    rate, now - loop_start)
+            new_rows = metrics_rows(setup.columns, jax.tree_util.tree_map(lambda x: x[g], metrics),
+                                    rate, now - loop_start, config)
             rows.extend(new_rows)
             if on_generation:
                 policy = lambda g=g: jax.tree_util.tree_map(lambda x: x[g], policies)

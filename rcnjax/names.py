@@ -26,6 +26,14 @@ GATES = ("standard", "original")
 EVOSAX_PREFIX = "evosax:"
 EVOSAX_STRATEGIES = ("CMA_ES", "Sep_CMA_ES", "LM_MA_ES", "SNES", "xNES", "PGPE", "ARS", "Open_ES", "SimpleES")
 """evosax's distribution-based strategies that `es.name=evosax:<Strategy>` runs (`rcnjax.algos.evosax_es`)."""
+_CMA = ("std_init", "std_min", "std_max", "c_mean", "c_std", "d_std", "c_1", "c_mu", "mu_eff", "chi_n")
+EVOSAX_PARAMS = {
+    "CMA_ES": (*_CMA, "c_c"), "Sep_CMA_ES": (*_CMA, "c_c"), "LM_MA_ES": _CMA, "SNES": ("std_init", "lr_std_init"),
+    "xNES": ("std_init", "lr_std_init", "lr_B"), "PGPE": ("std_init", "std_lr", "std_max_change"),
+    "ARS": ("std_init",), "Open_ES": (), "SimpleES": ("std_init", "c_std"),
+}
+"""Each strategy's scalar hyperparameters (fields of its evosax `Params`), settable as `es.params.NAME=`; the
+array ones (the recombination weights, LM-MA-ES's per-vector rates) are derived from the population."""
 ES_NAMES = ("openai", "paper", "paper-code", *(EVOSAX_PREFIX + s for s in EVOSAX_STRATEGIES))
 """`es.name`: rcnjax's own ES presets, or an evosax strategy."""
 

@@ -2,7 +2,9 @@
 
 A field's type says how its value is read (bool: true/false/yes/no/on/off/1/0; int: 1e7 and 10_000_000 too;
 float; str; Optional: none/null also), its metadata says what is valid (`choices`, `check`), and the string
-literal written under it is its help. Nested dataclasses give dotted keys (`es.sigma`).
+literal written under it is its help. Nested dataclasses give dotted keys (`es.sigma`). A `mapping` field holds
+named values given as `FIELD.NAME=VALUE` words (`sweep.es.sigma=0.01,0.02`, `es.params.std_init=0.1`); it is kept
+as a sorted tuple of (name, value) pairs, so the dataclass stays hashable.
 """
 
 from __future__ import annotations
@@ -28,6 +30,22 @@ def choice(default: Any, choices) -> Any:
 def checked(default: Any, check: str, **metadata) -> Any:
     """A field whose value must pass `check`: positive, at_least_1 (none allowed) or non_negative."""
     return field(default=default, metadata={"check": check, **metadata})
+
+
+def mapping(values: str) -> Any:
+    """A field of named values, `FIELD.NAME=VALUE`: `values` is "number" (one float each) or "numbers" (a list
+    each: comma-separated words, or a list in a file)."""
+    return field(default=(), metadata={"mapping": values})
+
+
+def read_mapping(key: str, name: str, value: Any, values: str):
+    """One entry of a mapping field read from a word or a file."""
+    if values == "number":
+        return coerce(f"{key}.{name}", value, float)
+    items = value if isinstance(value, (list, tuple)) else [v for v in str(value).split(",") if v.strip()]
+    if not items:
+        raise OptionError(f"{key}.{name}={value!r} is not valid: give one or more comma-separated numbers")
+    return tuple(coerce(f"{key}.{name}", v, float) for v in items)
 
 
 _CHECKS = {
@@ -95,12 +113,26 @@ def split_words(words: list[str]) -> dict[str, str]:
 def build(cls, values: dict[str, Any], extra_keys: tuple[str, ...] = ()):
     """An instance of the options dataclass `cls` from flat dotted `values` (read by their field's type), each
     dataclass constructed once (so a `__post_init__` check sees the whole); left-out keys take their defaults;
-    unknown keys are an error that lists the valid ones (with `extra_keys`, keys the caller handles itself)."""
+    unknown keys are an error that lists the valid ones (with `extra_keys`, keys the caller handles itself).
+    A mapping field takes its entries from `FIELD.NAME` keys, over those of a `FIELD` value (pairs or a dict)."""
     fields = leaves(cls)
-    for key in values:
-        if key not in fields:
-            raise OptionError(f"unknown key {key!r}; valid keys: {', '.join([*fields, *extra_keys])}")
-    return _build(cls, {k: coerce(k, v, fields[k][1]) for k, v in values.items()})
+    mappings = {k: f.metadata["mapping"] for k, (f, _) in fields.items() if "mapping" in f.metadata}
+    read, entries = {}, {k: {} for k in mappings}
+    for key, value in values.items():
+        owner = next((m for m in mappings if key.startswith(m + ".")), None)
+        if owner is not None:
+            name = key[len(owner) + 1:]
+            entries[owner][name] = read_mapping(owner, name, value, mappings[owner])
+        elif key in mappings:
+            pairs = value.items() if isinstance(value, dict) else value
+            entries[key] = {n: read_mapping(key, n, v, mappings[key]) for n, v in pairs} | entries[key]
+        elif key in fields:
+            read[key] = coerce(key, value, fields[key][1])
+        else:
+            keys = [*(f"{k}.NAME" if k in mappings else k for k in fields), *extra_keys]
+            raise OptionError(f"unknown key {key!r}; valid keys: {', '.join(keys)}")
+    read.update({k: tuple(sorted(v.items())) for k, v in entries.items() if v or k in values})
+    return _build(cls, read)
 
 
 def _build(cls, values: dict[str, Any]):
@@ -131,6 +163,8 @@ def check(instance) -> None:
     values = flatten(dataclasses.asdict(instance))
     for key, (f, _) in leaves(type(instance)).items():
         value = values[key]
+        if "mapping" in f.metadata:
+            continue
         if isinstance(value, int) and not isinstance(value, bool) and abs(value) > _INT32_MAX:
             raise OptionError(f"{key}={value} is not valid: it must be at most {_INT32_MAX:,}")
         choices = f.metadata.get("choices")

@@ -8,6 +8,9 @@ one colour per arch, one panel per env.
 `python -m rcnjax.plot rhythm run=runs/<name> [checkpoint=best|last] [trial=0] [seed=0] [out=PNG]`: one deterministic
 episode's actions and (for recurrent archs) hidden units over time, with each action's dominant period from its
 spectrum; the numbers go to a JSON file beside the PNG.
+
+`python -m rcnjax.plot sweep run=runs/<name> [out=PNG]`: a sweep's final return (each trial's last evaluation, and
+the mean of the median trials) against each swept value, with the trials' spread; the numbers go beside as JSON.
 """
 
 from __future__ import annotations
@@ -39,6 +42,16 @@ class RhythmOptions:
     """Seed of the episode's reset."""
     out: str = ""
     """The PNG (its numbers go beside it as JSON); empty: RUN/rhythm.png."""
+
+
+@dataclass(frozen=True)
+class SweepOptions:
+    """`python -m rcnjax.plot sweep`'s keys."""
+
+    run: str = ""
+    """The run folder of a sweep (sweep.KEY=...)."""
+    out: str = ""
+    """The PNG (its numbers go beside it as JSON); empty: RUN/sweep.png."""
 
 
 @dataclass(frozen=True)
@@ -92,8 +105,10 @@ def learning_curves(run_dirs: list[pathlib.Path], out: pathlib.Path) -> dict:
     groups: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
     for run_dir in run_dirs:
         config, trials = read_run(run_dir)
-        for points in trials.values():
-            groups[config["env"]][group_label(config)].append(np.asarray(points, dtype=float))
+        point_of = RunFolder(run_dir).config().trial_point
+        for trial, points in trials.items():
+            label = group_label(config) + "".join(f" {k}={v:g}" for k, v in point_of(trial)[0].items())
+            groups[config["env"]][label].append(np.asarray(points, dtype=float))
     if not groups:
         raise OptionError("none of the runs has an evaluated generation yet")
     plt = _pyplot()
@@ -172,6 +187,69 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path,
             "hidden": hidden_periods}
 
 
+def sweep_finals(run_dir: pathlib.Path) -> dict:
+    """A sweep's final returns: {"keys": swept keys, "points": [{"values": {key: value}, "trials": [each trial's
+    last eval_return], "median_trials_mean": ...}, ...]} in the sweep's order."""
+    from rcnjax.trials import median_trials_mean
+
+    folder = RunFolder(run_dir)
+    config = folder.config()
+    if not config.sweep:
+        raise OptionError(f"run={str(run_dir)!r} is not a sweep (its config has no sweep.KEY=)")
+    last = {trial: evaluations[-1][1] for trial, evaluations in folder.evaluations().items()}
+    if not last:
+        raise OptionError(f"run={str(run_dir)!r} has no evaluated generation yet")
+    points = []
+    for p, values in enumerate(config.points):
+        returns = [last[t] for t in range(p * config.trials, (p + 1) * config.trials) if t in last]
+        points.append({"values": values, "trials": returns,
+                       "median_trials_mean": median_trials_mean(returns) if returns else None})
+    return {"run": str(run_dir), "env": config.env, "arch": config.arch, "es": config.es.name,
+            "keys": [k for k, _ in config.sweep], "points": points}
+
+
+def sweep_plot(run_dir: pathlib.Path, out: pathlib.Path) -> dict:
+    """Draws the sweep PNG (one panel per swept key; the other keys' values as separate lines); returns the
+    numbers (`sweep_finals`)."""
+    import numpy as np
+
+    numbers = sweep_finals(run_dir)
+    keys, points = numbers["keys"], [p for p in numbers["points"] if p["trials"]]
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(keys), figsize=(6 * len(keys), 4.2), squeeze=False)
+    for ax, key in zip(axes[0], keys):
+        others = [k for k in keys if k != key]
+        lines = defaultdict(list)
+        for point in points:
+            lines[tuple(point["values"][k] for k in others)].append(point)
+        for rest, line_points in sorted(lines.items()):
+            line_points.sort(key=lambda p: p["values"][key])
+            x = np.array([p["values"][key] for p in line_points])
+            centre = np.array([p["median_trials_mean"] for p in line_points])
+            label = ", ".join(f"{k}={v:g}" for k, v in zip(others, rest)) or "mean of the median trials"
+            drawn, = ax.plot(x, centre, marker="o", label=label)
+            for p in line_points:
+                ax.scatter([p["values"][key]] * len(p["trials"]), p["trials"], color=drawn.get_color(), alpha=0.4,
+                           s=14)
+                if len(p["trials"]) > 1:
+                    low, high = (np.percentile(p["trials"], [25, 75]) if len(p["trials"]) >= 4
+                                 else (min(p["trials"]), max(p["trials"])))
+                    ax.vlines(p["values"][key], low, high, color=drawn.get_color(), alpha=0.6, lw=3)
+        values = [p["values"][key] for p in points]
+        if min(values) > 0 and max(values) / min(values) >= 10:
+            ax.set_xscale("log")
+        ax.set_xlabel(key)
+        ax.set_ylabel("final eval return (last evaluation)")
+        ax.set_title(f"{numbers['env']} {numbers['arch']} ({numbers['es']}): dots are trials, bars their "
+                     f"{'IQR' if len(points[0]['trials']) >= 4 else 'range'}", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return numbers
+
+
 def main(argv: list[str] | None = None) -> int:
     """Runs the CLI; returns the exit status."""
     args = sys.argv[1:] if argv is None else argv
@@ -188,6 +266,20 @@ def main(argv: list[str] | None = None) -> int:
             summary = ", ".join(f"{p['period_seconds']:.3f}s" if p["period_seconds"] else "none"
                                 for p in numbers["actions"])
             print(f"wrote {out} and {json_path}; dominant action periods: {summary}")
+            return 0
+        if args[:1] == ["sweep"]:
+            options = options_lib.parse(SweepOptions, args[1:])
+            run_dir = pathlib.Path(options.run)
+            if not RunFolder(run_dir).is_run():
+                raise OptionError(f"run={options.run!r} is not a run folder (it needs config.json)")
+            out = pathlib.Path(options.out or run_dir / "sweep.png")
+            numbers = sweep_plot(run_dir, out)
+            json_path = out.with_suffix(".json")
+            write_atomic(json_path, json.dumps(numbers, indent=2) + "\n")
+            print(f"wrote {out} and {json_path}: " + "; ".join(
+                f"{' '.join(f'{k}={v:g}' for k, v in p['values'].items())}: "
+                + ("n/a" if p["median_trials_mean"] is None else f"{p['median_trials_mean']:.1f}")
+                for p in numbers["points"]))
             return 0
         runs = [pathlib.Path(a) for a in args if "=" not in a]
         options = options_lib.parse(CurveOptions, [a for a in args if "=" in a])

@@ -149,9 +149,9 @@ class RunFolder:
         try:
             if checkpoints.latest_step() is None and checkpoints.best.latest_step() is None:
                 raise FileNotFoundError(f"{self.path} has no checkpoint yet")
-            if not 0 <= trial < config.trials:
-                raise ValueError(f"trial={trial} is not valid: the run has trials 0 to {config.trials - 1}")
-            template = state_template(make_algorithm(config, model, 1), config.trials)
+            if not 0 <= trial < config.trial_count:
+                raise ValueError(f"trial={trial} is not valid: the run has trials 0 to {config.trial_count - 1}")
+            template = state_template(make_algorithm(config, model, 1), config)
             params, obs_stats, meta = checkpoints.restore_policy(template, which, trial)
         finally:
             checkpoints.close()

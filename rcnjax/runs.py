@@ -24,7 +24,7 @@ from rcnjax.checkpoint import CheckpointError, Checkpoints
 from rcnjax.columns import names
 from rcnjax.loop import AlgorithmFactory, TrainResult, make_setup, train
 from rcnjax.run_folder import RunFolder
-from rcnjax.trials import SUMMARY_COLUMNS, median_trials_mean, summarize
+from rcnjax.trials import SUMMARY_COLUMNS, final_returns, summarize
 
 
 class RunError(ValueError):
@@ -69,7 +69,9 @@ class RunResult(NamedTuple):
     run_dir: pathlib.Path
     stopped: bool  # should_stop (or a preemption) ended it, or should_stop asked during its last generation
     best: Best
-    final_eval_return: float | None  # the mean of the median trials' last evaluations (one trial: its last)
+    final_eval_return: float | None  # the mean of the median trials' last evaluations (one trial: its last; a
+    # sweep: None, see `finals`)
+    finals: dict[tuple[float, ...], float] | None = None  # per sweep point (its values, in config.sweep's order)
 
 
 def resume_config(run_dir: str | pathlib.Path, overrides: dict[str, Any] | None = None) -> config_lib.Config:
@@ -80,7 +82,7 @@ def resume_config(run_dir: str | pathlib.Path, overrides: dict[str, Any] | None 
         raise RunError(f"resume={str(run_dir)!r} holds no config.json; give the folder of an earlier run")
     saved = folder.config()
     config = config_lib.from_dict(overrides or {}, base=saved)
-    old, new = config_lib.flatten(config_lib.to_dict(saved)), config_lib.flatten(config_lib.to_dict(config))
+    old, new = (config_lib.flatten(dataclasses.asdict(c)) for c in (saved, config))
     changed = [k for k in config_lib.SHAPE_KEYS if old[k] != new[k]]
     if changed:
         raise RunError(
@@ -191,7 +193,8 @@ class _Run:
         self.folder = RunFolder(self.run_dir)
         self.main_process, self.say = main_process, say
         self.setup = make_setup(config, launch, algorithm)
-        self.columns = names(self.setup.algorithm.columns)
+        self.columns = names(self.setup.columns)
+        self.sweep_keys = tuple(k for k, _ in config.sweep)
 
     def restore(self, resume: bool):
         """(state or None, kept metrics rows, wall seconds already spent) of the folder."""
@@ -215,7 +218,7 @@ class _Run:
     def restore_best(self, state) -> Best:
         saved = self.checkpoints.best_meta()
         if saved is None:
-            return no_best(self.config.trials)
+            return no_best(self.config.trial_count)
         template = state if state is not None else self.setup.state_template()
         policy = self.checkpoints.restore_best({"params": template.params, "obs_stats": template.obs_stats})
         return Best(np.asarray(saved["eval_return"], float), list(saved["generation"]), mesh.to_host(policy))
@@ -234,13 +237,13 @@ class _Run:
         for r in rows:
             for name, value in r.items():
                 if value is not None and name not in ("generation", "trial"):
-                    tag = name if self.config.trials == 1 else f"trial{r['trial']}/{name}"
+                    tag = name if self.config.trial_count == 1 else f"trial{r['trial']}/{name}"
                     self.board.add_scalar(tag, value, r["generation"])
 
-    def write_summary(self, rows: list[dict]) -> float | None:
-        """summary.csv from every row of the run; returns the final eval_return statistic."""
-        self.folder.write_summary(summarize(rows), SUMMARY_COLUMNS)
-        return final_eval_return(rows)
+    def write_summary(self, rows: list[dict]) -> dict[tuple[float, ...], float]:
+        """summary.csv from every row of the run (per sweep point); returns the final eval_return statistics."""
+        self.folder.write_summary(summarize(rows, self.sweep_keys), (*self.sweep_keys, *SUMMARY_COLUMNS))
+        return final_returns(rows, self.sweep_keys)
 
     def generation_done(self, rows: list[dict], policy: Callable[[], Any], state) -> None:
         """After each generation: the best policies, the periodic checkpoint (at the first state the host sees
@@ -293,14 +296,14 @@ class _Run:
         # Stopped: ended before the budget, or asked to stop during the last generation (no summary then either).
         stopped = bool(np.any(mesh.to_host(result.state.timesteps) < config.timesteps)
                        or (should_stop and should_stop()))
-        final = self.write_summary(rows + result.metrics) if self.main_process and not stopped else None
-        return RunResult(result, self.run_dir, stopped, self.best, final)
+        finals = self.write_summary(rows + result.metrics) if self.main_process and not stopped else None
+        final = finals.get(()) if finals is not None and not config.sweep else None
+        return RunResult(result, self.run_dir, stopped, self.best, final, finals if config.sweep else None)
 
 
 def final_eval_return(rows: list[dict]) -> float | None:
     """The mean of the median trials' last evaluations in metrics rows (one trial: its last evaluation)."""
-    last = {int(r["trial"]): float(r["eval_return"]) for r in rows if r["eval_return"] not in ("", None)}
-    return median_trials_mean(list(last.values())) if last else None
+    return final_returns(rows).get(())
 
 
 def _preemption_check() -> Callable[[int | None], bool]:

@@ -15,7 +15,7 @@ import sys
 
 from rcnjax import config as config_lib
 from rcnjax import options, procs
-from rcnjax.names import ARCH_NAMES, BRAX_NAMES, GYM_NAMES
+from rcnjax.names import ARCH_NAMES, BRAX_NAMES, EVOSAX_PARAMS, GYM_NAMES
 from rcnjax.signals import two_signal_stop
 
 USAGE = """usage: python -m rcnjax.train [key=value ...]
@@ -47,10 +47,15 @@ def _help() -> str:
             ("the launch's keys (default), not saved: give them again on resume:", config_lib.LAUNCH_KEYS,
              config_lib.Launch())):
         values = config_lib.flatten(dataclasses.asdict(defaults))
+        shown = {"sweep": "sweep.KEY=V1,V2,...", "es.params": "es.params.NAME=VALUE"}
         lines.append(title)
-        lines.extend(f"  {key}={values[key]}".ljust(40) + f" {docs.get(key, '')}" for key in keys)
+        lines.extend(f"  {shown.get(key, f'{key}={values[key]}')}".ljust(40) + f" {docs.get(key, '')}" for key in keys)
     lines += ["env= (tasks):", f"  Gymnasium's, exact: {', '.join(GYM_NAMES)}", f"  brax's: {', '.join(BRAX_NAMES)}",
-              f"arch= (architectures): {', '.join(ARCH_NAMES)}"]
+              f"arch= (architectures): {', '.join(ARCH_NAMES)}",
+              f"sweep.KEY= keys: {', '.join(config_lib.ES_HYPERPARAMETERS)} (rcnjax's ES); es.alive_shift, "
+              "es.params.NAME (evosax's)",
+              "es.name=evosax:<Strategy> and its es.params.NAME= (evosax's defaults unless set):"]
+    lines.extend(f"  {name}: {', '.join(params) or '(none)'}" for name, params in EVOSAX_PARAMS.items())
     return "\n".join(lines)
 
 
@@ -141,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         if "RESOURCE_EXHAUSTED" not in str(error):
             raise
         detail = str(error).split("RESOURCE_EXHAUSTED: ", 1)[-1].splitlines()[0]
-        return _fail(f"population={config.population} with trials={config.trials} needs more memory than this "
+        return _fail(f"population={config.population} with {config.trial_count} trials needs more memory than this "
                      f"machine has ({detail}); choose a smaller population= or trials=")
 
 
@@ -212,12 +217,19 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
               flush=True)
         return 130
     label = "final eval_return" + (" (mean of the median trials' last evaluations)" if config.trials > 1 else "")
-    final = outcome.final_eval_return
+    if config.sweep:
+        keys = [k for k, _ in config.sweep]
+        finals = "; ".join(f"{' '.join(f'{k}={v:g}' for k, v in zip(keys, point))}: {final:.1f}"
+                           for point, final in sorted(outcome.finals.items()))
+        summary = f"{label} per point: {finals}"
+    else:
+        final = outcome.final_eval_return
+        summary = (f"{label} {'n/a' if final is None else f'{final:.1f}'} | best eval_return "
+                   f"{', '.join(f'{b:.1f}' for b in outcome.best.eval_return)}")
     print(
         f"done: {_generation(state)} generations, {_timesteps(state):,} timesteps in "
-        f"{outcome.result.wall_seconds:.1f}s (+{outcome.result.compile_seconds:.1f}s compile) | {label} "
-        f"{'n/a' if final is None else f'{final:.1f}'} | best eval_return "
-        f"{', '.join(f'{b:.1f}' for b in outcome.best.eval_return)} | wrote {outcome.run_dir}/metrics.csv",
+        f"{outcome.result.wall_seconds:.1f}s (+{outcome.result.compile_seconds:.1f}s compile) | {summary} | "
+        f"wrote {outcome.run_dir}/metrics.csv",
         flush=True,
     )
     return 0
@@ -239,12 +251,13 @@ def _start_line(config, setup, compile_seconds: float, cached: bool) -> str:
     import jax
 
     devices = setup.mesh.devices.ravel()
-    trials = config.trials
+    trials = config.trial_count
     return (
         f"env {config.env} ({config.resolved_physics} physics): {setup.env.observation_size} observations, "
         f"{setup.env.action_size} actions | policy {config.arch}-{config.resolved_hidden_size}"
         f"{' with biases' if config.use_bias else ''}: {setup.param_count} parameters | es {config.es.name}, "
-        f"population {config.population}{f', {trials} trials' if trials > 1 else ''} | sharded over "
+        f"population {config.population}{f', {trials} trials' if trials > 1 else ''}"
+        f"{f' ({len(config.points)} sweep points)' if config.sweep else ''} | sharded over "
         f"{len(devices)} {devices[0].platform} device(s) in {jax.process_count()} process(es) | "
         f"compiled in {compile_seconds:.1f}s{' (program from the compilation cache)' if cached else ''}"
     )

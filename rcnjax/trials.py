@@ -23,22 +23,32 @@ def median_trials_mean(values) -> float:
     return float(np.mean(ordered[low:low + keep]))
 
 
-def summarize(rows: list[dict]) -> list[dict]:
-    """One summary row per evaluated generation of metrics rows (with `trial` and `eval_return` columns): the
-    median-trials mean, mean, median and interquartile range of eval_return over the trials evaluated then,
-    and their mean timesteps."""
-    by_generation = defaultdict(list)
+def bootstrap_interval(values, samples: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """95% percentile interval of `median_trials_mean` over trials resampled with replacement."""
+    values = np.asarray(values, dtype=float)
+    rng = np.random.default_rng(seed)
+    stats = [median_trials_mean(rng.choice(values, len(values))) for _ in range(samples)]
+    return float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))
+
+
+def summarize(rows: list[dict], by: tuple[str, ...] = ()) -> list[dict]:
+    """One summary row per evaluated generation of metrics rows (with `trial` and `eval_return` columns), and per
+    value of the columns `by` (a sweep's keys, which lead each row): the median-trials mean, mean, median and
+    interquartile range of eval_return over the trials evaluated then, and their mean timesteps."""
+    groups = defaultdict(list)
     for row in rows:
         if row.get("eval_return") not in (None, ""):
-            by_generation[int(row["generation"])].append((float(row["eval_return"]), int(row["timesteps"])))
+            key = (*(float(row[k]) for k in by), int(row["generation"]))
+            groups[key].append((float(row["eval_return"]), int(row["timesteps"])))
     summary = []
-    for generation in sorted(by_generation):
-        returns = np.array([r for r, _ in by_generation[generation]])
+    for key in sorted(groups):
+        returns = np.array([r for r, _ in groups[key]])
         q25, median, q75 = np.percentile(returns, [25, 50, 75])
         summary.append({
-            "generation": generation,
+            **dict(zip(by, key)),
+            "generation": key[-1],
             "trials": len(returns),
-            "timesteps": int(np.mean([t for _, t in by_generation[generation]])),
+            "timesteps": int(np.mean([t for _, t in groups[key]])),
             "eval_return_median_trials": median_trials_mean(returns),
             "eval_return_mean": float(np.mean(returns)),
             "eval_return_median": float(median),
@@ -46,3 +56,13 @@ def summarize(rows: list[dict]) -> list[dict]:
             "eval_return_q75": float(q75),
         })
     return summary
+
+
+def final_returns(rows: list[dict], by: tuple[str, ...] = ()) -> dict[tuple[float, ...], float]:
+    """{values of the columns `by` (a sweep point; () without a sweep): the mean of the median trials' last
+    evaluations} of metrics rows (one trial: its last evaluation)."""
+    last: dict[tuple[float, ...], dict[int, float]] = defaultdict(dict)
+    for r in rows:
+        if r.get("eval_return") not in ("", None):
+            last[tuple(float(r[k]) for k in by)][int(r["trial"])] = float(r["eval_return"])
+    return {point: median_trials_mean(list(trials.values())) for point, trials in last.items()}

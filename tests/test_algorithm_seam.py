@@ -40,7 +40,10 @@ class RandomSearch:
         self.config, self.model = config, model
         self.rollout = make_rollout(model.env, model.policy, config.episode_length, config.chunk_length, None)
 
-    def init(self, key):
+    def hyperparameters(self, config):
+        return {}  # none: the step size is a constant of the program
+
+    def init(self, key, hyper):
         params = init_params(self.model.policy, key, self.model.env.observation_size)
         zero = jnp.zeros((), jnp.int32)
         return SearchState(params, normalize.init_stats(self.model.env.observation_size), key, zero, zero,

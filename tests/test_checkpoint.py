@@ -1,6 +1,8 @@
 """Checkpoints: round trip, exact resume, SIGKILL and SIGINT, refusal of incompatible resumes."""
 
 import csv
+import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -15,7 +17,7 @@ from rcnjax import from_words, make_setup
 from rcnjax.config import Launch
 from rcnjax.run_folder import RunFolder
 from rcnjax.loop import train
-from rcnjax.checkpoint import Checkpoints
+from rcnjax.checkpoint import FORMAT, Checkpoints
 from rcnjax.train import main
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS
 
@@ -46,7 +48,7 @@ def test_round_trip_of_the_whole_state(tmp_path):
     checkpoints.save(state, {"wall_seconds": 1.5})
     restored, meta = checkpoints.restore(setup.initial_state())
     checkpoints.close()
-    assert meta == {"wall_seconds": 1.5}
+    assert meta == {"wall_seconds": 1.5, "format": FORMAT}
     assert_trees_equal(restored, state)
 
 
@@ -182,6 +184,15 @@ def test_a_corrupted_newest_checkpoint_falls_back_to_the_one_before(tmp_path):
 def test_no_readable_checkpoint_exits_2_naming_the_folder(tmp_path, capsys):
     run_dir = tmp_path / "run"
     assert main([*RUN, f"run_dir={run_dir}"]) == 0
+    # a folder whose checkpoints are of the format before hyperparameters were data: said so, in one line
+    old = tmp_path / "old"
+    shutil.copytree(run_dir, old)
+    for meta in old.glob("checkpoints/*/meta/metadata"):
+        meta.write_text(json.dumps({k: v for k, v in json.loads(meta.read_text()).items() if k != "format"}))
+    capsys.readouterr()
+    assert main([f"resume={old}", "timesteps=9000"]) == 2
+    err = capsys.readouterr().err
+    assert "holds checkpoints of format 1, written by an older rcnjax" in err and err.count("\n") == 1
     for folder in (run_dir / "checkpoints").iterdir():
         _corrupt(folder)
     capsys.readouterr()

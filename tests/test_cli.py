@@ -111,7 +111,7 @@ def test_help_lists_every_key_with_its_docstring(capsys):
     assert main(["--help"]) == 0
     out = capsys.readouterr().out
     for key in (*config_lib.KEYS, *config_lib.LAUNCH_KEYS):
-        assert f"  {key}=" in out
+        assert f"  {key}=" in out or f"  {key}.NAME=" in out or f"  {key}.KEY=" in out
     assert "Standard deviation of the parameter perturbations." in out
     assert "Hopper-v5" in out and "InvertedDoublePendulum-v5" in out and "HalfCheetah-v4" in out  # the tasks
     assert "arch= (architectures): mlp, scn, rnn, rcn, gru, lstm, tcn" in out

@@ -60,11 +60,16 @@ def test_antithetic_gradient_points_along_true_gradient(key):
     assert float(shaped @ true / (jnp.linalg.norm(shaped) * jnp.linalg.norm(true))) > 0.9
 
 
+def _optimizer(name, learning_rate, lr_decay=1.0, weight_decay=0.0):
+    """make_optimizer's rule and a function setting its hyperparameters before an update."""
+    return es.make_optimizer(name), lambda state: es.set_hyperparameters(state, learning_rate, lr_decay, weight_decay)
+
+
 @pytest.mark.parametrize("name", es.OPTIMIZERS)
 def test_optimizer_ascends_with_negated_gradient(name):
-    optimizer = es.make_optimizer(name, 0.1, lr_decay=0.999, weight_decay=0.01)
+    optimizer, setting = _optimizer(name, 0.1, lr_decay=0.999, weight_decay=0.01)
     params = jnp.array([1.0, -1.0])
-    state = jax.jit(optimizer.init)(params)
+    state = setting(jax.jit(optimizer.init)(params))
     ascent = jnp.array([1.0, 1.0])
     updates, state = jax.jit(optimizer.update)(-ascent, state, params)
     moved = optax.apply_updates(params, updates) - params
@@ -72,14 +77,29 @@ def test_optimizer_ascends_with_negated_gradient(name):
 
 
 def test_sgd_learning_rate_decays_per_update():
-    optimizer = es.make_optimizer("sgd", 1.0, lr_decay=0.5)
+    optimizer, setting = _optimizer("sgd", 1.0, lr_decay=0.5)
     params = jnp.zeros(1)
     state = optimizer.init(params)
     steps = []
     for _ in range(3):
-        updates, state = optimizer.update(-jnp.ones(1), state, params)
+        updates, state = optimizer.update(-jnp.ones(1), setting(state), params)
         steps.append(float(updates[0]))
     np.testing.assert_allclose(steps, [1.0, 0.5, 0.25])
+
+
+@pytest.mark.parametrize("name, lr_decay, weight_decay", [("adam", 1.0, 0.25), ("sgd", 0.999, 0.0)])
+def test_hyperparameters_as_state_give_the_updates_of_the_constant_rule_bit_for_bit(name, lr_decay, weight_decay):
+    # the rule rcnjax built before its hyperparameters were data: constants closed over, a decay schedule
+    schedule = optax.exponential_decay(0.01, 1, lr_decay) if lr_decay != 1.0 else 0.01
+    constant = optax.chain(optax.add_decayed_weights(weight_decay), {"adam": optax.adam, "sgd": optax.sgd}[name](schedule))
+    optimizer, setting = _optimizer(name, np.float32(0.01), np.float32(lr_decay), np.float32(weight_decay))
+    params = jax.random.normal(jax.random.PRNGKey(0), (5,))
+    old, new = constant.init(params), optimizer.init(params)
+    for step in range(5):
+        gradient = jax.random.normal(jax.random.PRNGKey(step + 1), (5,))
+        old_updates, old = jax.jit(constant.update)(gradient, old, params)
+        new_updates, new = jax.jit(optimizer.update)(gradient, setting(new), params)
+        np.testing.assert_array_equal(old_updates, new_updates)
 
 
 NOISE = jnp.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
@@ -89,9 +109,9 @@ FITNESS = jnp.array([1.0, 2.0, 3.0, 4.0])
 def test_tell_against_hand_computed_values():
     # z-scores of 1..4: (f - 2.5) / sqrt(1.25); the estimate is (w0 - w2, w1 - w3) / (4 sigma) = -2/sqrt(5) each
     # with sigma 0.5, and SGD at lr 0.1 ascends it: 0.1 * -2/sqrt(5) = -0.0894427.
-    optimizer = es.make_optimizer("sgd", 0.1)
+    optimizer, setting = _optimizer("sgd", 0.1)
     params = {"w": jnp.zeros(2)}
-    new, _, fitness = es.tell(params, optimizer.init(params), NOISE, FITNESS, optimizer, 0.5, es.zscore, 4)
+    new, _, fitness = es.tell(params, setting(optimizer.init(params)), NOISE, FITNESS, optimizer, 0.5, es.zscore, 4)
     np.testing.assert_allclose(new["w"], [-0.2 / np.sqrt(5)] * 2, rtol=1e-6)
     np.testing.assert_array_equal(fitness, FITNESS)
 
@@ -101,11 +121,11 @@ def test_tell_split_over_two_devices_equals_the_whole():
 
     from rcnjax.mesh import AXIS, OVER_MESH
 
-    optimizer = es.make_optimizer("adam", 0.01)
+    optimizer, setting = _optimizer("adam", 0.01)
     params = {"w": jnp.array([0.3, -0.2])}
-    whole = es.tell(params, optimizer.init(params), NOISE, FITNESS, optimizer, 0.02, es.centered_ranks, 4)
+    whole = es.tell(params, setting(optimizer.init(params)), NOISE, FITNESS, optimizer, 0.02, es.centered_ranks, 4)
     mesh = Mesh(np.asarray(jax.devices()[:2]), (AXIS,))
-    share = lambda noise, fitness: es.tell(params, optimizer.init(params), noise, fitness, optimizer, 0.02,
+    share = lambda noise, fitness: es.tell(params, setting(optimizer.init(params)), noise, fitness, optimizer, 0.02,
                                            es.centered_ranks, 4, OVER_MESH)
     split = jax.shard_map(share, mesh=mesh, in_specs=(PartitionSpec(AXIS), PartitionSpec(AXIS)),
                           out_specs=PartitionSpec(), check_vma=False)(NOISE, FITNESS)

@@ -113,7 +113,7 @@ def test_per_step_epsilons_of_a_generation_follow_the_members_order():
     config = from_words([*SMALL, "es=paper-code", "es.explore_timesteps=100000", "eval_episodes=2"])[0]
     model = make_model(config)
     generation = ES(config, model, shares=1)
-    state = generation.init(jax.random.PRNGKey(0)).replace(timesteps=jnp.asarray(4400, jnp.int32),
+    state = generation.init(jax.random.PRNGKey(0), generation.hyperparameters(config)).replace(timesteps=jnp.asarray(4400, jnp.int32),
                                                            generation=jnp.asarray(2, jnp.int32))
     ids = jnp.arange(config.population + config.eval_episodes)
     epsilons = generation.per_step_epsilons(state, ids)
@@ -130,7 +130,7 @@ def test_shared_noise_gives_every_trial_the_same_perturbations():
         config = from_words([*SMALL, f"es.shared_noise={shared}", "trials=2"])[0]
         model = make_model(config)
         generation = ES(config, model, shares=1)
-        states = [generation.init(jax.random.PRNGKey(seed)) for seed in (0, 1)]
+        states = [generation.init(jax.random.PRNGKey(seed), generation.hyperparameters(config)) for seed in (0, 1)]
         noises[shared] = [generation.perturb(s, jnp.asarray(True), LOCAL) for s in states]
     assert not np.allclose(noises[False][0].noise, noises[False][1].noise)
     np.testing.assert_array_equal(noises[True][0].noise, noises[True][1].noise)

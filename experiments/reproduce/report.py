@@ -23,7 +23,7 @@ HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, FUTURE_WORK, PROTOCOLS, TASKS  # noqa: E402
 
-from rcnjax.trials import median_trials_mean  # noqa: E402  (the paper's "average of 5 median trials from 10")
+from rcnjax.trials import bootstrap_interval, median_trials_mean  # noqa: E402  (the paper's "average of 5 median trials from 10")
 from rcnjax.run_folder import RunFolder  # noqa: E402
 
 WINDOWS = {"HalfCheetah-v4": 200, "Humanoid-v4": 2000, "Swimmer-v4": 100, "Walker2d-v4": 1500, "Hopper-v4": 1500}
@@ -50,14 +50,6 @@ CLAIMS = (
     "Biases lower performance on every task, to below the baselines",
     "GRU-32 and LSTM-32 stay below RNN-32",
 )
-
-
-def bootstrap_interval(values, samples: int = 2000, seed: int = 0) -> tuple[float, float]:
-    """95% percentile interval of `median_trials_mean` over trials resampled with replacement."""
-    values = np.asarray(values, dtype=float)
-    rng = np.random.default_rng(seed)
-    stats = [median_trials_mean(rng.choice(values, len(values))) for _ in range(samples)]
-    return float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))
 
 
 def moving_average(generations: list[tuple[int, float, int, float]], window: int) -> list[float]:

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from rcnjax.algos.es import ES
-from rcnjax.algos.evosax_es import EvosaxES, strategy_name
+from rcnjax.algos.evosax_es import EvosaxES
 
 
 def make_algorithm(config, model, shares: int):
     """The algorithm of `config` for `model`, its population split into `shares`: rcnjax's ES, or ES with an
     evosax strategy (`es.name=evosax:<Strategy>`)."""
-    return (EvosaxES if strategy_name(config) else ES)(config, model, shares)
+    return (EvosaxES if config.es.strategy else ES)(config, model, shares)

@@ -7,6 +7,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 from jax.flatten_util import ravel_pytree
 
@@ -22,9 +23,11 @@ from rcnjax.rollout import make_rollout
 
 @struct.dataclass
 class TrainState:
-    """Everything a run needs to continue: the ES mean, optimiser state, observation statistics, counters.
+    """Everything a run needs to continue: the ES mean, optimiser state, observation statistics, counters, and the
+    trial's hyperparameters.
 
-    Every field is an array (or a tree of arrays), so a leading trial axis can be added with `jax.vmap`.
+    Every field is an array (or a tree of arrays), so a leading trial axis can be added with `jax.vmap`. `hyper`
+    comes from the config (`ES.hyperparameters`): it is not checkpointed but set again when a run is restored.
     """
 
     params: Any  # the ES mean, a Flax parameter tree
@@ -34,6 +37,7 @@ class TrainState:
     generation: jax.Array  # () int32, generations completed
     timesteps: jax.Array  # () int32, alive env steps taken so far (evaluation episodes included)
     carry: Any = ()  # carry=persist: (the perturbed members' policy carries, the evaluation episodes'); else ()
+    hyper: Any = None  # the trial's scalar hyperparameters ({name: () float32}), data rather than constants
 
 
 class Members(NamedTuple):
@@ -86,10 +90,7 @@ class ES:
     def __init__(self, config: Config, model: Model, shares: int):
         self.config, self.model = config, model
         cfg = config.es
-        # OpenAI's ES code adds the L2 term to a gradient estimate without the 1/sigma factor; dividing by sigma
-        # here keeps the meaning of its coefficients (0.005 with sigma 0.02) for our properly scaled estimate.
-        self.optimizer = es.make_optimizer(cfg.optimizer, cfg.learning_rate, cfg.lr_decay,
-                                           cfg.weight_decay / cfg.sigma)
+        self.optimizer = es.make_optimizer(cfg.optimizer)
         self.shaping_fn = es.make_shaping(cfg.fitness_shaping)
         self.explore = cfg.explore_timesteps > 0
         self.per_step = cfg.explore == "per_step"
@@ -100,8 +101,18 @@ class ES:
         self.shares = shares
         self.local_pop, self.local_evals = config.population // shares, -(-config.eval_episodes // shares)
 
-    def init(self, key: jax.Array) -> TrainState:
-        """The state of one trial before its first generation."""
+    def hyperparameters(self, config: Config) -> dict[str, np.ndarray]:
+        """The scalar hyperparameters of `config` (one point of a sweep) as a trial's state holds them."""
+        cfg = config.es
+        return {k: np.float32(v) for k, v in {
+            "sigma": cfg.sigma, "learning_rate": cfg.learning_rate, "lr_decay": cfg.lr_decay,
+            # OpenAI's ES code adds the L2 term to a gradient estimate without the 1/sigma factor; dividing by
+            # sigma here keeps the meaning of its coefficients (0.005 with sigma 0.02) for our scaled estimate.
+            "weight_decay": cfg.weight_decay / cfg.sigma,
+            "alive_shift": cfg.alive_shift}.items()}
+
+    def init(self, key: jax.Array, hyper: dict[str, jax.Array]) -> TrainState:
+        """The state of one trial before its first generation, with its hyperparameters (`hyperparameters`)."""
         params_key, run_key = jax.random.split(key)
         config, policy, env = self.config, self.model.policy, self.model.env
         params = init_params(policy, params_key, env.observation_size)
@@ -113,6 +124,7 @@ class ES:
             carry=carry,
             params=params,
             opt_state=self.optimizer.init(params),
+            hyper=hyper,
             obs_stats=normalize.init_stats(env.observation_size),
             key=run_key,
             generation=jnp.zeros((), jnp.int32),
@@ -157,12 +169,14 @@ class ES:
         mean plus sigma times this share's rows of the generation's noise."""
         cfg = self.config.es
         noise = es.sample_noise(key, shard * self.local_pop, self.local_pop, mean.shape[0], cfg.antithetic)
-        return mean + cfg.sigma * noise, noise, None
+        return mean + state.hyper["sigma"] * noise, noise, None
 
     def update(self, state: TrainState, batch: Members, fitness: jax.Array, comm):
         """(new params, new opt_state, every member's fitness) from this share's members' fitness: `es.tell`."""
-        cfg = self.config.es
-        return es.tell(state.params, state.opt_state, batch.noise, fitness, self.optimizer, cfg.sigma,
+        hyper = state.hyper
+        opt_state = es.set_hyperparameters(state.opt_state, hyper["learning_rate"], hyper["lr_decay"],
+                                           hyper["weight_decay"])
+        return es.tell(state.params, opt_state, batch.noise, fitness, self.optimizer, hyper["sigma"],
                        self.shaping_fn, self.config.population, comm)
 
     def per_step_epsilons(self, state: TrainState, member_ids: jax.Array) -> jax.Array:
@@ -207,7 +221,7 @@ class ES:
 
     def generation(self, state: TrainState, comm: mesh_lib.Collectives = mesh_lib.OVER_MESH):
         """(the trial's new state, its metrics)."""
-        cfg, local_pop = self.config.es, self.local_pop
+        local_pop = self.local_pop
         # A trial that has used its budget stands still while the others finish: its members start dead, and its
         # state is kept (its metrics are not reported).
         active = state.timesteps < self.config.timesteps
@@ -215,10 +229,10 @@ class ES:
         result = self.rollout(batch.params, state.obs_stats, batch.keys, batch.epsilons, batch.alive,
                               self.local_carry(state.carry, comm))
         # ARS's alive shift: the survival bonus lowered in training only, so standing still stops paying.
-        shifted = result.returns[:local_pop] - cfg.alive_shift * result.lengths[:local_pop]
+        shifted = result.returns[:local_pop] - state.hyper["alive_shift"] * result.lengths[:local_pop]
         params, opt_state, fitness = self.update(state, batch, shifted, comm)
         obs_stats = state.obs_stats
-        if cfg.normalize_obs:
+        if self.config.es.normalize_obs:
             obs_stats = normalize.update(obs_stats, comm.sum(result.moments), state.obs_stats.mean)
         new_state = state.replace(params=params, opt_state=opt_state, obs_stats=obs_stats,
                                   carry=self.gathered_carry(result.carry, comm) if state.carry else (),

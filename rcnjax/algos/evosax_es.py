@@ -5,19 +5,21 @@ statistics and metrics), with the candidates and the update the strategy's: ever
 for the whole population with the same key (so `ask` is replicated and only fitness crosses devices), rolls out
 its share, gathers everyone's fitness and tells the strategy, replicated. The strategy's state is ES's
 `opt_state` field, so it is checkpointed and resumed as ES's optimiser state is. evosax minimises: it is told
-the negated returns. The strategies run at evosax's default hyperparameters (the `es.sigma`, `es.learning_rate`
-and `es.optimizer` keys are ES's own and do not reach them).
+the negated returns. The strategies run at evosax's default hyperparameters, each settable as `es.params.NAME=`
+(the `es.sigma`, `es.learning_rate` and `es.optimizer` keys are ES's own and do not reach them); the strategy's
+`Params` are data in the trial's state (`hyper`), so a sweep over them is one program.
 """
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from rcnjax.algos.es import ES, Members, TrainState
 from rcnjax.config import ConfigError
-from rcnjax.names import EVOSAX_PREFIX, EVOSAX_STRATEGIES
+from rcnjax.names import EVOSAX_STRATEGIES
 from rcnjax.policies import init_params, param_count
 
 FULL_COVARIANCE = {"CMA_ES": "evosax:Sep_CMA_ES or evosax:LM_MA_ES", "xNES": "evosax:SNES"}
@@ -26,18 +28,12 @@ MATRIX_LIMIT = 4096
 """The most parameters a full-covariance strategy is given (a 4096 x 4096 float32 matrix is 64 MiB)."""
 
 
-def strategy_name(config) -> str | None:
-    """The evosax strategy a config names (`es.name=evosax:CMA_ES`), or None for rcnjax's own ES."""
-    name = config.es.name
-    return name[len(EVOSAX_PREFIX):] if name.startswith(EVOSAX_PREFIX) else None
-
-
 class EvosaxES(ES):
     """ES with an evosax strategy's candidates and update."""
 
     def __init__(self, config, model, shares: int):
         super().__init__(config, model, shares)
-        name = strategy_name(config)
+        name = config.es.strategy
         assert name in EVOSAX_STRATEGIES, name
         solution = jax.eval_shape(lambda: init_params(model.policy, jax.random.PRNGKey(0),
                                                       model.env.observation_size))
@@ -52,16 +48,21 @@ class EvosaxES(ES):
 
         solution = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), solution)
         self.strategy = getattr(evosax_algorithms, name)(population_size=config.population, solution=solution)
-        self.strategy_params = self.strategy.default_params
 
-    def init(self, key: jax.Array) -> TrainState:
-        state = super().init(key)
-        strategy_state = self.strategy.init(jax.random.fold_in(key, 1), state.params, self.strategy_params)
+    def hyperparameters(self, config) -> dict:
+        """{"alive_shift", "strategy": the strategy's `Params`, evosax's defaults with config's es.params}."""
+        params = self.strategy.default_params.replace(**dict(config.es.params))
+        params = jax.tree_util.tree_map(lambda x: np.asarray(x, np.result_type(x, np.float32)), params)
+        return {"alive_shift": np.float32(config.es.alive_shift), "strategy": params}
+
+    def init(self, key: jax.Array, hyper) -> TrainState:
+        state = super().init(key, hyper)
+        strategy_state = self.strategy.init(jax.random.fold_in(key, 1), state.params, hyper["strategy"])
         return state.replace(opt_state=strategy_state)
 
     def candidates(self, state: TrainState, key: jax.Array, shard, mean: jax.Array):
         """This share's rows of the population the strategy asks for (the same on every device)."""
-        population, asked = self.strategy.ask(key, state.opt_state, self.strategy_params)
+        population, asked = self.strategy.ask(key, state.opt_state, state.hyper["strategy"])
         flat = jax.vmap(lambda tree: ravel_pytree(tree)[0])(population)
         ours = jax.lax.dynamic_slice_in_dim(flat, shard * self.local_pop, self.local_pop)
         return ours, flat, asked
@@ -71,5 +72,5 @@ class EvosaxES(ES):
         _, unravel = ravel_pytree(state.params)
         population = jax.vmap(unravel)(batch.noise)
         key = jax.random.fold_in(jax.random.fold_in(state.key, state.generation), 2)
-        strategy_state, _ = self.strategy.tell(key, population, -everyone, batch.asked, self.strategy_params)
+        strategy_state, _ = self.strategy.tell(key, population, -everyone, batch.asked, state.hyper["strategy"])
         return self.strategy.get_mean(strategy_state), strategy_state, everyone
