@@ -1,35 +1,53 @@
-"""evosax's strategies behind ES's generation: each runs and learns a little, resumes exactly, and is the same on one
-device and on two; a full-covariance strategy refuses a policy too large for its matrix with a clear error."""
+"""evosax's strategies behind ES's generation: every strategy of the registry runs, learns a little and resumes exactly
+(one compile each), and is the same on one device and on two; a full-covariance strategy refuses a policy too large
+for its matrix with a clear error."""
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax import from_words
+from rcnjax import from_words, make_setup
+from rcnjax.checkpoint import Checkpoints
 from rcnjax.config import Launch
-from rcnjax.loop import train
-from rcnjax.names import EVOSAX_STRATEGIES
+from rcnjax.loop import compile_call, train
+from rcnjax.names import EVOSAX_PARAMS, EVOSAX_STRATEGIES
 
-from test_checkpoint import assert_resume_is_exact
+from test_checkpoint import assert_trees_equal
 from test_trainer import assert_rows_close
 
-SMALL = ["env=Swimmer-v4", "arch=rcn", "physics=c", "population=8", "episode_length=50", "chunk_length=50",
-         "eval_every=1"]
-FAST = [s for s in EVOSAX_STRATEGIES if s not in ("CMA_ES",)]  # CMA-ES compiles its 1360 x 1360 algebra slowly
+# a small RCN (160 parameters), so that the full-covariance strategies' algebra compiles quickly
+SMALL = ["env=Swimmer-v4", "arch=rcn", "hidden_size=8", "physics=c", "population=8", "episode_length=50",
+         "chunk_length=50", "eval_every=1", "timesteps=100000"]
 
 
-@pytest.mark.parametrize("strategy", FAST)
-def test_every_strategy_runs_generations(strategy):
-    result = train(from_words([*SMALL, f"es.name=evosax:{strategy}", "timesteps=1600"])[0], launch=Launch(devices=1))
-    returns = [r["eval_return"] for r in result.metrics]
-    assert len(returns) >= 3 and np.isfinite(returns).all()
-    assert len({round(r, 6) for r in returns}) > 1  # the mean moved
+def generations(step, state, count):
+    metrics = []
+    for _ in range(count):
+        state, m, _ = step(state)
+        metrics.append(jax.tree_util.tree_map(np.asarray, m))
+    return state, metrics
 
 
-@pytest.mark.slow
-def test_cma_es_runs():
-    result = train(from_words([*SMALL, "es.name=evosax:CMA_ES", "timesteps=800"])[0], launch=Launch(devices=1))
-    assert np.isfinite([r["eval_return"] for r in result.metrics]).all()
+@pytest.mark.parametrize("strategy", EVOSAX_STRATEGIES)
+def test_every_strategy_runs_moves_its_mean_and_resumes_exactly(strategy, tmp_path):
+    """Four generations straight through equal two, a checkpoint, a restore and two more, with one compiled
+    program (the strategy's state is the checkpointed opt_state)."""
+    setup = make_setup(from_words([*SMALL, f"es.name=evosax:{strategy}"])[0], Launch(devices=1))
+    fresh = setup.initial_state()
+    step = compile_call(setup, fresh, 1)
+    copy = lambda: jax.tree_util.tree_map(jnp.copy, fresh)  # the program donates the state it is given
+    straight, straight_metrics = generations(step, copy(), 4)
+    returns = [float(m["eval_return"][0, 0]) for m in straight_metrics]
+    assert np.isfinite(returns).all() and len({round(r, 6) for r in returns}) > 1  # the mean moved
+    half, first = generations(step, copy(), 2)
+    checkpoints = Checkpoints(tmp_path)
+    checkpoints.save(half, {})
+    restored, _ = checkpoints.restore(setup.state_template())
+    checkpoints.close()
+    resumed, second = generations(step, restored, 2)
+    assert_trees_equal(first + second, straight_metrics)
+    assert_trees_equal(resumed, straight)
 
 
 def test_a_full_covariance_strategy_refuses_a_large_policy_naming_what_to_use():
@@ -37,18 +55,34 @@ def test_a_full_covariance_strategy_refuses_a_large_policy_naming_what_to_use():
         train(from_words(["env=Humanoid-v4", "arch=rcn", "physics=c", "es.name=evosax:CMA_ES", "population=4"])[0])
 
 
-@pytest.mark.parametrize("strategy", ["SNES", "Sep_CMA_ES"])
-def test_a_strategy_resumes_exactly(strategy, tmp_path):
-    assert_resume_is_exact(from_words([*SMALL, f"es.name=evosax:{strategy}", "timesteps=100000"])[0], tmp_path)
-
-
-@pytest.mark.xfail(strict=True, reason="known gap: PGPE's run on two MJX devices leaves the one-device run within "
-                   "three generations (timesteps differ); not yet understood (issue 25)")
-def test_a_strategy_is_the_same_on_one_device_and_two():
-    # physics=c runs one device per process, so the devices are MJX's here
+def one_and_two_devices(strategy):
+    # physics=c runs one device per process, so the devices are MJX's here. A small starting std: at evosax's
+    # default of 1.0 the policies' large actions make MJX's float rounding, which differs with the batch each
+    # device steps, flip episode ends within a few generations (rcnjax's own ES does the same at es.sigma=1).
+    std = ["es.params.std_init=0.05"] if "std_init" in EVOSAX_PARAMS[strategy] else []
     args = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100",
-            "chunk_length=20", "es.name=evosax:PGPE", "timesteps=1200", "seed=3"]
+            "chunk_length=20", f"es.name=evosax:{strategy}", *std, "timesteps=1200", "seed=3"]
     one, two = (train(from_words(args)[0], launch=Launch(devices=n)) for n in (1, 2))
     assert_rows_close(one.metrics, two.metrics, rtol=1e-4)
     for x, y in zip(jax.tree_util.tree_leaves(one.params), jax.tree_util.tree_leaves(two.params)):
         np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("strategy", ["PGPE", "Sep_CMA_ES"])
+def test_a_strategy_is_the_same_on_one_device_and_two(strategy):
+    one_and_two_devices(strategy)
+
+
+KNOWN_GAPS = {
+    "Open_ES": "its std is fixed at 1.0 (a constructor argument, not a param): large actions, rounding flips episode ends",
+    "ARS": "from generation 3 the members' returns differ on one device and two though the mean is bit-identical "
+           "after generation 2 (seen with es.params.std_init=0.05); not yet understood",
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("strategy", [
+    pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=KNOWN_GAPS[s])) if s in KNOWN_GAPS else s
+    for s in EVOSAX_STRATEGIES if s not in ("PGPE", "Sep_CMA_ES")])
+def test_every_other_strategy_is_the_same_on_one_device_and_two(strategy):
+    one_and_two_devices(strategy)
