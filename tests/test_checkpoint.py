@@ -16,7 +16,7 @@ import rcnjax
 from rcnjax import from_words, make_setup
 from rcnjax.config import Launch
 from rcnjax.run_folder import RunFolder
-from rcnjax.loop import train
+from rcnjax.loop import compile_call, train
 from rcnjax.checkpoint import FORMAT, Checkpoints
 from rcnjax.train import main
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS
@@ -52,22 +52,30 @@ def test_round_trip_of_the_whole_state(tmp_path):
     assert_trees_equal(restored, state)
 
 
-def assert_resume_is_exact(config, tmp_path):
-    """Two generations, a checkpoint, a restore and two more equal four generations straight through."""
-    record, stop = stop_after(4)
-    straight = train(config, on_generation=lambda row, policy, s: record(row), should_stop=stop)
+def generations(step, state, count):
+    """(the state after `count` calls of the compiled `step`, each call's metrics on the host)."""
+    metrics = []
+    for _ in range(count):
+        state, m, _ = step(state)
+        metrics.append(jax.tree_util.tree_map(np.asarray, m))
+    return state, metrics
 
-    record, stop = stop_after(2)
-    first = train(config, on_generation=lambda row, policy, s: record(row), should_stop=stop)
+
+def assert_resume_is_exact(config, tmp_path, launch=None):
+    """Four generations straight through equal two, a checkpoint, a restore and two more, all with one compiled
+    program (the loop's path through a restored state is the run layer's tests'); returns the four's metrics."""
+    setup = make_setup(config, launch)
+    step = compile_call(setup, setup.initial_state(), 1)  # it donates the state it is given: a fresh one each time
+    straight, straight_metrics = generations(step, setup.initial_state(), 4)
+    half, first = generations(step, setup.initial_state(), 2)
     checkpoints = Checkpoints(tmp_path)
-    checkpoints.save(first.state, {})
-    restored, _ = checkpoints.restore(make_setup(config).state_template())
+    checkpoints.save(half, {})
+    restored, _ = checkpoints.restore(setup.state_template())
     checkpoints.close()
-    record, stop = stop_after(2)
-    second = train(config, state=restored, on_generation=lambda row, policy, s: record(row), should_stop=stop)
-
-    assert without_wall_clock(first.metrics + second.metrics) == without_wall_clock(straight.metrics)
-    assert_trees_equal(second.state, straight.state)
+    resumed, second = generations(step, restored, 2)
+    assert_trees_equal(first + second, straight_metrics)
+    assert_trees_equal(resumed, straight)
+    return straight_metrics
 
 
 def test_resume_is_exact(tmp_path):

@@ -3,17 +3,15 @@
 for its matrix with a clear error."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rcnjax import from_words, make_setup
-from rcnjax.checkpoint import Checkpoints
+from rcnjax import from_words
 from rcnjax.config import Launch
-from rcnjax.loop import compile_call, train
+from rcnjax.loop import train
 from rcnjax.names import EVOSAX_PARAMS, EVOSAX_STRATEGIES
 
-from test_checkpoint import assert_trees_equal
+from test_checkpoint import assert_resume_is_exact
 from test_trainer import assert_rows_close
 
 # a small RCN (160 parameters), so that the full-covariance strategies' algebra compiles quickly
@@ -21,33 +19,14 @@ SMALL = ["env=Swimmer-v4", "arch=rcn", "hidden_size=8", "physics=c", "population
          "chunk_length=50", "eval_every=1", "timesteps=100000"]
 
 
-def generations(step, state, count):
-    metrics = []
-    for _ in range(count):
-        state, m, _ = step(state)
-        metrics.append(jax.tree_util.tree_map(np.asarray, m))
-    return state, metrics
-
-
 @pytest.mark.parametrize("strategy", EVOSAX_STRATEGIES)
 def test_every_strategy_runs_moves_its_mean_and_resumes_exactly(strategy, tmp_path):
-    """Four generations straight through equal two, a checkpoint, a restore and two more, with one compiled
-    program (the strategy's state is the checkpointed opt_state)."""
-    setup = make_setup(from_words([*SMALL, f"es.name=evosax:{strategy}"])[0], Launch(devices=1))
-    fresh = setup.initial_state()
-    step = compile_call(setup, fresh, 1)
-    copy = lambda: jax.tree_util.tree_map(jnp.copy, fresh)  # the program donates the state it is given
-    straight, straight_metrics = generations(step, copy(), 4)
-    returns = [float(m["eval_return"][0, 0]) for m in straight_metrics]
+    """The strategy's state is the checkpointed opt_state: four generations straight through equal two, a
+    checkpoint, a restore and two more."""
+    metrics = assert_resume_is_exact(from_words([*SMALL, f"es.name=evosax:{strategy}"])[0], tmp_path,
+                                     Launch(devices=1))
+    returns = [float(m["eval_return"][0, 0]) for m in metrics]
     assert np.isfinite(returns).all() and len({round(r, 6) for r in returns}) > 1  # the mean moved
-    half, first = generations(step, copy(), 2)
-    checkpoints = Checkpoints(tmp_path)
-    checkpoints.save(half, {})
-    restored, _ = checkpoints.restore(setup.state_template())
-    checkpoints.close()
-    resumed, second = generations(step, restored, 2)
-    assert_trees_equal(first + second, straight_metrics)
-    assert_trees_equal(resumed, straight)
 
 
 def test_a_full_covariance_strategy_refuses_a_large_policy_naming_what_to_use():
