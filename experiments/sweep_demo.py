@@ -4,8 +4,9 @@ the same points run one by one.
 Runs `python -m rcnjax.train env=HalfCheetah-v4 arch=rcn trials=3 timesteps=1000000 sweep.es.sigma=...` (one process,
 one compile), then each point as its own run (`es.sigma=V trials=3`, one process each), and writes
 experiments/sweep/sweep.json (wall and compile seconds both ways, how many launches compiled rather than loaded
-their program from the persistent compilation cache, and whether each point's trials
-equal its single run's, rows within rtol 1e-3), the sweep's summary.csv and its plot (`python -m rcnjax.plot sweep`).
+their program from the persistent compilation cache, and how each point's trials compare with its single run's:
+the generations identical in every cell, the eval_return difference in the next, the final statistics), the
+sweep's summary.csv and its plot (`python -m rcnjax.plot sweep`).
 Finished runs are kept in runs/sweep-demo and reused, so a stopped demo continues: `python experiments/sweep_demo.py`.
 """
 
@@ -18,6 +19,7 @@ import sys
 from rcnjax import campaign
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS
 from rcnjax.run_folder import RunFolder
+from rcnjax.trials import median_trials_mean
 
 OUT = pathlib.Path("experiments/sweep")
 RUNS = pathlib.Path("runs/sweep-demo")
@@ -44,14 +46,22 @@ def rows(run_dir, trials) -> list[dict]:
             for r in RunFolder(run_dir).raw_rows() if int(r["trial"]) in trials]
 
 
-def close(a, b, rtol=1e-3) -> bool:
-    if len(a) != len(b):
-        return False
-    for x, y in zip(a, b):
-        for k in x:
-            if x[k] != y[k] and not (x[k] and y[k] and abs(float(x[k]) - float(y[k])) <= rtol * max(1.0, abs(float(y[k])))):
-                return False
-    return True
+def compare(ours: list[dict], theirs: list[dict]) -> dict:
+    """How a sweep point's rows compare with its single run's: the generations identical in every cell, the
+    largest relative eval_return difference in the first generation that differs, and both final statistics."""
+    at = lambda rs, g: [r for r in rs if int(r["generation"]) == g]
+    identical = 0
+    for g in sorted({int(r["generation"]) for r in theirs}):
+        if at(ours, g) != at(theirs, g):
+            break
+        identical = g
+    after = [(float(a["eval_return"]), float(b["eval_return"])) for a, b in zip(ours, theirs)
+             if int(a["generation"]) == identical + 1 and a["eval_return"] and b["eval_return"]]
+    final = lambda rs: median_trials_mean([float([r for r in rs if r["trial"] == t][-1]["eval_return"])
+                                           for t in range(TRIALS)])
+    return {"identical_generations": identical,
+            "eval_return_relative_difference_next": max((abs(x - y) / max(abs(y), 1.0) for x, y in after), default=None),
+            "final_sweep": final(ours), "final_one_by_one": final(theirs)}
 
 
 def main():
@@ -66,9 +76,9 @@ def main():
         # compilation cache holds it: the points' programs are the same program, their values being data
         "sweep_launches": 1, "one_by_one_launches": len(singles),
         "one_by_one_compiled": sum(not r["program_from_compilation_cache"] for r in singles),
-        "point_equals_single_run": {
-            str(sigma): close(rows(RUNS / "sweep", range(p * TRIALS, (p + 1) * TRIALS)),
-                              rows(RUNS / f"sigma-{sigma}", range(TRIALS)))
+        "point_against_single_run": {
+            str(sigma): compare(rows(RUNS / "sweep", range(p * TRIALS, (p + 1) * TRIALS)),
+                                rows(RUNS / f"sigma-{sigma}", range(TRIALS)))
             for p, sigma in enumerate(SIGMAS)},
     }
     report["one_by_one_over_sweep_wall"] = report["one_by_one_wall_seconds"] / report["sweep_wall_seconds"]
