@@ -9,10 +9,10 @@ install:  ## create .venv and install rcnjax editable with its dev extras, at th
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,gym]'
 
-test:  ## the default test run, on 2 worker processes (learning tests marked slow are left out)
+test:  ## the default test run, on 2 worker processes (the tests marked slow are left out)
 	$(PY) -m pytest -q -n 2
 
-test-slow:  ## the long learning tests
+test-slow:  ## the long tests: learning runs, every task and strategy of the parametrised tests, the multi-process stops
 	$(PY) -m pytest -q -m slow
 
 bench:  ## generation speed side by side: rcnjax (MJX on 1 and all devices, C), brax's ES trainer, the MuJoCo C bound

@@ -250,32 +250,35 @@ def sweep_plot(run_dir: pathlib.Path, out: pathlib.Path) -> dict:
     return numbers
 
 
+def _figure_of_a_run(options, name: str, draw) -> tuple[pathlib.Path, pathlib.Path, dict]:
+    """A subcommand on one run folder (`options.run`): `draw(run_dir, out)` makes the PNG (`options.out`, default
+    RUN/`name`) and returns its numbers, written beside it as JSON. Returns (PNG, JSON, numbers)."""
+    run_dir = pathlib.Path(options.run)
+    if not RunFolder(run_dir).is_run():
+        raise OptionError(f"run={options.run!r} is not a run folder (it needs config.json)")
+    out = pathlib.Path(options.out or run_dir / name)
+    numbers = draw(run_dir, out)
+    json_path = out.with_suffix(".json")
+    write_atomic(json_path, json.dumps(numbers, indent=2) + "\n")
+    return out, json_path, numbers
+
+
 def main(argv: list[str] | None = None) -> int:
     """Runs the CLI; returns the exit status."""
     args = sys.argv[1:] if argv is None else argv
     try:
         if args[:1] == ["rhythm"]:
             options = options_lib.parse(RhythmOptions, args[1:])
-            run_dir = pathlib.Path(options.run)
-            if not RunFolder(run_dir).is_run():
-                raise OptionError(f"run={options.run!r} is not a run folder (it needs config.json)")
-            out = pathlib.Path(options.out or run_dir / "rhythm.png")
-            numbers = rhythm(run_dir, options.checkpoint, options.seed, out, options.trial)
-            json_path = out.with_suffix(".json")
-            write_atomic(json_path, json.dumps(numbers, indent=2) + "\n")
+            out, json_path, numbers = _figure_of_a_run(
+                options, "rhythm.png", lambda run_dir, out: rhythm(run_dir, options.checkpoint, options.seed, out,
+                                                                   options.trial))
             summary = ", ".join(f"{p['period_seconds']:.3f}s" if p["period_seconds"] else "none"
                                 for p in numbers["actions"])
             print(f"wrote {out} and {json_path}; dominant action periods: {summary}")
             return 0
         if args[:1] == ["sweep"]:
-            options = options_lib.parse(SweepOptions, args[1:])
-            run_dir = pathlib.Path(options.run)
-            if not RunFolder(run_dir).is_run():
-                raise OptionError(f"run={options.run!r} is not a run folder (it needs config.json)")
-            out = pathlib.Path(options.out or run_dir / "sweep.png")
-            numbers = sweep_plot(run_dir, out)
-            json_path = out.with_suffix(".json")
-            write_atomic(json_path, json.dumps(numbers, indent=2) + "\n")
+            out, json_path, numbers = _figure_of_a_run(options_lib.parse(SweepOptions, args[1:]), "sweep.png",
+                                                       sweep_plot)
             print(f"wrote {out} and {json_path}: " + "; ".join(
                 f"{' '.join(f'{k}={v:g}' for k, v in p['values'].items())}: "
                 + ("n/a" if p["median_trials_mean"] is None else f"{p['median_trials_mean']:.1f}")

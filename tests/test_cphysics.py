@@ -25,7 +25,8 @@ def rollout(env, key):
     return jax.lax.scan(body, state, actions)[1]
 
 
-@pytest.mark.parametrize("name", ["hopper", "walker2d", "halfcheetah", "swimmer"])
+@pytest.mark.parametrize("name", ["hopper", *(pytest.param(n, marks=pytest.mark.slow)
+                                             for n in ("walker2d", "halfcheetah", "swimmer"))])
 def test_c_physics_gives_mjx_returns(name):
     """Same model, same state, same actions: the first steps agree to float32 tolerance, and so do the returns
     up to the slow growth of float32-versus-float64 differences through contacts (halfcheetah's, from about

@@ -8,6 +8,8 @@ import socket
 import subprocess
 import sys
 
+import pytest
+
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS
 
 RUN = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20",
@@ -75,6 +77,7 @@ def launch_pair(args, run_dirs):
                     f"dist.process_id={i}"], devices=1) for i, run_dir in enumerate(run_dirs)]
 
 
+@pytest.mark.slow  # two processes run, stop and resume: about 3 minutes (test_two_processes_... stays by default)
 def test_sigterm_stops_both_processes_at_one_generation_and_the_run_resumes_exactly(tmp_path):
     args = [*RUN, "timesteps=60000", "checkpoint_every=1000"]
     reference = launch([*args, f"run_dir={tmp_path / 'reference'}"], devices=2)

@@ -50,7 +50,8 @@ def test_gym_task_builds_and_steps_on_c(name):
     assert np.isfinite(second.obs).all() and not np.array_equal(state.obs, second.obs)
 
 
-@pytest.mark.parametrize("name", BRAX_NAMES)
+@pytest.mark.parametrize("name", [n if n in ("hopper", "inverted_pendulum") else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in BRAX_NAMES])  # each compiles an MJX step: the rest in the slow run
 def test_env_builds_and_steps(name):
     env = make_env(name)
     assert (env.observation_size, env.action_size) == SIZES[name]

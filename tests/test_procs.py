@@ -11,6 +11,7 @@ from rcnjax import procs, train
 from test_distributed import LIMIT, RUN, comparable, launch
 
 
+@pytest.mark.slow  # two pinned processes, a stop and a resume: about 3 minutes
 def test_procs_two_stopped_by_ctrl_c_and_resumed_equals_one_process_with_two_devices(tmp_path):
     args = [*RUN, "timesteps=30000", "checkpoint_every=1000"]
     reference = launch([*args, f"run_dir={tmp_path / 'reference'}"], devices=2)
