@@ -30,10 +30,12 @@ _CMA = ("std_init", "std_min", "std_max", "c_mean", "c_std", "d_std", "c_1", "c_
 EVOSAX_PARAMS = {
     "CMA_ES": (*_CMA, "c_c"), "Sep_CMA_ES": (*_CMA, "c_c"), "LM_MA_ES": _CMA, "SNES": ("std_init", "lr_std_init"),
     "xNES": ("std_init", "lr_std_init", "lr_B"), "PGPE": ("std_init", "std_lr", "std_max_change"),
-    "ARS": ("std_init",), "Open_ES": (), "SimpleES": ("std_init", "c_std"),
+    "ARS": (), "Open_ES": (), "SimpleES": ("std_init", "c_std"),
 }
 """Each strategy's scalar hyperparameters (fields of its evosax `Params`), settable as `es.params.NAME=`; the
-array ones (the recombination weights, LM-MA-ES's per-vector rates) are derived from the population."""
+array ones (the recombination weights, LM-MA-ES's per-vector rates) are derived from the population. ARS and
+Open_ES have none that act: their std is a constructor argument (`std_schedule`, 1.0; evosax 0.3's ARS has a
+`Params.std_init` that it never reads)."""
 ES_NAMES = ("openai", "paper", "paper-code", *(EVOSAX_PREFIX + s for s in EVOSAX_STRATEGIES))
 """`es.name`: rcnjax's own ES presets, or an evosax strategy."""
 

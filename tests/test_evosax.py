@@ -29,6 +29,15 @@ def test_every_strategy_runs_moves_its_mean_and_resumes_exactly(strategy, tmp_pa
     assert np.isfinite(returns).all() and len({round(r, 6) for r in returns}) > 1  # the mean moved
 
 
+def test_the_settable_params_are_each_strategys_scalar_params():
+    from evosax import algorithms
+
+    for name in EVOSAX_STRATEGIES:
+        params = getattr(algorithms, name)(population_size=8, solution=np.zeros(4, np.float32)).default_params
+        scalar = {k for k in params.__dataclass_fields__ if np.ndim(getattr(params, k)) == 0}
+        assert set(EVOSAX_PARAMS[name]) == scalar - ({"std_init"} if name == "ARS" else set()), name
+
+
 def test_a_full_covariance_strategy_refuses_a_large_policy_naming_what_to_use():
     with pytest.raises(ValueError, match=r"keeps a 19992 x 19992 matrix.*use evosax:Sep_CMA_ES or evosax:LM_MA_ES"):
         train(from_words(["env=Humanoid-v4", "arch=rcn", "physics=c", "es.name=evosax:CMA_ES", "population=4"])[0])
@@ -54,8 +63,7 @@ def test_a_strategy_is_the_same_on_one_device_and_two(strategy):
 
 KNOWN_GAPS = {
     "Open_ES": "its std is fixed at 1.0 (a constructor argument, not a param): large actions, rounding flips episode ends",
-    "ARS": "from generation 3 the members' returns differ on one device and two though the mean is bit-identical "
-           "after generation 2 (seen with es.params.std_init=0.05); not yet understood",
+    "ARS": "the same: its std is fixed at 1.0 (evosax 0.3's ARS never reads its Params.std_init)",
 }
 
 
