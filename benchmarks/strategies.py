@@ -84,7 +84,8 @@ def plot(results: list[dict], out: pathlib.Path) -> None:
 
 def main(argv: list[str]) -> None:
     args = dict(a.split("=", 1) for a in argv)
-    runs, out = pathlib.Path(args.get("runs", "runs/bench-strategies")), pathlib.Path(args.get("out", "experiments/bench"))
+    runs = pathlib.Path(args.get("runs", "runs/bench-strategies"))
+    out = pathlib.Path(args.get("out", "experiments/bench"))
     cells = [tuple(c.split("/")) for c in args["cells"].split(",")] if "cells" in args else \
         [(t, a) for t in TASKS for a in ALGOS]
     unknown = [f"{t}/{a}" for t, a in cells if t not in TASKS or a not in ALGOS]

@@ -60,7 +60,8 @@ def compare(ours: list[dict], theirs: list[dict]) -> dict:
     final = lambda rs: median_trials_mean([float([r for r in rs if r["trial"] == t][-1]["eval_return"])
                                            for t in range(TRIALS)])
     return {"identical_generations": identical,
-            "eval_return_relative_difference_next": max((abs(x - y) / max(abs(y), 1.0) for x, y in after), default=None),
+            "eval_return_relative_difference_next": max((abs(x - y) / max(abs(y), 1.0) for x, y in after),
+                                                        default=None),
             "final_sweep": final(ours), "final_one_by_one": final(theirs)}
 
 

@@ -171,7 +171,8 @@ class Config:
 
     @property
     def points(self) -> list[dict[str, float]]:
-        """The sweep's points in order ({swept key: value}; the first key varies slowest); [{}] without a sweep."""
+        """The sweep's points in order ({swept key: value}; keys in alphabetical order, the first varying slowest);
+        [{}] without a sweep."""
         return [dict(zip([k for k, _ in self.sweep], values))
                 for values in itertools.product(*(v for _, v in self.sweep))]
 

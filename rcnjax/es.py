@@ -57,7 +57,8 @@ def make_shaping(name: str) -> Callable[[jax.Array], jax.Array]:
     return SHAPINGS[name]
 
 
-def estimate_gradient(noise: jax.Array, weights: jax.Array, sigma: float | jax.Array, population: int | None = None) -> jax.Array:
+def estimate_gradient(noise: jax.Array, weights: jax.Array, sigma: float | jax.Array,
+                      population: int | None = None) -> jax.Array:
     """Monte-Carlo gradient of E[F(theta + sigma eps)]: sum_i w_i eps_i / (n sigma) (Salimans et al. eq. 1).
 
     Args:
@@ -99,7 +100,8 @@ def set_hyperparameters(opt_state, learning_rate, lr_decay, weight_decay):
 
 
 def tell(params, opt_state, noise: jax.Array, fitness: jax.Array, optimizer: optax.GradientTransformation,
-         sigma: float | jax.Array, shaping_fn: Callable[[jax.Array], jax.Array], population: int, comm: Collectives = LOCAL):
+         sigma: float | jax.Array, shaping_fn: Callable[[jax.Array], jax.Array], population: int,
+         comm: Collectives = LOCAL):
     """The ES update from one share of the population: (new params, new opt_state, every member's fitness).
 
     Args:

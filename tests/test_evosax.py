@@ -62,7 +62,8 @@ def test_a_strategy_is_the_same_on_one_device_and_two(strategy):
 
 
 KNOWN_GAPS = {
-    "Open_ES": "its std is fixed at 1.0 (a constructor argument, not a param): large actions, rounding flips episode ends",
+    "Open_ES": "its std is fixed at 1.0 (a constructor argument, not a param): large actions, and MJX's rounding "
+               "flips episode ends",
     "ARS": "the same: its std is fixed at 1.0 (evosax 0.3's ARS never reads its Params.std_init)",
 }
 
