@@ -10,6 +10,7 @@ takes each field's type, choices and checks from its metadata.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import json
 import pathlib
@@ -169,7 +170,7 @@ class Config:
         """The hidden size actually used."""
         return DEFAULT_HIDDEN_SIZE[self.arch] if self.hidden_size is None else self.hidden_size
 
-    @property
+    @functools.cached_property
     def points(self) -> list[dict[str, float]]:
         """The sweep's points in order ({swept key: value}; keys in alphabetical order, the first varying slowest);
         [{}] without a sweep."""

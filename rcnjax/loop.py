@@ -47,8 +47,8 @@ AlgorithmFactory = Callable[[Config, Model, int], Algorithm]
 
 def trial_hyperparameters(algorithm: Algorithm, config: Config):
     """Every trial's hyperparameters, stacked on a leading trial axis (trial t at its sweep point)."""
-    points = [algorithm.hyperparameters(config.at(config.trial_point(t)[0])) for t in range(config.trial_count)]
-    return jax.tree_util.tree_map(lambda *values: np.stack(values), *points)
+    points = [algorithm.hyperparameters(config.at(point)) for point in config.points]
+    return jax.tree_util.tree_map(lambda *values: np.repeat(np.stack(values), config.trials, axis=0), *points)
 
 
 def trial_seeds(config: Config) -> np.ndarray:
