@@ -4,7 +4,8 @@
 `python benchmarks/strategies.py [cells=TASK/ALGO,...] [jobs=N] [runs=DIR] [out=DIR]`: trains each cell as one run
 of `python -m rcnjax.train` (its trials vmapped in one program) into runs/bench-strategies/<task>-<algo>, jobs=N
 at a time, one pinned core each; a finished cell is reused and a stopped one resumed, so the benchmark continues
-where it was stopped. Then writes OUT/strategies.{json,md,png} from every finished cell: the final return (the mean
+where it was stopped. Then writes OUT/strategies.{json,md,png} from every finished cell (a cell in OUT/strategies.json
+whose run folder is not here is kept as it was): the final return (the mean
 of the median trials of each trial's last evaluation, with a bootstrap 95% interval over trials) and the wall time
 (the loop's, over every launch, plus the newest launch's compile).
 """
@@ -103,8 +104,12 @@ def main(argv: list[str]) -> None:
 
     with campaign.stopping_runs(), concurrent.futures.ThreadPoolExecutor(jobs) as pool:
         list(pool.map(train, enumerate(cells)))
-    results = [result(t, a, RunFolder(runs / f"{t}-{a}")) for t in TASKS for a in ALGOS
-               if RunFolder(runs / f"{t}-{a}").finished]
+    found = {(t, a): result(t, a, RunFolder(runs / f"{t}-{a}")) for t in TASKS for a in ALGOS
+             if RunFolder(runs / f"{t}-{a}").finished}
+    # Cells finished on another machine (whose run folders are gone) stay in the table from its JSON.
+    earlier = json.loads((out / "strategies.json").read_text()) if (out / "strategies.json").exists() else []
+    kept = {(r["task"], r["algo"]): r for r in earlier}
+    results = [r for t in TASKS for a in ALGOS if (r := found.get((t, a), kept.get((t, a))))]
     out.mkdir(parents=True, exist_ok=True)
     text = (f"`python benchmarks/strategies.py {' '.join(argv)}` ({len(results)} of {len(TASKS) * len(ALGOS)} cells "
             f"finished; {' '.join(BASE)}; each algorithm at its default hyperparameters; wall time on this 2-core "
