@@ -25,6 +25,7 @@ from rcnjax.options import checked, choice, mapping
 from rcnjax.procs import cores
 
 CARRIES = ("reset", "persist")
+ALGOS = ("es", "ppo")
 
 ConfigError = options.OptionError
 """A bad key, value or combination in a config; the message names the problem and the valid choices."""
@@ -77,6 +78,59 @@ class ESConfig:
     @property
     def input_clip(self) -> Optional[float]:
         """The clip on policy inputs: obs_clip on normalised observations, none on raw ones (the paper's code)."""
+        return self.obs_clip if self.normalize_obs else None
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """Proximal Policy Optimization (algo=ppo) hyperparameters: CleanRL's `ppo_continuous_action` MuJoCo defaults,
+    with its one env of 2048 steps per iteration as 64 envs of 32 (the same batch; a C physics call costs about as
+    much for 64 envs as for 16: measured on HalfCheetah-v4, a rollout of 16 x 128 steps took 2.7x one of 64 x 32)."""
+
+    num_envs: int = checked(64, "positive", shape=True)
+    """Environments stepped side by side, each continuing its episodes across iterations."""
+    num_steps: int = checked(32, "positive", shape=True)
+    """Steps of every env per iteration: an iteration trains on num_envs x num_steps of them."""
+    window: int = checked(16, "positive", shape=True)
+    """Truncated BPTT: the rollout is cut into windows of this many steps, each replayed from its stored carry."""
+    num_minibatches: int = checked(32, "positive", shape=True)
+    """Minibatches per epoch, each a set of whole windows."""
+    update_epochs: int = checked(10, "positive", shape=True)
+    """Passes over an iteration's data."""
+    learning_rate: float = checked(3e-4, "positive")
+    """Adam's step size (eps 1e-5), at the start when annealed."""
+    anneal_lr: bool = True
+    """Lower the learning rate linearly to 0 over the run's iterations."""
+    gamma: float = checked(0.99, "positive")
+    """Discount factor."""
+    gae_lambda: float = checked(0.95, "non_negative")
+    """GAE's lambda (Schulman et al. 2016)."""
+    clip_coef: float = checked(0.2, "positive")
+    """The surrogate's ratio clip, and the value clip when clip_vloss."""
+    clip_vloss: bool = True
+    """Clip the value loss around the rollout's values, as CleanRL does."""
+    ent_coef: float = checked(0.0, "non_negative")
+    """Entropy bonus coefficient."""
+    vf_coef: float = checked(0.5, "non_negative")
+    """Value loss coefficient."""
+    max_grad_norm: float = checked(0.5, "positive")
+    """Gradients are clipped to this global norm."""
+    norm_adv: bool = True
+    """Normalise advantages within each minibatch."""
+    normalize_obs: bool = True
+    """Normalise observations by running mean and std (updated after each iteration's rollout)."""
+    obs_clip: float = checked(10.0, "positive")
+    """Normalised observations are clipped to [-obs_clip, obs_clip]."""
+    normalize_reward: bool = True
+    """Scale rewards by the running std of the discounted return (CleanRL's NormalizeReward)."""
+    reward_clip: float = checked(10.0, "positive")
+    """Scaled rewards are clipped to [-reward_clip, reward_clip]."""
+    init_log_std: float = 0.0
+    """The Gaussian head's state-independent log standard deviation at the start."""
+
+    @property
+    def input_clip(self) -> Optional[float]:
+        """The clip on policy inputs: obs_clip on normalised observations, none on raw ones."""
         return self.obs_clip if self.normalize_obs else None
 
 
@@ -150,10 +204,14 @@ class Config:
     """Independent runs trained side by side in one program, seeds seed, seed + 1, ..."""
     sweep: tuple = field(default=(), metadata={"mapping": "numbers", "shape": True})
     """Hyperparameter values trained side by side in one program (several keys: their grid; trials= at each)."""
+    algo: str = field(default="es", metadata={"choices": ALGOS, "shape": True})
+    """Training algorithm: es (Evolution Strategies, es.* settings) or ppo (PPO, ppo.* settings)."""
     physics: str = choice("auto", PHYSICS)
     """Physics backend: mjx (JAX; GPUs, TPUs and CPUs), c (MuJoCo's C engine, CPU only), auto (c on a CPU, else mjx)."""
     es: ESConfig = field(default_factory=ESConfig)
     """Evolution Strategies settings."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    """PPO settings (algo=ppo)."""
     solver: SolverConfig = field(default_factory=SolverConfig)
     """MJX solver settings."""
 
@@ -164,6 +222,19 @@ class Config:
     def resolved_physics(self) -> str:
         """The physics backend a run of this config uses on this machine (auto resolved)."""
         return resolve_physics(self.physics)
+
+    @property
+    def input_clip(self) -> Optional[float]:
+        """The clip on the policy's normalised inputs under the config's algorithm (None: raw inputs, unclipped)."""
+        return (self.ppo if self.algo == "ppo" else self.es).input_clip
+
+    @property
+    def parallel(self) -> tuple[int, int]:
+        """(what a generation splits over devices, the unit a share holds whole): ES's population in members or
+        antithetic pairs, PPO's environments."""
+        if self.algo == "ppo":
+            return self.ppo.num_envs, 1
+        return self.population, 2 if self.es.antithetic else 1
 
     @property
     def resolved_hidden_size(self) -> int:
@@ -263,6 +334,13 @@ TASK_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 """Per-task defaults of OpenAI's ES (es=openai), used where the command names the task and leaves the key out."""
 
+ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
+    # PPO evaluates its deterministic policy less often: an iteration is 2048 steps, and evaluation episodes count
+    # in timesteps as ES's do (at most 4000 steps per 20 iterations, 9%).
+    "ppo": {"eval_every": 20},
+}
+"""Defaults of an algorithm's run, used where the command sets algo= and leaves the key out."""
+
 SHAPE_KEYS = tuple(k for k, (f, _) in options.leaves(Config).items() if f.metadata.get("shape"))
 """Keys a resumed run may not change: they set the shapes of the saved state or of a generation."""
 
@@ -287,6 +365,8 @@ def _build(base: Config, overrides: dict[str, Any]) -> Config:
             raise ConfigError(f"es={preset!r} is not a preset; valid choices: {', '.join(PRESETS)}")
         values.update({f"es.{k}": v for k, v in flatten(dataclasses.asdict(ESConfig())).items()})
         values.update(PRESETS[preset])
+    if "algo" in overrides:
+        values.update({k: v for k, v in ALGO_DEFAULTS.get(str(overrides["algo"]), {}).items() if k not in overrides})
     if "env" in overrides and preset in (None, "openai"):
         values.update(TASK_DEFAULTS.get(str(overrides["env"]), {}))
     values.update(overrides)
@@ -351,7 +431,9 @@ def _validate(config: Config) -> None:
     options.check(config)
     if config.env not in ENV_NAMES:
         raise ConfigError(f"env={config.env!r} is not valid: {unknown_env_message(config.env).split('; ', 1)[1]}")
-    if config.population < 2:
+    if config.algo == "ppo":
+        _validate_ppo(config)
+    elif config.population < 2:
         raise ConfigError(f"population={config.population} is not valid: ES needs at least 2")
     if config.es.explore == "per_step" and not config.es.explore_timesteps:
         raise ConfigError("es.explore=per_step is not valid with es.explore_timesteps=0 (no exploration): set "
@@ -372,8 +454,9 @@ def _validate(config: Config) -> None:
     swept = sweep_keys(config)
     for key, _ in config.sweep:
         if key not in swept:
-            raise ConfigError(f"sweep.{key} is not valid: es.name={config.es.name} sweeps its scalar "
-                              f"hyperparameters: {', '.join(swept)}")
+            which = "algo=ppo" if config.algo == "ppo" else f"es.name={config.es.name}"
+            raise ConfigError(f"sweep.{key} is not valid: {which} sweeps its scalar hyperparameters: "
+                              f"{', '.join(swept)}")
     for point in config.points if config.sweep else ():
         try:
             config.at(point)  # each point's values must be valid as a single run's
@@ -381,12 +464,37 @@ def _validate(config: Config) -> None:
             raise ConfigError(f"sweep point {', '.join(f'{k}={v:g}' for k, v in point.items())}: {error}") from None
 
 
+def _validate_ppo(config: Config) -> None:
+    ppo = config.ppo
+    for key in ("gamma", "gae_lambda"):
+        if getattr(ppo, key) > 1:
+            raise ConfigError(f"ppo.{key}={getattr(ppo, key)} is not valid: it must be at most 1")
+    if ppo.num_steps % ppo.window:
+        divisors = [str(w) for w in range(1, min(ppo.num_steps, 64) + 1) if not ppo.num_steps % w]
+        raise ConfigError(f"ppo.window={ppo.window} is not valid: it must divide ppo.num_steps={ppo.num_steps} "
+                          f"(for example {', '.join(divisors)})")
+    windows = ppo.num_envs * ppo.num_steps // ppo.window
+    if windows % ppo.num_minibatches:
+        raise ConfigError(f"ppo.num_minibatches={ppo.num_minibatches} is not valid: the {windows} windows of an "
+                          f"iteration (ppo.num_envs x ppo.num_steps / ppo.window) must split into equal minibatches")
+    if config.carry == "persist":
+        raise ConfigError("carry=persist is ES's (each perturbed member keeps its carry); PPO resets the carry where "
+                          "an episode ends: drop carry= with algo=ppo")
+    if config.es.strategy:
+        raise ConfigError(f"es.name={config.es.name} is an ES strategy; algo=ppo trains by gradient: drop es.name=")
+
+
 ES_HYPERPARAMETERS = ("es.sigma", "es.learning_rate", "es.lr_decay", "es.weight_decay", "es.alive_shift")
 """The keys of rcnjax's own ES that are data in its training state (`sweep.KEY=`)."""
+PPO_HYPERPARAMETERS = ("ppo.learning_rate", "ppo.gamma", "ppo.gae_lambda", "ppo.clip_coef", "ppo.ent_coef",
+                       "ppo.vf_coef", "ppo.max_grad_norm")
+"""The keys of PPO that are data in its training state (`sweep.KEY=`)."""
 
 
 def sweep_keys(config: Config) -> tuple[str, ...]:
     """The keys `sweep.KEY=` takes under `config`'s algorithm: the scalar hyperparameters its state holds."""
+    if config.algo == "ppo":
+        return PPO_HYPERPARAMETERS
     strategy = config.es.strategy
     if strategy is None:
         return ES_HYPERPARAMETERS

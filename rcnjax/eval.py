@@ -129,7 +129,7 @@ def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, t
     model, params, obs_stats, meta = RunFolder(run_dir).load_policy(checkpoint, trial, overrides)
     config = model.config
     rollout = jax.jit(make_rollout(model.env, model.policy, config.episode_length, config.chunk_length,
-                                   config.es.input_clip))
+                                   config.input_clip))
     batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (episodes, *x.shape)), params)
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
     result = rollout(batch, obs_stats, keys, jnp.zeros(episodes), jnp.ones(episodes, bool))
@@ -166,7 +166,7 @@ def evaluate_in_gymnasium(model, params, obs_stats, episodes: int, seed: int) ->
     kwargs = {} if not model.env.task.healthy_reward else {"terminate_when_unhealthy": config.terminate}
     env = gymnasium.make(config.env, max_episode_steps=config.episode_length, **kwargs)
     act = jax.jit(lambda carry, obs: model.policy.apply(
-        {"params": params}, carry, normalize.normalize(obs_stats, obs, config.es.input_clip)))
+        {"params": params}, carry, normalize.normalize(obs_stats, obs, config.input_clip)))
     returns, lengths, distances = [], [], []
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed + episode)
@@ -226,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         from rcnjax.rollout import make_trace
 
         config = model.config
-        trace = jax.jit(make_trace(model.env, model.policy, config.episode_length, config.es.input_clip))
+        trace = jax.jit(make_trace(model.env, model.policy, config.episode_length, config.input_clip))
         records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(options.seed)))
         qpos = np.asarray(records["qpos"])[np.asarray(records["alive"])]
         try:

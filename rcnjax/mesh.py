@@ -44,10 +44,11 @@ class MeshError(ValueError):
     """The population cannot be split over the devices asked for; the message says what would work."""
 
 
-def population_mesh(population: int, antithetic: bool, physics: str = "mjx", devices: int | None = None) -> Mesh:
-    """A one-axis mesh over the devices of every process that the population is split over evenly.
+def population_mesh(population: int, unit: int = 1, physics: str = "mjx", devices: int | None = None) -> Mesh:
+    """A one-axis mesh over the devices of every process that the population (ES's members, PPO's envs) is split
+    over evenly.
 
-    Each device holds whole antithetic pairs. With `devices` None: every device of every process for MJX, one
+    Each device holds whole units of `unit` members (2: ES's antithetic pairs). With `devices` None: every device of every process for MJX, one
     per process for the C backend (MuJoCo's own threads use the cores); within one process, fewer devices are
     taken when the population does not divide evenly over all of them.
     """
@@ -56,7 +57,6 @@ def population_mesh(population: int, antithetic: bool, physics: str = "mjx", dev
     if physics == "c":
         pool = [next(d for d in pool if d.process_index == p) for p in processes]
     per_process = {p: [d for d in pool if d.process_index == p] for p in processes}
-    unit = 2 if antithetic else 1
     fits = lambda n: population % (n * unit) == 0
     if devices is not None:
         if devices % len(processes) or devices // len(processes) > min(len(v) for v in per_process.values()):
@@ -65,7 +65,7 @@ def population_mesh(population: int, antithetic: bool, physics: str = "mjx", dev
                             f"{len(processes)} up to {len(pool)}")
         if not fits(devices):
             raise MeshError(f"population={population} does not split into {devices} equal shares of whole "
-                            f"{'antithetic pairs' if antithetic else 'members'}; choose a population that is a "
+                            f"{'antithetic pairs' if unit == 2 else 'members'}; choose a population that is a "
                             f"multiple of {devices * unit}, or other devices=")
         count = devices
     elif len(processes) > 1:

@@ -148,7 +148,7 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path,
 
     model, params, obs_stats, meta = RunFolder(run_dir).load_policy(checkpoint, trial)
     config = model.config
-    trace = jax.jit(make_trace(model.env, model.policy, config.episode_length, config.es.input_clip))
+    trace = jax.jit(make_trace(model.env, model.policy, config.episode_length, config.input_clip))
     records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(seed)))
     alive = np.asarray(records["alive"])
     actions, hidden = np.asarray(records["action"])[alive], np.asarray(records["hidden"])[alive]

@@ -18,6 +18,10 @@ import jax.numpy as jnp
 from rcnjax.names import ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, GATES
 
 
+UNBOUNDED = "none"
+"""The `action_bound` of a value function (PPO's critic): its raw output, unbounded."""
+
+
 def _recurrent(features: int) -> nn.Dense:
     """The hidden-to-hidden map; it never has a bias (the input map holds the gate's one bias)."""
     return nn.Dense(features, use_bias=False, name="recurrent")
@@ -56,6 +60,8 @@ class Policy(nn.Module):
         return jnp.tanh(out) if self.output_tanh else out
 
     def bound(self, raw: jax.Array) -> jax.Array:
+        if self.action_bound == UNBOUNDED:
+            return raw
         low = -1.0 if self.action_low is None else jnp.asarray(self.action_low)
         high = 1.0 if self.action_high is None else jnp.asarray(self.action_high)
         if self.action_bound == "clip":
@@ -226,7 +232,7 @@ def make_policy(
       hidden_size: hidden units; None takes the paper's size for the arch (`DEFAULT_HIDDEN_SIZE`).
       use_bias: add a bias to every affine map (the paper removes them; Figure 4 adds them back).
       action_low, action_high: per-action bounds; None means [-1, 1].
-      action_bound: "tanh" squashes raw outputs into the bounds, "clip" clips them.
+      action_bound: "tanh" squashes raw outputs into the bounds, "clip" clips them, "none" leaves them (a critic).
       output_tanh: tanh on the output layer of MLP and of SCN's nonlinear branch (the paper's original code).
       gates: GRU and LSTM gate forms, one of `GATES` ("original": the paper's code; see `GRU`, `LSTM`).
       observation_size: the observations' size; needed by tcn, whose carry is a window of observations.
@@ -236,8 +242,9 @@ def make_policy(
     """
     if arch not in _ARCHS:
         raise ValueError(f"unknown arch {arch!r}; valid choices: {', '.join(ARCH_NAMES)}")
-    if action_bound not in ACTION_BOUNDS:
-        raise ValueError(f"unknown action_bound {action_bound!r}; valid choices: {', '.join(ACTION_BOUNDS)}")
+    if action_bound not in (*ACTION_BOUNDS, UNBOUNDED):
+        raise ValueError(f"unknown action_bound {action_bound!r}; valid choices: {', '.join(ACTION_BOUNDS)}, "
+                         f"{UNBOUNDED} (a value function)")
     if gates not in GATES:
         raise ValueError(f"unknown gates {gates!r}; valid choices: {', '.join(GATES)}")
     size = DEFAULT_HIDDEN_SIZE[arch] if hidden_size is None else hidden_size

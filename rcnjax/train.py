@@ -23,6 +23,7 @@ USAGE = """usage: python -m rcnjax.train [key=value ...]
 
   env=hopper arch=rcn        task and policy (see the keys below)
   es=openai|paper            ES preset; es.KEY=VALUE adjusts one of its values
+  algo=ppo                   train by PPO instead of ES (its settings: ppo.KEY=VALUE)
   config=FILE                load a saved config (JSON or YAML) first; later key=value words adjust it
   resume=RUN_DIR             continue RUN_DIR from its newest checkpoint (for example with a larger timesteps=)
   procs=N                    train as N processes, one per core (on physics=c faster than one process)
@@ -53,7 +54,7 @@ def _help() -> str:
     lines += ["env= (tasks):", f"  Gymnasium's, exact: {', '.join(GYM_NAMES)}", f"  brax's: {', '.join(BRAX_NAMES)}",
               f"arch= (architectures): {', '.join(ARCH_NAMES)}",
               f"sweep.KEY= keys: {', '.join(config_lib.ES_HYPERPARAMETERS)} (rcnjax's ES); es.alive_shift, "
-              "es.params.NAME (evosax's)",
+              f"es.params.NAME (evosax's); {', '.join(config_lib.PPO_HYPERPARAMETERS)} (algo=ppo)",
               "es.name=evosax:<Strategy> and its es.params.NAME= (evosax's defaults unless set):"]
     lines.extend(f"  {name}: {', '.join(params) or '(none)'}" for name, params in EVOSAX_PARAMS.items())
     return "\n".join(lines)
@@ -88,10 +89,13 @@ def _progress_line(row: dict, eta: float) -> str:
         eval_text += f" ({row['eval_distance']:6.2f} m)"
     else:
         eval_text += " " * 11
+    if "fitness_mean" in row:  # ES
+        train = f"fitness mean {row['fitness_mean']:9.1f} max {row['fitness_max']:9.1f}"
+    else:  # PPO: the envs' last finished episodes
+        train = f"train return {row['train_return']:9.1f}"
     return (
-        f"gen {row['generation']:5d} | steps {row['timesteps']:>11,} | fitness mean {row['fitness_mean']:9.1f} "
-        f"max {row['fitness_max']:9.1f} | eval {eval_text} | {row['steps_per_second']:8,.0f} steps/s "
-        f"| ETA {_duration(eta)}"
+        f"gen {row['generation']:5d} | steps {row['timesteps']:>11,} | {train} | eval {eval_text} | "
+        f"{row['steps_per_second']:8,.0f} steps/s | ETA {_duration(eta)}"
     )
 
 
@@ -105,9 +109,10 @@ def _overview(rows: list[dict]) -> dict:
     if len(rows) == 1:
         return rows[0]
     median = lambda name: statistics.median(r[name] for r in rows)
+    train = ({"fitness_mean": median("fitness_mean"), "fitness_max": max(r["fitness_max"] for r in rows)}
+             if "fitness_mean" in rows[0] else {"train_return": median("train_return")})
     return {**rows[0], "generation": max(r["generation"] for r in rows), "timesteps": int(median("timesteps")),
-            "fitness_mean": median("fitness_mean"), "fitness_max": max(r["fitness_max"] for r in rows),
-            "eval_return": None if rows[0]["eval_return"] is None else median("eval_return"),
+            **train, "eval_return": None if rows[0]["eval_return"] is None else median("eval_return"),
             "eval_distance": None if rows[0].get("eval_distance") is None else median("eval_distance")}
 
 
@@ -155,9 +160,10 @@ def _launch_processes(args: list[str], config: config_lib.Config, launch: config
     process would print."""
     from rcnjax.runs import RunError, check_new_run_dir, default_run_dir
 
-    pair = 2 if config.es.antithetic else 1
-    if config.population % (launch.procs * pair):
-        return _fail(f"population={config.population} does not split over procs={launch.procs} processes in whole "
+    size, pair = config.parallel
+    if size % (launch.procs * pair):
+        what = "ppo.num_envs" if config.algo == "ppo" else "population"
+        return _fail(f"{what}={size} does not split over procs={launch.procs} processes in whole "
                      f"{'antithetic pairs' if pair == 2 else 'members'}; choose a multiple of {launch.procs * pair}, "
                      f"or another procs=")
     if launch.devices not in (None, launch.procs):
@@ -255,12 +261,19 @@ def _start_line(config, setup, compile_seconds: float, cached: bool) -> str:
     return (
         f"env {config.env} ({config.resolved_physics} physics): {setup.env.observation_size} observations, "
         f"{setup.env.action_size} actions | policy {config.arch}-{config.resolved_hidden_size}"
-        f"{' with biases' if config.use_bias else ''}: {setup.param_count} parameters | es {config.es.name}, "
-        f"population {config.population}{f', {trials} trials' if trials > 1 else ''}"
+        f"{' with biases' if config.use_bias else ''}: {setup.param_count} parameters | {_algorithm_text(config)}"
+        f"{f', {trials} trials' if trials > 1 else ''}"
         f"{f' ({len(config.points)} sweep points)' if config.sweep else ''} | sharded over "
         f"{len(devices)} {devices[0].platform} device(s) in {jax.process_count()} process(es) | "
         f"compiled in {compile_seconds:.1f}s{' (program from the compilation cache)' if cached else ''}"
     )
+
+
+def _algorithm_text(config) -> str:
+    if config.algo == "ppo":
+        ppo = config.ppo
+        return f"ppo, {ppo.num_envs} envs x {ppo.num_steps} steps per iteration"
+    return f"es {config.es.name}, population {config.population}"
 
 
 def _print_progress(row: dict, total: int, eta: float, tty: bool) -> None:

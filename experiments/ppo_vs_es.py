@@ -1,0 +1,165 @@
+"""`make ppo-vs-es`: PPO against ES (the paper's question, sections 6 and 7) on HalfCheetah-v4 and Hopper-v4 for
+MLP-64, RCN-32 and GRU-32, 3 seeds (trials=3 in one program), at 1M and 3M timesteps, physics=c.
+
+`python experiments/ppo_vs_es.py [cells=TASK/ARCH/STEPS,...] [runs=DIR] [out=DIR]` trains each PPO cell
+(`python -m rcnjax.train algo=ppo ...` at its defaults) into runs/ppo-vs-es/<task>-<arch>-<steps>, reusing a
+finished one and resuming a stopped one, then writes OUT/compare.{json,md,png} from every finished cell beside
+ES's: the reproduction's cells (es=paper; experiments/reproduce/cells/: HalfCheetah-v4's full cells, 10 trials x
+10M, read at 1M and 3M; Hopper-v4's quick cells, 5 trials x 1M), each trial's evaluation return and forward
+distance at the first evaluation at or past the budget, as the mean of the median trials with a bootstrap 95%
+interval, and the wall seconds per trial (the program's wall time over its trials: trials share the program's
+physics calls, so this is a per-seed cost on this machine, shared and noisy).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import pathlib
+import sys
+
+from rcnjax import campaign
+from rcnjax.run_folder import RunFolder
+from rcnjax.trials import bootstrap_interval, median_trials_mean
+
+TASKS = ("HalfCheetah-v4", "Hopper-v4")
+ARCHS = ("mlp", "rcn", "gru")
+BUDGETS = (1_000_000, 3_000_000)
+TRIALS = 3
+ES_CELLS = pathlib.Path("experiments/reproduce/cells")
+CLEANRL = {"HalfCheetah-v4": "1867 +/- 48 (ppo_fix_continuous_action, seed 2, 1M steps: its model card)"}
+
+
+def words(task: str, arch: str, steps: int) -> list[str]:
+    return ["algo=ppo", f"env={task}", f"arch={arch}", "physics=c", f"trials={TRIALS}", f"timesteps={steps}"]
+
+
+def read_rows(path: pathlib.Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def at_budget(rows: list[dict], budget: int) -> dict | None:
+    """Each trial's first evaluated row at or past `budget` timesteps; None where a trial never got there."""
+    firsts = {}
+    for row in rows:
+        if row["eval_return"] not in ("", None) and int(row["timesteps"]) >= budget:
+            firsts.setdefault(int(row["trial"]), row)
+    trials = {int(r["trial"]) for r in rows}
+    if set(firsts) != trials:
+        return None
+    finals = [float(firsts[t]["eval_return"]) for t in sorted(firsts)]
+    distances = [float(firsts[t]["eval_distance"]) for t in sorted(firsts)]
+    wall = max(float(r["wall_seconds"]) for r in firsts.values())
+    return {"return": median_trials_mean(finals), "interval": list(bootstrap_interval(finals)), "trials": finals,
+            "distance": median_trials_mean(distances), "wall_seconds_per_trial": wall / len(trials),
+            "trial_count": len(trials)}
+
+
+def es_cell(task: str, arch: str, budget: int) -> dict | None:
+    for protocol in ("full", "quick"):
+        path = ES_CELLS / protocol / f"{task}-{arch}" / "metrics.csv"
+        if path.exists():
+            result = at_budget(read_rows(path), budget)
+            if result:
+                return {**result, "source": str(path.parent), "algo": "es=paper"}
+    return None
+
+
+def table(results: list[dict]) -> str:
+    lines = ["| task | arch | timesteps | PPO return [95%] | PPO distance | PPO wall/trial | ES return [95%] | "
+             "ES distance | ES wall/trial |", "|---" * 9 + "|"]
+    fmt = lambda r: (f"{r['return']:.0f} [{r['interval'][0]:.0f}, {r['interval'][1]:.0f}] ({r['trial_count']} trials)",
+                     f"{r['distance']:.1f} m", f"{r['wall_seconds_per_trial'] / 60:.1f} min") if r else \
+        ("not run", "", "")
+    for r in results:
+        lines.append(f"| {r['task']} | {r['arch']} | {r['timesteps']:,} | " + " | ".join(fmt(r["ppo"]))
+                     + " | " + " | ".join(fmt(r["es"])) + " |")
+    return "\n".join(lines)
+
+
+def plot(results: list[dict], runs: pathlib.Path, out: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, axes = plt.subplots(2, len(TASKS), figsize=(6.5 * len(TASKS), 8), squeeze=False)
+    for col, task in enumerate(TASKS):
+        for arch, colour in zip(ARCHS, ("#1f77b4", "#d62728", "#2ca02c")):
+            curves = []
+            for steps in BUDGETS:
+                folder = runs / f"{task}-{arch}-{steps}"
+                if RunFolder(folder).finished:
+                    curves.append((f"PPO {arch} {steps // 1_000_000}M", read_rows(folder / "metrics.csv"), "-"))
+            for protocol in ("full", "quick"):
+                path = ES_CELLS / protocol / f"{task}-{arch}" / "metrics.csv"
+                if path.exists():
+                    rows = [r for r in read_rows(path) if int(r["timesteps"]) <= BUDGETS[-1] * 1.05]
+                    curves.append((f"ES {arch} ({protocol})", rows, ":"))
+                    break
+            for label, rows, style in curves:
+                rows = [r for r in rows if r["eval_return"] not in ("", None)]
+                trials = sorted({int(r["trial"]) for r in rows})
+                count = len(trials)
+                for row_axis, x_of in ((0, lambda r: int(r["timesteps"])),
+                                       (1, lambda r: float(r["wall_seconds"]) / count)):
+                    by_trial = [[(x_of(r), float(r["eval_return"])) for r in rows if int(r["trial"]) == t]
+                                for t in trials]
+                    n = min(len(c) for c in by_trial)
+                    x = np.median([[p[0] for p in c[:n]] for c in by_trial], axis=0)
+                    y = np.median([[p[1] for p in c[:n]] for c in by_trial], axis=0)
+                    axes[row_axis][col].plot(x, y, style, color=colour, label=label)
+        axes[0][col].set_title(f"{task}: eval return (median over trials)")
+        axes[0][col].set_xlabel("timesteps")
+        axes[1][col].set_xlabel("wall seconds per trial (program wall / trials)")
+        for row_axis in (0, 1):
+            axes[row_axis][col].grid(alpha=0.3)
+            axes[row_axis][col].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+
+
+def main(argv: list[str]) -> None:
+    args = dict(a.split("=", 1) for a in argv)
+    runs = pathlib.Path(args.get("runs", "runs/ppo-vs-es"))
+    out = pathlib.Path(args.get("out", "experiments/ppo"))
+    cells = [(t, a, int(s)) for t, a, s in (c.split("/") for c in args["cells"].split(","))] if "cells" in args \
+        else [(t, a, s) for s in BUDGETS for t in TASKS for a in ARCHS]
+    unknown = [f"{t}/{a}/{s}" for t, a, s in cells if t not in TASKS or a not in ARCHS or s not in BUDGETS]
+    if unknown:
+        sys.exit(f"unknown cells {', '.join(unknown)}; cells are TASK/ARCH/STEPS with TASK in {', '.join(TASKS)}, "
+                 f"ARCH in {', '.join(ARCHS)} and STEPS in {', '.join(map(str, BUDGETS))}")
+    with campaign.stopping_runs():
+        for task, arch, steps in cells:
+            done = campaign.train(words(task, arch, steps), runs / f"{task}-{arch}-{steps}")
+            print(f"{task}/{arch}/{steps}: {'reused' if done.reused else f'exit {done.status}'}", flush=True)
+            if done.status:
+                sys.exit(done.stderr[-2000:])
+    results = []
+    for steps in BUDGETS:
+        for task in TASKS:
+            for arch in ARCHS:
+                folder = runs / f"{task}-{arch}-{steps}"
+                ppo = at_budget(read_rows(folder / "metrics.csv"), steps) if RunFolder(folder).finished else None
+                if ppo:
+                    ppo["command"] = "python -m rcnjax.train " + " ".join(words(task, arch, steps))
+                results.append({"task": task, "arch": arch, "timesteps": steps, "ppo": ppo,
+                                "es": es_cell(task, arch, steps)})
+    out.mkdir(parents=True, exist_ok=True)
+    text = (f"`python experiments/ppo_vs_es.py {' '.join(argv)}`: PPO at its defaults (CleanRL's), {TRIALS} trials "
+            "per cell, against es=paper's reproduction cells (10 trials x 10M on HalfCheetah-v4, read at the budget; "
+            "5 trials x 1M on Hopper-v4); evaluation return of the deterministic policy at the first evaluation at "
+            "or past the budget (mean of the median trials, bootstrap 95% interval), forward distance of the same "
+            "episodes, wall seconds per trial on this 2-core machine, shared. CleanRL's published PPO: "
+            + "; ".join(f"{k} {v}" for k, v in CLEANRL.items()) + "\n\n" + table(results) + "\n")
+    (out / "compare.md").write_text(text)
+    (out / "compare.json").write_text(json.dumps(results, indent=2) + "\n")
+    plot(results, runs, out / "compare.png")
+    print(text)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
