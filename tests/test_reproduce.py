@@ -4,6 +4,7 @@ import csv
 import json
 import os
 import pathlib
+import shutil
 import signal
 import subprocess
 import sys
@@ -74,7 +75,13 @@ def test_an_interrupted_cell_resumes_and_a_finished_one_is_skipped(tmp_path):
         time.sleep(0.2)
     process.send_signal(signal.SIGINT)
     assert process.wait(120) != 0 and not (done / "summary.csv").exists()
+    # Parked into the repository, then resumed on a "fresh machine" (another runs folder) from the archive alone.
+    assert _run(tmp_path, tmp_path / "runs", "park=true").wait(60) == 0
+    archive = tmp_path / "experiments/reproduce/parked/quick/Swimmer-v4-mlp.tar.gz"
+    assert archive.is_file()
+    shutil.rmtree(tmp_path / "runs")
     assert _run(tmp_path, tmp_path / "runs").wait(300) == 0
+    assert not archive.exists()
     assert (done / "summary.csv").is_file() and json.loads((done / "config.json").read_text())["physics"] == "c"
     assert _rows(done / "metrics.csv") == reference
     # A finished cell is skipped.

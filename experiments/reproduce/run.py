@@ -12,6 +12,12 @@ checkpoint; a second one kills them); run it again to resume them.
 Each finished cell's config.json, metrics.csv and summary.csv are copied to experiments/reproduce/cells/PROTOCOL/
 CELL/ of `repo` (this checkout unless given; committed there with commit=true, so nothing computed is lost if the machine stops); run folders stay in
 runs/reproduce/ (not committed).
+
+A full cell takes hours of a core, longer than a session on a machine that is not kept. `park=true` (after the
+runner was stopped) archives each listed cell's unfinished run folder (its newest checkpoint, best policies,
+metrics, config; about 0.3 MB) as experiments/reproduce/parked/PROTOCOL/CELL.tar.gz of `repo` (committed with
+commit=true); a later run on a fresh machine unpacks it and resumes the cell exactly where it stopped, and the
+archive is deleted when the cell finishes.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ import pathlib
 import shutil
 import subprocess
 import sys
+import tarfile
 import threading
 import time
 from typing import Optional
@@ -39,10 +46,43 @@ def result_dir(cell, repo: pathlib.Path) -> pathlib.Path:
     return repo / "experiments" / "reproduce" / "cells" / cell.protocol / cell.name
 
 
-def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = (), core: int | None = None) -> int:
-    """Trains (or resumes) one cell, on `core` alone where given; copies its kept files when it finishes. Returns
-    the train exit status."""
+def parked(cell, repo: pathlib.Path) -> pathlib.Path:
+    return repo / "experiments" / "reproduce" / "parked" / cell.protocol / f"{cell.name}.tar.gz"
+
+
+def park(cell, runs: pathlib.Path, repo: pathlib.Path) -> bool:
+    """Archives the unfinished run folder of `cell` into `repo` (its newest checkpoint, best policies, metrics and
+    config); False where there is none."""
     run_dir = runs / cell.protocol / cell.name
+    steps = [int(p.name) for p in (run_dir / "checkpoints").glob("*") if p.name.isdigit()]
+    if RunFolder(run_dir).finished or not steps:
+        return False
+    target = parked(cell, repo)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    partial = target.with_suffix(".partial")
+    with tarfile.open(partial, "w:gz") as archive:
+        for name in ("config.json", "metrics.csv", "compile.json", "best"):
+            if (run_dir / name).exists():
+                archive.add(run_dir / name, arcname=name)
+        archive.add(run_dir / "checkpoints" / str(max(steps)), arcname=f"checkpoints/{max(steps)}")
+    partial.replace(target)  # a kill mid-write leaves the previous archive whole
+    return True
+
+
+def unpark(cell, runs: pathlib.Path, repo: pathlib.Path) -> None:
+    """Unpacks a parked run folder of `cell` where this machine has none, so that the cell resumes from it."""
+    run_dir, archive = runs / cell.protocol / cell.name, parked(cell, repo)
+    if archive.exists() and not (run_dir / "checkpoints").exists():
+        print(f"[reproduce] {cell.name} ({cell.protocol}): resuming from {archive}", flush=True)
+        with tarfile.open(archive) as tar:
+            tar.extractall(run_dir, filter="data")
+
+
+def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = (), core: int | None = None) -> int:
+    """Trains (or resumes, from this machine's run folder or a parked one) one cell, on `core` alone where given;
+    copies its kept files when it finishes. Returns the train exit status."""
+    run_dir = runs / cell.protocol / cell.name
+    unpark(cell, runs, repo)
     words = [*(f"{k}={v}" for k, v in cell.overrides().items()), *extra]
     where = "" if core is None else f" on core {core}"
     print(f"[reproduce] {cell.name} ({cell.protocol}){where}: {' '.join(campaign.command(words, run_dir)[1:])}",
@@ -56,13 +96,17 @@ def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = ()
     return status
 
 
-def commit(cell, repo: pathlib.Path) -> None:
-    """Commits one cell's results alone (other changes in the work tree stay as they are)."""
-    path = result_dir(cell, repo).relative_to(repo)
+def commit(cell, repo: pathlib.Path, message: str | None = None) -> None:
+    """Commits one cell's results, or its parked run folder, alone (other changes in the work tree stay as they
+    are), with the deletion of a finished cell's parked folder."""
+    archive = str(parked(cell, repo).relative_to(repo))
+    tracked = subprocess.run(["git", "-C", str(repo), "ls-files", archive], capture_output=True, text=True).stdout
+    paths = [str(result_dir(cell, repo).relative_to(repo))] if result_dir(cell, repo).exists() else []
+    paths += [archive] if (repo / archive).exists() or tracked.strip() else []
     for _ in range(10):  # another git command may hold the index lock for a moment
-        subprocess.call(["git", "-C", str(repo), "add", str(path)])
+        subprocess.call(["git", "-C", str(repo), "add", "-A", *paths])
         if subprocess.call(["git", "-C", str(repo), "commit", "-q", "-m",
-                            f"reproduce: {cell.name} at protocol={cell.protocol}", "--", str(path)]) == 0:
+                            message or f"reproduce: {cell.name} at protocol={cell.protocol}", "--", *paths]) == 0:
             return
         time.sleep(5)
 
@@ -77,6 +121,8 @@ class ReproduceOptions:
     """Where the run folders go."""
     commit: bool = False
     """Commit each finished cell's kept files in `repo`."""
+    park: bool = False
+    """Archive the listed cells' unfinished run folders into `repo` instead of training (see above)."""
     repo: str = str(HERE.parents[1])
     """The checkout the kept files are copied to."""
     jobs: int = options_lib.checked(1, "at_least_1")
@@ -112,6 +158,13 @@ def main(argv: list[str]) -> int:
               f"{len(cores)}", file=sys.stderr)
         return 2
     repo = pathlib.Path(options["repo"]).resolve()
+    if options["park"]:
+        for cell in chosen:
+            if park(cell, pathlib.Path(options["runs"]), repo):
+                print(f"[reproduce] {cell.name} ({cell.protocol}): parked in {parked(cell, repo)}", flush=True)
+                if options["commit"]:
+                    commit(cell, repo, f"reproduce: {cell.name} at protocol={cell.protocol}, parked unfinished")
+        return 0
     queue, failures, committing = iter(chosen), [], threading.Lock()
 
     def work(core):  # one job: the next cell not yet taken, until none is left, one fails or a stop comes
@@ -127,6 +180,7 @@ def main(argv: list[str]) -> int:
             if status != 0:
                 failures.append(status)
                 return
+            parked(cell, repo).unlink(missing_ok=True)
             if options["commit"]:
                 with committing:
                     commit(cell, repo)
