@@ -99,6 +99,8 @@ def replay(module, params, carry, obs: jax.Array, starts: jax.Array) -> jax.Arra
       (M, W, outputs).
     """
     initial = module.initial_carry((obs.shape[0],))
+    if not jax.tree_util.tree_leaves(initial):  # feed-forward: every step at once
+        return module.apply({"params": params}, (), obs)[1]
 
     def step(carry, inputs):
         obs, start = inputs
