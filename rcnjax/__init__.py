@@ -1,4 +1,4 @@
-"""rcnjax: recurrent control policies trained by Evolution Strategies on MuJoCo locomotion tasks.
+"""rcnjax: recurrent control policies trained by Evolution Strategies (or PPO) on MuJoCo locomotion tasks.
 
 The package is lazy: `import rcnjax` loads nothing heavy, and each public name below loads its module (JAX,
 MuJoCo, brax) when first used, so the command line's `--help` and a config's checks answer at once.
@@ -14,11 +14,12 @@ if not _os.environ.get("DISPLAY"):
 _WHERE = {
     "ARCH_NAMES": "rcnjax.names", "ENV_NAMES": "rcnjax.names",
     "Config": "rcnjax.config", "ConfigError": "rcnjax.config", "ESConfig": "rcnjax.config",
-    "Launch": "rcnjax.config", "SolverConfig": "rcnjax.config", "from_dict": "rcnjax.config",
-    "from_words": "rcnjax.config",
+    "Launch": "rcnjax.config", "PPOConfig": "rcnjax.config", "SolverConfig": "rcnjax.config",
+    "from_dict": "rcnjax.config", "from_words": "rcnjax.config",
     "make_env": "rcnjax.tasks.registry", "make_policy": "rcnjax.policies", "make_rollout": "rcnjax.rollout",
     "RunResult": "rcnjax.runs", "resume": "rcnjax.runs", "run": "rcnjax.runs",
     "TrainResult": "rcnjax.loop", "make_setup": "rcnjax.loop", "TrainState": "rcnjax.algos.es",
+    "PPOState": "rcnjax.algos.ppo",
 }
 _MODULES = ("es", "normalize")
 

@@ -48,9 +48,9 @@ def population_mesh(population: int, unit: int = 1, physics: str = "mjx", device
     """A one-axis mesh over the devices of every process that the population (ES's members, PPO's envs) is split
     over evenly.
 
-    Each device holds whole units of `unit` members (2: ES's antithetic pairs). With `devices` None: every device of every process for MJX, one
-    per process for the C backend (MuJoCo's own threads use the cores); within one process, fewer devices are
-    taken when the population does not divide evenly over all of them.
+    Each device holds whole units of `unit` members (2: ES's antithetic pairs). With `devices` None: every device
+    of every process for MJX, one per process for the C backend (MuJoCo's own threads use the cores); within one
+    process, fewer devices are taken when the population does not divide evenly over all of them.
     """
     pool = jax.devices()
     processes = sorted({d.process_index for d in pool})

@@ -78,14 +78,16 @@ def read_run(run_dir: pathlib.Path) -> tuple[dict, dict[int, list[tuple[int, flo
 
 
 def group_label(config: dict) -> str:
-    """The legend label of a run: arch, hidden size where not the default, bias, ES preset where not openai,
-    solver settings where set, physics where not MJX."""
+    """The legend label of a run: arch, hidden size where not the default, bias, PPO or the ES preset where not
+    openai, solver settings where set, physics where not MJX."""
     label = config["arch"]
     if config.get("hidden_size"):
         label += f"-{config['hidden_size']}"
     if config.get("use_bias"):
         label += " +bias"
-    if config.get("es", {}).get("name", "openai") != "openai":
+    if config.get("algo", "es") == "ppo":
+        label += " (PPO)"
+    elif config.get("es", {}).get("name", "openai") != "openai":
         label += f" ({config['es']['name']} ES)"
     solver = config.get("solver") or {}
     if solver.get("iterations") is not None or solver.get("ls_iterations") is not None:

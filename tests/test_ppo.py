@@ -196,3 +196,9 @@ def test_algo_ppo_evaluates_every_20_iterations_unless_told():
     assert from_words(["algo=ppo"])[0].eval_every == 20
     assert from_words(["algo=ppo", "eval_every=3"])[0].eval_every == 3
     assert from_words([])[0].eval_every == 1
+
+
+def test_a_ppo_run_is_labelled_ppo_in_plots():
+    from rcnjax.plot import group_label
+
+    assert group_label({"arch": "rcn", "algo": "ppo", "physics": "c"}) == "rcn (PPO) (c physics)"
