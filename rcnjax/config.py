@@ -84,8 +84,9 @@ class ESConfig:
 @dataclass(frozen=True)
 class PPOConfig:
     """Proximal Policy Optimization (algo=ppo) hyperparameters: CleanRL's `ppo_continuous_action` MuJoCo defaults,
-    with its one env of 2048 steps per iteration as 64 envs of 32 (the same batch; a C physics call costs about as
-    much for 64 envs as for 16: measured on HalfCheetah-v4, a rollout of 16 x 128 steps took 2.7x one of 64 x 32)."""
+    with its one env of 2048 steps per iteration as 64 envs of 32 (the same batch, in 4x fewer steps of the
+    program: on HalfCheetah-v4 a rollout of 16 x 128 took 0.84 s and one of 64 x 32 0.31 s, of which MuJoCo's
+    stepping 0.32 s and 0.27 s)."""
 
     num_envs: int = checked(64, "positive", shape=True)
     """Environments stepped side by side, each continuing its episodes across iterations."""
