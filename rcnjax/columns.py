@@ -21,6 +21,11 @@ TIMESTEPS = Column("timesteps", int, "generation")
 EVAL_RETURN = Column("eval_return", float, "evaluation")
 STEPS_PER_SECOND = Column("steps_per_second", float, "host", wall_clock=True)
 WALL_SECONDS = Column("wall_seconds", float, "host", wall_clock=True)
+EVAL_LENGTH = Column("eval_length", float, "evaluation")
+EVAL_DISTANCE = Column("eval_distance", float, "evaluation")
+GENERATION_TIMESTEPS = Column("generation_timesteps", int, "generation")
+"""Columns every algorithm of rcnjax writes beside the loop's: its evaluations' length and forward distance, and
+the alive steps of the generation (what the loop's rate counts)."""
 LOOP_COLUMNS = (GENERATION, TRIAL, TIMESTEPS, EVAL_RETURN, STEPS_PER_SECOND, WALL_SECONDS)
 """The columns every algorithm's schema holds: the loop writes trial and the wall clock, and the run layer reads
 eval_return (best policies, summaries)."""

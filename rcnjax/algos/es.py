@@ -13,7 +13,8 @@ from jax.flatten_util import ravel_pytree
 
 from rcnjax import es, normalize
 from rcnjax import mesh as mesh_lib
-from rcnjax.columns import EVAL_RETURN, GENERATION, STEPS_PER_SECOND, TIMESTEPS, TRIAL, WALL_SECONDS, Column
+from rcnjax.columns import (EVAL_DISTANCE, EVAL_LENGTH, EVAL_RETURN, GENERATION, GENERATION_TIMESTEPS,
+                            STEPS_PER_SECOND, TIMESTEPS, TRIAL, WALL_SECONDS, Column)
 from rcnjax.columns import names, wall_clock
 from rcnjax.config import Config
 from rcnjax.model import Model
@@ -65,12 +66,12 @@ METRICS = (
     WALL_SECONDS,
     Column("fitness_min", float, "generation"),
     Column("episode_length_mean", float, "generation"),
-    Column("eval_length", float, "evaluation"),
-    Column("generation_timesteps", int, "generation"),
+    EVAL_LENGTH,
+    GENERATION_TIMESTEPS,
     # the steps the whole program stepped: the longest episode of any trial
     Column("steps_run", int, "generation", wall_clock=True),
     Column("epsilon", float, "generation"),
-    Column("eval_distance", float, "evaluation"),
+    EVAL_DISTANCE,
 )
 """The schema of an ES run's metrics.csv, in column order."""
 METRIC_COLUMNS = names(METRICS)

@@ -31,7 +31,8 @@ from flax import struct
 
 from rcnjax import normalize
 from rcnjax import mesh as mesh_lib
-from rcnjax.columns import EVAL_RETURN, GENERATION, STEPS_PER_SECOND, TIMESTEPS, TRIAL, WALL_SECONDS, Column
+from rcnjax.columns import (EVAL_DISTANCE, EVAL_LENGTH, EVAL_RETURN, GENERATION, GENERATION_TIMESTEPS,
+                            STEPS_PER_SECOND, TIMESTEPS, TRIAL, WALL_SECONDS, Column)
 from rcnjax.columns import names, wall_clock
 from rcnjax.config import Config
 from rcnjax.model import Model
@@ -151,9 +152,9 @@ METRICS = (
     STEPS_PER_SECOND,
     WALL_SECONDS,
     Column("train_length", float, "generation"),
-    Column("eval_length", float, "evaluation"),
-    Column("eval_distance", float, "evaluation"),
-    Column("generation_timesteps", int, "generation"),
+    EVAL_LENGTH,
+    EVAL_DISTANCE,
+    GENERATION_TIMESTEPS,
     Column("policy_loss", float, "generation"),
     Column("value_loss", float, "generation"),
     Column("entropy", float, "generation"),
