@@ -202,3 +202,20 @@ def test_a_ppo_run_is_labelled_ppo_in_plots():
     from rcnjax.plot import group_label
 
     assert group_label({"arch": "rcn", "algo": "ppo", "physics": "c"}) == "rcn (PPO) (c physics)"
+
+
+def test_a_ppo_run_folder_serves_the_run_layer(tmp_path, capsys):
+    """A PPO run writes the run folder ES's does, resumes from it, and its best policy evaluates on gymnasium's own
+    env and draws its rhythm."""
+    from rcnjax import eval as eval_cli
+    from rcnjax import plot as plot_cli
+
+    run = tmp_path / "run"
+    assert main([*SMALL, "arch=rcn", "timesteps=400", f"run_dir={run}"]) == 0
+    assert all((run / name).exists() for name in ("config.json", "metrics.csv", "summary.csv", "best", "tb"))
+    assert main([f"resume={run}", "timesteps=600"]) == 0
+    assert "done:" in capsys.readouterr().out
+    assert eval_cli.main([f"run={run}", "backend=gymnasium", "episodes=1"]) == 0
+    assert "gymnasium's own env" in capsys.readouterr().out
+    assert plot_cli.main(["rhythm", f"run={run}", f"out={tmp_path / 'rhythm.png'}"]) == 0
+    assert (tmp_path / "rhythm.png").is_file()
