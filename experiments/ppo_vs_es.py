@@ -6,9 +6,10 @@ MLP-64, RCN-32 and GRU-32, 3 seeds (trials=3 in one program), at 1M and 3M times
 finished one and resuming a stopped one, then writes OUT/compare.{json,md,png} from every finished cell beside
 ES's: the reproduction's cells (es=paper; experiments/reproduce/cells/: HalfCheetah-v4's full cells, 10 trials x
 10M, read at 1M and 3M; Hopper-v4's quick cells, 5 trials x 1M), each trial's evaluation return and forward
-distance at the first evaluation at or past the budget, as the mean of the median trials with a bootstrap 95%
+distance at the evaluation nearest to the budget, as the mean of the median trials with a bootstrap 95%
 interval, and the wall seconds per trial (the program's wall time over its trials: trials share the program's
-physics calls, so this is a per-seed cost on this machine, shared and noisy).
+physics calls, so this is a per-seed cost on this machine, shared and noisy); and ES's return at the wall seconds
+per trial PPO took to reach the budget (equal wall time).
 """
 
 from __future__ import annotations
@@ -40,41 +41,64 @@ def read_rows(path: pathlib.Path) -> list[dict]:
 
 
 def at_budget(rows: list[dict], budget: int) -> dict | None:
-    """Each trial's first evaluated row at or past `budget` timesteps; None where a trial never got there."""
+    """Each trial's evaluated row nearest to `budget` timesteps (ES evaluates every generation, PPO every 20
+    iterations: about 21k and 45k steps apart); None where a trial's run did not reach the budget."""
+    trials = {int(r["trial"]) for r in rows}
+    if any(max(int(r["timesteps"]) for r in rows if int(r["trial"]) == t) < budget for t in trials):
+        return None
     firsts = {}
     for row in rows:
-        if row["eval_return"] not in ("", None) and int(row["timesteps"]) >= budget:
-            firsts.setdefault(int(row["trial"]), row)
-    trials = {int(r["trial"]) for r in rows}
-    if set(firsts) != trials:
-        return None
+        trial, gap = int(row["trial"]), abs(int(row["timesteps"]) - budget)
+        if row["eval_return"] not in ("", None) and gap < firsts.get(trial, (None, float("inf")))[1]:
+            firsts[trial] = (row, gap)
+    firsts = {t: row for t, (row, _) in firsts.items()}
     finals = [float(firsts[t]["eval_return"]) for t in sorted(firsts)]
     distances = [float(firsts[t]["eval_distance"]) for t in sorted(firsts)]
     wall = max(float(r["wall_seconds"]) for r in firsts.values())
+    train = [float(firsts[t]["train_return"]) for t in sorted(firsts)] if "train_return" in rows[0] else None
     return {"return": median_trials_mean(finals), "interval": list(bootstrap_interval(finals)), "trials": finals,
+            "train_return": None if train is None else median_trials_mean(train),
             "distance": median_trials_mean(distances), "wall_seconds_per_trial": wall / len(trials),
             "trial_count": len(trials)}
 
 
-def es_cell(task: str, arch: str, budget: int) -> dict | None:
+def at_wall(rows: list[dict], wall_per_trial: float) -> dict | None:
+    """Each trial's evaluated row nearest to `wall_per_trial` (the program's wall seconds over its trials), as
+    `at_budget` summarises; None where the run ended before it."""
+    count = len({int(r["trial"]) for r in rows})
+    walls = [float(r["wall_seconds"]) / count for r in rows]
+    if max(walls) < wall_per_trial:
+        return None
+    nearest = min(range(len(rows)), key=lambda i: abs(walls[i] - wall_per_trial))
+    timesteps = int(rows[nearest]["timesteps"])
+    return {**at_budget(rows, timesteps), "timesteps": timesteps}
+
+
+def es_cell(task: str, arch: str, budget: int, wall_per_trial: float | None = None) -> dict | None:
     for protocol in ("full", "quick"):
         path = ES_CELLS / protocol / f"{task}-{arch}" / "metrics.csv"
         if path.exists():
-            result = at_budget(read_rows(path), budget)
+            rows = read_rows(path)
+            result = at_budget(rows, budget)
             if result:
-                return {**result, "source": str(path.parent), "algo": "es=paper"}
+                return {**result, "source": str(path.parent), "algo": "es=paper",
+                        "at_ppo_wall": at_wall(rows, wall_per_trial) if wall_per_trial else None}
     return None
 
 
 def table(results: list[dict]) -> str:
-    lines = ["| task | arch | timesteps | PPO return [95%] | PPO distance | PPO wall/trial | ES return [95%] | "
-             "ES distance | ES wall/trial |", "|---" * 9 + "|"]
+    lines = ["| task | arch | timesteps | PPO return [95%] | PPO train return | PPO distance | PPO wall/trial | "
+             "ES return [95%] | ES distance | ES wall/trial | ES at PPO's wall/trial |", "|---" * 11 + "|"]
     fmt = lambda r: (f"{r['return']:.0f} [{r['interval'][0]:.0f}, {r['interval'][1]:.0f}] ({r['trial_count']} trials)",
                      f"{r['distance']:.1f} m", f"{r['wall_seconds_per_trial'] / 60:.1f} min") if r else \
         ("not run", "", "")
     for r in results:
-        lines.append(f"| {r['task']} | {r['arch']} | {r['timesteps']:,} | " + " | ".join(fmt(r["ppo"]))
-                     + " | " + " | ".join(fmt(r["es"])) + " |")
+        ppo = fmt(r["ppo"])
+        train = f"{r['ppo']['train_return']:.0f}" if r["ppo"] else ""
+        same = r["es"] and r["es"].get("at_ppo_wall")
+        same = f"{same['return']:.0f} at {same['timesteps']:,} steps" if same else ""
+        lines.append(f"| {r['task']} | {r['arch']} | {r['timesteps']:,} | {ppo[0]} | {train} | {ppo[1]} | {ppo[2]} | "
+                     + " | ".join(fmt(r["es"])) + f" | {same} |")
     return "\n".join(lines)
 
 
@@ -147,13 +171,13 @@ def main(argv: list[str]) -> None:
                 if ppo:
                     ppo["command"] = "python -m rcnjax.train " + " ".join(words(task, arch, steps))
                 results.append({"task": task, "arch": arch, "timesteps": steps, "ppo": ppo,
-                                "es": es_cell(task, arch, steps)})
+                                "es": es_cell(task, arch, steps, ppo and ppo["wall_seconds_per_trial"])})
     out.mkdir(parents=True, exist_ok=True)
     text = (f"`python experiments/ppo_vs_es.py {' '.join(argv)}`: PPO at its defaults (CleanRL's), {TRIALS} trials "
             "per cell, against es=paper's reproduction cells (10 trials x 10M on HalfCheetah-v4, read at the budget; "
-            "5 trials x 1M on Hopper-v4); evaluation return of the deterministic policy at the first evaluation at "
-            "or past the budget (mean of the median trials, bootstrap 95% interval), forward distance of the same "
-            "episodes, wall seconds per trial on this 2-core machine, shared. CleanRL's published PPO: "
+            "5 trials x 1M on Hopper-v4); evaluation return of the deterministic policy at the evaluation nearest to "
+            "the budget (mean of the median trials, bootstrap 95% interval), PPO's train return (its envs' last "
+            "finished exploring episodes, what CleanRL reports), forward distance of the evaluation episodes, wall seconds per trial on this 2-core machine, shared. CleanRL's published PPO: "
             + "; ".join(f"{k} {v}" for k, v in CLEANRL.items()) + "\n\n" + table(results) + "\n")
     (out / "compare.md").write_text(text)
     (out / "compare.json").write_text(json.dumps(results, indent=2) + "\n")

@@ -213,6 +213,9 @@ def test_a_ppo_run_folder_serves_the_run_layer(tmp_path, capsys):
     run = tmp_path / "run"
     assert main([*SMALL, "arch=rcn", "timesteps=400", f"run_dir={run}"]) == 0
     assert all((run / name).exists() for name in ("config.json", "metrics.csv", "summary.csv", "best", "tb"))
+    with open(run / "metrics.csv") as f:
+        last = f.read().splitlines()[-1].split(",")
+    assert last[3] and last[4], "the last iteration reports its train return and evaluates the final policy"
     assert main([f"resume={run}", "timesteps=600"]) == 0
     assert "done:" in capsys.readouterr().out
     assert eval_cli.main([f"run={run}", "backend=gymnasium", "episodes=1"]) == 0

@@ -360,9 +360,11 @@ class PPO:
         return trainable, opt_state, parts
 
     def evaluation(self, state: PPOState, key: jax.Array, active, comm: mesh_lib.Collectives):
-        """(whether this iteration evaluates, the deterministic policy's episodes on this share)."""
-        config = self.config
-        evaluate = (state.generation + 1) % config.eval_every == 0
+        """(whether this iteration evaluates, the deterministic policy's episodes on this share): every
+        `eval_every` iterations, and at the last one, so that a run ends with its final policy evaluated."""
+        config, ppo = self.config, self.config.ppo
+        last = state.timesteps + ppo.num_envs * ppo.num_steps >= config.timesteps
+        evaluate = ((state.generation + 1) % config.eval_every == 0) | last
         eval_ids = comm.index() * self.local_evals + jnp.arange(self.local_evals)
         alive = active & evaluate & (eval_ids < config.eval_episodes)
         batch = lambda x: jnp.broadcast_to(x, (self.local_evals, *x.shape))
