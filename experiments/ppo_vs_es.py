@@ -129,11 +129,11 @@ def plot(results: list[dict], runs: pathlib.Path, out: pathlib.Path) -> None:
                 count = len(trials)
                 for row_axis, x_of in ((0, lambda r: int(r["timesteps"])),
                                        (1, lambda r: float(r["wall_seconds"]) / count)):
-                    by_trial = [[(x_of(r), float(r["eval_return"])) for r in rows if int(r["trial"]) == t]
+                    by_trial = [np.array([(x_of(r), float(r["eval_return"])) for r in rows if int(r["trial"]) == t])
                                 for t in trials]
-                    n = min(len(c) for c in by_trial)
-                    x = np.median([[p[0] for p in c[:n]] for c in by_trial], axis=0)
-                    y = np.median([[p[1] for p in c[:n]] for c in by_trial], axis=0)
+                    # Trials evaluate at different x (episodes end early), so each is interpolated on one grid.
+                    x = np.linspace(max(c[0, 0] for c in by_trial), min(c[-1, 0] for c in by_trial), 200)
+                    y = np.median([np.interp(x, c[:, 0], c[:, 1]) for c in by_trial], axis=0)
                     axes[row_axis][col].plot(x, y, style, color=colour, label=label)
         axes[0][col].set_title(f"{task}: eval return (median over trials)")
         axes[0][col].set_xlabel("timesteps")
