@@ -54,6 +54,7 @@ def test_c_physics_trains_with_the_same_loop():
     assert result.metrics[0]["generation_timesteps"] > 0
 
 
+@pytest.mark.slow  # the default suite's longest test (8 min of 84 on one shared core): a build, like the other brax ones
 def test_brax_humanoid_runs_on_c_from_the_model_brax_loads():
     """brax fuses humanoid's jointless bodies (14 in the file, 12 in brax's model); the C physics loads the same
     fused model, so brax's observation (body inertias and velocities from x and xd) is computed from C's frames.
