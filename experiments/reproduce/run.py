@@ -15,7 +15,7 @@ runs/reproduce/ (not committed).
 
 A full cell takes hours of a core, longer than a session on a machine that is not kept. `park=true` (after the
 runner was stopped) archives each listed cell's unfinished run folder (its newest checkpoint, best policies,
-metrics, config; about 0.3 MB) as experiments/reproduce/parked/PROTOCOL/CELL.tar.gz of `repo` (committed with
+metrics, config; about 0.5 MB) as experiments/reproduce/parked/PROTOCOL/CELL.tar.gz of `repo` (committed with
 commit=true); a later run on a fresh machine unpacks it and resumes the cell exactly where it stopped, and the
 archive is deleted when the cell finishes.
 """
