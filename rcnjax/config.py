@@ -22,7 +22,7 @@ from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NA
                           EVOSAX_PREFIX, FITNESS_SHAPINGS, GATES, OPTIMIZERS, PHYSICS, resolve_physics,
                           unknown_env_message)
 from rcnjax.options import checked, choice, mapping
-from rcnjax.procs import cores
+from rcnjax import procs
 
 CARRIES = ("reset", "persist")
 ALGOS = ("es", "ppo")
@@ -509,9 +509,10 @@ def _validate_launch(launch: Launch) -> None:
     if launch.procs > 1:
         if dist.enabled:
             raise ConfigError("procs= starts and joins its processes itself; drop the dist.* settings")
-        if launch.procs > len(cores()):
-            raise ConfigError(f"procs={launch.procs} is not valid: this machine lets the run use "
-                              f"{len(cores())} core(s), one process each; choose procs= from 1 to {len(cores())}")
+        usable = len(procs.cores())  # through the module, so that tests can stand in for the machine's cores
+        if launch.procs > usable:
+            raise ConfigError(f"procs={launch.procs} is not valid: this machine lets the run use {usable} core(s), "
+                              f"one process each; choose procs= from 1 to {usable}")
     if dist.coordinator is not None:
         if dist.num_processes is None or dist.process_id is None:
             raise ConfigError("dist.coordinator is set: give dist.num_processes=N and dist.process_id=I too "
