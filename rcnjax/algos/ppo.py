@@ -280,7 +280,7 @@ class PPO:
         return envs, records, last_value[:, 0], moments
 
     def advantages(self, state: PPOState, records: dict, last_value: jax.Array):
-        """(rewards as trained on, advantages, returns, the return statistics after this iteration), (envs, T)."""
+        """(advantages, returns, the return statistics after this iteration); advantages and returns (envs, T)."""
         ppo, hyper = self.config.ppo, state.hyper
         return_stats = state.return_stats
         rewards = records["reward"]
@@ -297,7 +297,7 @@ class PPO:
         time_major = lambda x: jnp.swapaxes(x, 0, 1)
         advantages, returns = gae(time_major(rewards), time_major(records["value"]), time_major(records["done"]),
                                   last_value, hyper["gamma"], hyper["gae_lambda"])
-        return rewards, time_major(advantages), time_major(returns), return_stats
+        return time_major(advantages), time_major(returns), return_stats
 
     def loss(self, trainable: dict, batch: dict, hyper: dict):
         """(the loss, its parts) on a minibatch of windows (M, W, ...)."""
@@ -382,7 +382,7 @@ class PPO:
         mine = jax.tree_util.tree_map(lambda x: jax.lax.dynamic_slice_in_dim(x, start, self.local_envs), state.envs)
         envs, records, last_value, moments = self.collect(state, mine, rollout_key, start + jnp.arange(self.local_envs))
         envs, records, last_value = jax.tree_util.tree_map(comm.gather, (envs, records, last_value))
-        _, advantages, returns, return_stats = self.advantages(state, records, last_value)
+        advantages, returns, return_stats = self.advantages(state, records, last_value)
         trainable, opt_state, parts = self.update(state, self.windows(records, advantages, returns), update_key)
         obs_stats = state.obs_stats
         if ppo.normalize_obs:
