@@ -2,7 +2,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-calls bench-procs bench-train bench-strategies ppo-vs-es solver-compare sweep-demo trials-demo two-process two-process-c reproduce reproduce-report
+.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-calls bench-procs bench-train bench-strategies ppo-vs-es ppo-speed solver-compare sweep-demo trials-demo two-process two-process-c reproduce reproduce-report
 
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
@@ -67,6 +67,9 @@ bench-strategies:  ## every evosax strategy beside es=openai and es=paper, Swimm
 
 ppo-vs-es:  ## PPO against ES on HalfCheetah-v4 and Hopper-v4, MLP-64 RCN-32 GRU-32, 3 trials at 1M and 3M (long, resumable; CELLS=task/arch/steps,...)
 	$(PY) experiments/ppo_vs_es.py $(if $(CELLS),cells=$(CELLS))
+
+ppo-speed:  ## A PPO iteration's time at the defaults: rollout, update and env steps/s (CELLS=task/arch,...)
+	$(PY) experiments/ppo_speed.py $(if $(CELLS),cells=$(CELLS))
 
 bench-c-split:  ## physics=c: a generation's C steps inside and outside JAX against mujoco.rollout on the same trajectories
 	$(PY) benchmarks/c_split.py

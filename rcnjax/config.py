@@ -128,6 +128,9 @@ class PPOConfig:
     """Scaled rewards are clipped to [-reward_clip, reward_clip]."""
     init_log_std: float = 0.0
     """The Gaussian head's state-independent log standard deviation at the start."""
+    critic_bias: bool = field(default=True, metadata={"shape": True})
+    """The critic's layers have biases (whatever use_bias gives the actor): a value function needs its constant,
+    which a bias-free network of normalised observations barely reaches (Hopper-v4's alive bonus)."""
 
     @property
     def input_clip(self) -> Optional[float]:

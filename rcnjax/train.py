@@ -108,12 +108,14 @@ def _overview(rows: list[dict]) -> dict:
     """One progress row for a generation of several trials: medians (and the largest fitness_max)."""
     if len(rows) == 1:
         return rows[0]
-    median = lambda name: statistics.median(r[name] for r in rows)
+    def median(name):  # over the trials that have the value (trials that finish apart evaluate apart)
+        values = [r[name] for r in rows if r.get(name) is not None]
+        return statistics.median(values) if values else None
+
     train = ({"fitness_mean": median("fitness_mean"), "fitness_max": max(r["fitness_max"] for r in rows)}
              if "fitness_mean" in rows[0] else {"train_return": median("train_return")})
     return {**rows[0], "generation": max(r["generation"] for r in rows), "timesteps": int(median("timesteps")),
-            **train, "eval_return": None if rows[0]["eval_return"] is None else median("eval_return"),
-            "eval_distance": None if rows[0].get("eval_distance") is None else median("eval_distance")}
+            **train, "eval_return": median("eval_return"), "eval_distance": median("eval_distance")}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -222,3 +222,15 @@ def test_a_ppo_run_folder_serves_the_run_layer(tmp_path, capsys):
     assert "gymnasium's own env" in capsys.readouterr().out
     assert plot_cli.main(["rhythm", f"run={run}", f"out={tmp_path / 'rhythm.png'}"]) == 0
     assert (tmp_path / "rhythm.png").is_file()
+
+
+def test_the_progress_line_of_trials_that_evaluate_apart():
+    # Trials that reach the budget at different iterations evaluate at different iterations: the line takes the
+    # median over the trials that evaluated (it raised TypeError on the None of the others).
+    from rcnjax.train import _overview
+    rows = [{"generation": 5, "timesteps": 100, "train_return": 3.0, "eval_return": None, "eval_distance": None},
+            {"generation": 5, "timesteps": 120, "train_return": 5.0, "eval_return": 7.0, "eval_distance": 2.0},
+            {"generation": 5, "timesteps": 110, "train_return": 4.0, "eval_return": 9.0, "eval_distance": 4.0}]
+    row = _overview(rows)
+    assert (row["train_return"], row["eval_return"], row["eval_distance"], row["timesteps"]) == (4.0, 8.0, 3.0, 110)
+    assert _overview([{**r, "eval_return": None, "eval_distance": None} for r in rows])["eval_return"] is None

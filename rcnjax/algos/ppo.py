@@ -187,7 +187,7 @@ class PPO:
     def __init__(self, config: Config, model: Model, shares: int):
         self.config, self.model, self.shares = config, model, shares
         ppo, env, policy = config.ppo, model.env, model.policy
-        self.critic = make_policy(config.arch, 1, hidden_size=config.hidden_size, use_bias=config.use_bias,
+        self.critic = make_policy(config.arch, 1, hidden_size=config.hidden_size, use_bias=ppo.critic_bias,
                                   action_bound=UNBOUNDED, gates=config.gates, observation_size=env.observation_size)
         self.optimizer = make_optimizer()
         self.local_envs = ppo.num_envs // shares
