@@ -28,7 +28,9 @@ ARCHS = ("mlp", "rcn", "gru")
 BUDGETS = (1_000_000, 3_000_000)
 TRIALS = 3
 ES_CELLS = pathlib.Path("experiments/reproduce/cells")
-CLEANRL = {"HalfCheetah-v4": "1867 +/- 48 (ppo_fix_continuous_action, seed 2, 1M steps: its model card)"}
+CLEANRL = {"HalfCheetah-v4": "1867 +/- 48 (ppo_fix_continuous_action, seed 2, 1M steps: its model card)",
+           "Hopper-v4": "1477 +/- 349, 1608 +/- 419, 2504 +/- 688 (ppo_fix_continuous_action, seeds 1, 4, 5, "
+                        "1M steps: their model cards)"}
 
 
 def words(task: str, arch: str, steps: int) -> list[str]:
