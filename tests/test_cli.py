@@ -142,6 +142,7 @@ def test_short_run_writes_config_and_metrics(tmp_path, capsys):
     assert [int(r["generation"]) for r in rows] == list(range(1, len(rows) + 1))
 
 
+@pytest.mark.slow  # long (the default run's budget); `make test-slow`
 def test_the_python_run_layer_writes_the_cli_folder_and_resumes_exactly(tmp_path, capsys):
     import rcnjax
     import rcnjax.train  # noqa: F401  (the CLI module no longer hides a function of the package)

@@ -34,6 +34,7 @@ def comparable(run_dir):
         return [{k: v for k, v in r.items() if k not in WALL_CLOCK_COLUMNS} for r in csv.DictReader(f)]
 
 
+@pytest.mark.slow  # long (the default run's budget); `make test-slow`
 def test_two_processes_equal_one_process_with_two_devices(tmp_path):
     single_dir, dist_dir = tmp_path / "single", tmp_path / "dist"
     single = launch([*RUN, f"run_dir={single_dir}"], devices=2)

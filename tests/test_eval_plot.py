@@ -23,6 +23,7 @@ def run_dir(tmp_path_factory):
     return run_dir
 
 
+@pytest.mark.slow  # long (the default run's budget); `make test-slow`
 def test_a_run_trained_on_two_devices_evaluates_on_one(run_dir, tmp_path):
     assert eval_cli.main([f"run={run_dir}", "episodes=2", f"out={tmp_path / 'two.json'}"]) == 0
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1"}

@@ -56,7 +56,7 @@ def one_and_two_devices(strategy):
         np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-5)
 
 
-@pytest.mark.parametrize("strategy", ["PGPE", "Sep_CMA_ES"])
+@pytest.mark.parametrize("strategy", ["PGPE", pytest.param("Sep_CMA_ES", marks=pytest.mark.slow)])
 def test_a_strategy_is_the_same_on_one_device_and_two(strategy):
     one_and_two_devices(strategy)
 

@@ -156,6 +156,7 @@ def test_persisted_carry_continues_from_where_each_member_ended():
     assert float(reset["fitness_mean"][0]) != float(step(first)[1]["fitness_mean"][0])
 
 
+@pytest.mark.slow  # long (the default run's budget); `make test-slow`
 def test_persisted_carry_is_the_same_on_one_and_two_devices_and_resumes_exactly(tmp_path):
     config = from_words([*PERSIST, "eval_episodes=3"])[0]  # 3 evaluations: the two devices' shares are uneven
     states = []

@@ -70,6 +70,7 @@ def test_sharded_generation_equals_single_device():
         np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-5)
 
 
+@pytest.mark.slow  # long (the default run's budget); `make test-slow`
 def test_vmapped_trials_equal_separate_runs():
     """Trial i of trials=3 is the single run with seed + i, row by row, to the end of its own budget."""
     args = [*SMALL, "timesteps=2500", "seed=7"]
@@ -105,6 +106,7 @@ def test_paper_preset_runs_with_its_protocol():
     assert np.isfinite([r["fitness_mean"] for r in result.metrics]).all()
 
 
+@pytest.mark.slow  # a learning run; `make test-slow`
 @pytest.mark.parametrize("arch", ["rcn", "mlp"])
 def test_inverted_pendulum_learns(arch):
     """End to end, with every setting at its default (the command a user would type): ES reaches the 1000-step
