@@ -241,6 +241,11 @@ class Config:
         return self.population, 2 if self.es.antithetic else 1
 
     @property
+    def parallel_key(self) -> str:
+        """The config key of what a generation splits over devices (for errors that say what to change)."""
+        return "ppo.num_envs" if self.algo == "ppo" else "population"
+
+    @property
     def resolved_hidden_size(self) -> int:
         """The hidden size actually used."""
         return DEFAULT_HIDDEN_SIZE[self.arch] if self.hidden_size is None else self.hidden_size

@@ -130,7 +130,8 @@ def make_setup(config: Config, launch: Launch | None = None, algorithm: Algorith
     launch = launch or Launch()
     compile_cache.enable(launch.compile_cache)  # before the first compilation of this process
     model = make_model(config)
-    mesh = mesh_lib.population_mesh(*config.parallel, config.resolved_physics, launch.devices)
+    mesh = mesh_lib.population_mesh(*config.parallel, config.resolved_physics, launch.devices,
+                                    name=config.parallel_key)
     algo = (algorithm or make_algorithm)(config, model, mesh.size)
     names = {c.name for c in algo.columns}
     missing = [c.name for c in LOOP_COLUMNS if c.name not in names]

@@ -44,13 +44,15 @@ class MeshError(ValueError):
     """The population cannot be split over the devices asked for; the message says what would work."""
 
 
-def population_mesh(population: int, unit: int = 1, physics: str = "mjx", devices: int | None = None) -> Mesh:
+def population_mesh(population: int, unit: int = 1, physics: str = "mjx", devices: int | None = None,
+                    name: str = "population") -> Mesh:
     """A one-axis mesh over the devices of every process that the population (ES's members, PPO's envs) is split
     over evenly.
 
     Each device holds whole units of `unit` members (2: ES's antithetic pairs). With `devices` None: every device
     of every process for MJX, one per process for the C backend (MuJoCo's own threads use the cores); within one
-    process, fewer devices are taken when the population does not divide evenly over all of them.
+    process, fewer devices are taken when the population does not divide evenly over all of them. `name` is the
+    config key the errors name (ppo.num_envs for PPO).
     """
     pool = jax.devices()
     processes = sorted({d.process_index for d in pool})
@@ -64,14 +66,14 @@ def population_mesh(population: int, unit: int = 1, physics: str = "mjx", device
                             f"{min(len(v) for v in per_process.values())} device(s) each can give a multiple of "
                             f"{len(processes)} up to {len(pool)}")
         if not fits(devices):
-            raise MeshError(f"population={population} does not split into {devices} equal shares of whole "
+            raise MeshError(f"{name}={population} does not split into {devices} equal shares of whole "
                             f"{'antithetic pairs' if unit == 2 else 'members'}; choose a population that is a "
                             f"multiple of {devices * unit}, or other devices=")
         count = devices
     elif len(processes) > 1:
         count = len(pool)
         if not fits(count):
-            raise MeshError(f"population={population} does not split over the {count} devices of {len(processes)} "
+            raise MeshError(f"{name}={population} does not split over the {count} devices of {len(processes)} "
                             f"processes; choose a multiple of {count * unit}, or set devices=")
     else:
         count = max(n for n in range(1, len(pool) + 1) if fits(n))

@@ -92,9 +92,10 @@ def _progress_line(row: dict, eta: float) -> str:
     if "fitness_mean" in row:  # ES
         train = f"fitness mean {row['fitness_mean']:9.1f} max {row['fitness_max']:9.1f}"
     else:  # PPO: the envs' last finished episodes
-        train = f"train return {row['train_return']:9.1f}"
+        train = "train return " + (" " * 9 if row["train_return"] is None else f"{row['train_return']:9.1f}")
+    unit = "gen" if "fitness_mean" in row else "iter"  # ES's generations, PPO's iterations
     return (
-        f"gen {row['generation']:5d} | steps {row['timesteps']:>11,} | {train} | eval {eval_text} | "
+        f"{unit} {row['generation']:5d} | steps {row['timesteps']:>11,} | {train} | eval {eval_text} | "
         f"{row['steps_per_second']:8,.0f} steps/s | ETA {_duration(eta)}"
     )
 
@@ -164,8 +165,7 @@ def _launch_processes(args: list[str], config: config_lib.Config, launch: config
 
     size, pair = config.parallel
     if size % (launch.procs * pair):
-        what = "ppo.num_envs" if config.algo == "ppo" else "population"
-        return _fail(f"{what}={size} does not split over procs={launch.procs} processes in whole "
+        return _fail(f"{config.parallel_key}={size} does not split over procs={launch.procs} processes in whole "
                      f"{'antithetic pairs' if pair == 2 else 'members'}; choose a multiple of {launch.procs * pair}, "
                      f"or another procs=")
     if launch.devices not in (None, launch.procs):

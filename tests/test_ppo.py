@@ -227,10 +227,20 @@ def test_a_ppo_run_folder_serves_the_run_layer(tmp_path, capsys):
 def test_the_progress_line_of_trials_that_evaluate_apart():
     # Trials that reach the budget at different iterations evaluate at different iterations: the line takes the
     # median over the trials that evaluated (it raised TypeError on the None of the others).
-    from rcnjax.train import _overview
+    from rcnjax.train import _overview, _progress_line
     rows = [{"generation": 5, "timesteps": 100, "train_return": 3.0, "eval_return": None, "eval_distance": None},
             {"generation": 5, "timesteps": 120, "train_return": 5.0, "eval_return": 7.0, "eval_distance": 2.0},
             {"generation": 5, "timesteps": 110, "train_return": 4.0, "eval_return": 9.0, "eval_distance": 4.0}]
     row = _overview(rows)
     assert (row["train_return"], row["eval_return"], row["eval_distance"], row["timesteps"]) == (4.0, 8.0, 3.0, 110)
     assert _overview([{**r, "eval_return": None, "eval_distance": None} for r in rows])["eval_return"] is None
+    line = _progress_line({**row, "steps_per_second": 1000.0}, 60.0)
+    assert line.startswith("iter     5 | steps         110 | train return       4.0 | eval       8.0 (  3.00 m)"), line
+
+
+def test_envs_that_cannot_split_over_the_devices_are_refused_by_their_key(tmp_path, capsys):
+    args = ["algo=ppo", "env=InvertedPendulum-v4", "physics=mjx", "ppo.num_envs=3", "ppo.num_minibatches=2",
+            "devices=2", f"run_dir={tmp_path / 'run'}"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "ppo.num_envs=3 does not split into 2 equal shares of whole members" in err and "Traceback" not in err
