@@ -67,7 +67,7 @@ def population_mesh(population: int, unit: int = 1, physics: str = "mjx", device
                             f"{len(processes)} up to {len(pool)}")
         if not fits(devices):
             raise MeshError(f"{name}={population} does not split into {devices} equal shares of whole "
-                            f"{'antithetic pairs' if unit == 2 else 'members'}; choose a population that is a "
+                            f"{'antithetic pairs' if unit == 2 else 'members'}; choose a {name} that is a "
                             f"multiple of {devices * unit}, or other devices=")
         count = devices
     elif len(processes) > 1:
