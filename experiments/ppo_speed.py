@@ -18,12 +18,10 @@ import time
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from rcnjax import from_words, make_setup
-from rcnjax import mesh as mesh_lib
 from rcnjax.config import Launch
-from rcnjax.loop import over_mesh
+from rcnjax.loop import compile_generation
 
 CELLS = ("HalfCheetah-v4/mlp", "HalfCheetah-v4/rcn", "HalfCheetah-v4/gru", "Hopper-v4/mlp", "Hopper-v4/rcn",
          "Hopper-v4/gru")
@@ -44,19 +42,17 @@ def measure(cell: str, repeats: int) -> dict:
     setup = make_setup(from_words(["algo=ppo", f"env={task}", f"arch={arch}", "physics=c", "timesteps=100000000"])[0],
                        Launch(devices=1))
     config, algo = setup.config, setup.algorithm
-    state = jax.jit(algo.init)(jax.random.PRNGKey(0), algo.hyperparameters(config))
+    stacked = setup.initial_state()  # the one trial on a leading axis, as the loop holds it
+    state = jax.tree_util.tree_map(lambda x: x[0], stacked)
     ids = jnp.arange(config.ppo.num_envs)
     collect = jax.jit(algo.collect)
     update = jax.jit(algo.update)
     prepare = jax.jit(lambda state, records, last: algo.windows(records, *algo.advantages(state, records, last)[:2]))
-    mesh = jax.sharding.Mesh(np.asarray(jax.devices()[:1]), (mesh_lib.AXIS,))
-    generation = jax.jit(over_mesh(algo.generation, mesh, 1))
-    stacked = jax.tree_util.tree_map(lambda x: x[None], state)
+    generation = compile_generation(setup, stacked)  # the loop's program
 
     envs, records, last, _ = jax.block_until_ready(collect(state, state.envs, jax.random.PRNGKey(1), ids))
     data = jax.block_until_ready(prepare(state, records, last))
     jax.block_until_ready(update(state, data, jax.random.PRNGKey(2)))
-    jax.block_until_ready(generation(stacked))
 
     holder = {"envs": envs, "state": stacked}
 
