@@ -13,18 +13,20 @@ from rcnjax import plot
 from rcnjax.rhythm import dominant_period
 from rcnjax.train import main as train_main
 
-SMALL = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]
+SMALL = ["env=inverted_pendulum", "physics=c", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("runs") / "small"
-    assert train_main([*SMALL, "timesteps=3000", "devices=2", f"run_dir={run_dir}"]) == 0
+    assert train_main([*SMALL, "timesteps=3000", f"run_dir={run_dir}"]) == 0
     return run_dir
 
 
 @pytest.mark.slow  # long (the default run's budget); `make test-slow`
-def test_a_run_trained_on_two_devices_evaluates_on_one(run_dir, tmp_path):
+def test_a_run_trained_on_two_devices_evaluates_on_one(tmp_path):
+    run_dir = tmp_path / "two"  # MJX shards the population over both test devices (C runs one per process)
+    assert train_main([*SMALL, "physics=mjx", "timesteps=3000", "devices=2", f"run_dir={run_dir}"]) == 0
     assert eval_cli.main([f"run={run_dir}", "episodes=2", f"out={tmp_path / 'two.json'}"]) == 0
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1"}
     done = subprocess.run([sys.executable, "-m", "rcnjax.eval", f"run={run_dir}", "episodes=2",
@@ -72,12 +74,12 @@ def test_video_has_one_frame_per_step(run_dir):
 def test_eval_on_other_physics_writes_out_and_keeps_the_run_eval(run_dir, tmp_path):
     assert eval_cli.main([f"run={run_dir}", "episodes=2"]) == 0
     own = json.loads((run_dir / "eval.json").read_text())
-    out = tmp_path / "c" / "eval.json"
-    assert eval_cli.main([f"run={run_dir}", "episodes=2", "physics=c", "solver.iterations=4",
+    out = tmp_path / "mjx" / "eval.json"
+    assert eval_cli.main([f"run={run_dir}", "episodes=2", "physics=mjx", "solver.iterations=4",
                           "solver.ls_iterations=50", f"out={out}"]) == 0
     other = json.loads(out.read_text())
-    assert (other["physics"], other["solver"]) == ("c", {"iterations": 4, "ls_iterations": 50})
-    assert own["physics"] == "mjx" and own["solver"] != other["solver"]
+    assert (other["physics"], other["solver"]) == ("mjx", {"iterations": 4, "ls_iterations": 50})
+    assert own["physics"] == "c" and own["solver"] != other["solver"]
     assert json.loads((run_dir / "eval.json").read_text()) == own
     # The same policy from the same resets on the other engine and solver: close, not equal.
     np.testing.assert_allclose(other["returns"], own["returns"], rtol=0.05)

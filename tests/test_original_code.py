@@ -18,7 +18,7 @@ from rcnjax.model import make_model
 
 from test_checkpoint import assert_resume_is_exact
 
-SMALL = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100",
+SMALL = ["env=inverted_pendulum", "physics=c", "population=8", "eval_episodes=2", "episode_length=100",
          "chunk_length=20"]
 
 
@@ -158,7 +158,8 @@ def test_persisted_carry_continues_from_where_each_member_ended():
 
 @pytest.mark.slow  # long (the default run's budget); `make test-slow`
 def test_persisted_carry_is_the_same_on_one_and_two_devices_and_resumes_exactly(tmp_path):
-    config = from_words([*PERSIST, "eval_episodes=3"])[0]  # 3 evaluations: the two devices' shares are uneven
+    # MJX: C runs one device per process. 3 evaluations: the two devices' shares are uneven.
+    config = from_words([*PERSIST, "physics=mjx", "eval_episodes=3"])[0]
     states = []
     for devices in (1, 2):  # two generations: the second starts from the carries the shares gathered
         setup = make_setup(config, Launch(devices=devices))

@@ -1,4 +1,4 @@
-"""The scanned rollout against a plain Python loop, the alive mask, and early exit (on inverted_pendulum)."""
+"""The scanned rollout against a plain Python loop, the alive mask, and early exit (on inverted_pendulum, C physics)."""
 
 import jax
 import jax.numpy as jnp
@@ -15,7 +15,7 @@ BATCH, T = 6, 60
 
 @pytest.fixture(scope="module")
 def setup():
-    env = make_env("inverted_pendulum")
+    env = make_env("inverted_pendulum", physics="c")
     low, high = action_bounds(env)
     policy = make_policy("rcn", env.action_size, action_low=low, action_high=high)
     # Varied random policies: some balance for a while, others fall at once.

@@ -9,11 +9,12 @@ from rcnjax.config import Launch
 from rcnjax.loop import train
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS
 
-SMALL = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]
+SMALL = ["env=inverted_pendulum", "physics=c", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]
+MJX = [*SMALL, "physics=mjx"]  # MJX shards the population over both test devices (C runs one device per process)
 
 
 def test_generation_compiles_once_over_generations():
-    setup = make_setup(from_words([*SMALL, "eval_every=2"])[0])
+    setup = make_setup(from_words([*MJX, "eval_every=2"])[0])
     assert setup.mesh.size == 2  # the population is sharded over both test devices by default
     traces = []
 
@@ -63,7 +64,7 @@ def assert_rows_close(a, b, rtol):
 def test_sharded_generation_equals_single_device():
     """The same key gives the same run on one device and split over two (the sums cross devices in another
     order, hence a float tolerance)."""
-    args = [*SMALL, "timesteps=3000", "seed=5"]
+    args = [*MJX, "timesteps=3000", "seed=5"]
     one, two = (train(from_words(args)[0], launch=Launch(devices=n)) for n in (1, 2))
     assert_rows_close(one.metrics, two.metrics, rtol=1e-4)
     for x, y in zip(jax.tree_util.tree_leaves(one.params), jax.tree_util.tree_leaves(two.params)):
@@ -98,7 +99,7 @@ def test_same_seed_gives_identical_metrics_and_parameters():
 
 
 def test_paper_preset_runs_with_its_protocol():
-    config = from_words(["es=paper", *SMALL[3:], "env=inverted_pendulum", "physics=mjx", "timesteps=2000"])[0]
+    config = from_words(["es=paper", *SMALL[3:], "env=inverted_pendulum", "physics=c", "timesteps=2000"])[0]
     assert config.population == 20 and config.es.optimizer == "sgd" and not config.es.antithetic
     result = train(config)
     assert result.metrics[0]["epsilon"] == 1.0  # exploration starts fully random
