@@ -56,7 +56,8 @@ def one_and_two_devices(strategy):
         np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-5)
 
 
-@pytest.mark.parametrize("strategy", ["PGPE", pytest.param("Sep_CMA_ES", marks=pytest.mark.slow)])
+@pytest.mark.slow  # two MJX compiles per strategy (the default run's budget); `make test-slow`
+@pytest.mark.parametrize("strategy", ["PGPE", "Sep_CMA_ES"])
 def test_a_strategy_is_the_same_on_one_device_and_two(strategy):
     one_and_two_devices(strategy)
 
