@@ -111,9 +111,10 @@ def main(argv: list[str]) -> None:
     kept = {(r["task"], r["algo"]): r for r in earlier}
     results = [r for t in TASKS for a in ALGOS if (r := found.get((t, a), kept.get((t, a))))]
     out.mkdir(parents=True, exist_ok=True)
-    text = (f"`python benchmarks/strategies.py {' '.join(argv)}` ({len(results)} of {len(TASKS) * len(ALGOS)} cells "
-            f"finished; {' '.join(BASE)}; each algorithm at its default hyperparameters; wall time on this 2-core "
-            "machine, shared, one cell per core)\n\n" + table(results) + "\n")
+    text = (f"`make bench-strategies` (`python benchmarks/strategies.py`; the cells ran one or two at a time, "
+            f"`cells=TASK/ALGO,...`, each row's command in strategies.json): {len(results)} of "
+            f"{len(TASKS) * len(ALGOS)} cells finished; {' '.join(BASE)}; each algorithm at its default "
+            "hyperparameters; wall time on this 2-core machine, shared, one cell per core\n\n" + table(results) + "\n")
     (out / "strategies.md").write_text(text)
     (out / "strategies.json").write_text(json.dumps(results, indent=2) + "\n")
     if results:
