@@ -99,7 +99,7 @@ def test_same_seed_gives_identical_metrics_and_parameters():
 
 
 def test_paper_preset_runs_with_its_protocol():
-    config = from_words(["es=paper", *SMALL[3:], "env=inverted_pendulum", "physics=c", "timesteps=2000"])[0]
+    config = from_words(["es=paper", *SMALL[:2], *SMALL[3:], "timesteps=2000"])[0]  # the preset's population
     assert config.population == 20 and config.es.optimizer == "sgd" and not config.es.antithetic
     result = train(config)
     assert result.metrics[0]["epsilon"] == 1.0  # exploration starts fully random
