@@ -125,22 +125,25 @@ def main(argv: list[str] | None = None) -> int:
     if any(a in ("-h", "--help", "help") for a in args):
         print(_help())
         return 0
-    from rcnjax.mesh import MeshError, expose_cpu_cores
-    from rcnjax.runs import RunError, resume_config
-
-    try:
+    try:  # the words are checked before JAX and the physics are imported, so that a mistyped one fails at once
         pairs = options.split_words(args)
         resume = pairs.pop("resume", None)
         if resume is None:
             config, launch = config_lib.from_words(args)
-        else:
+    except config_lib.ConfigError as error:
+        return _fail(str(error))
+    from rcnjax.mesh import MeshError, expose_cpu_cores
+    from rcnjax.runs import RunError, resume_config
+
+    if resume is not None:
+        try:
             if "run_dir" in pairs or "config" in pairs:
                 raise RunError("resume= continues the run in its own folder; drop run_dir= and config=")
             launch_words = [f"{k}={v}" for k, v in pairs.items() if k in config_lib.LAUNCH_KEYS]
             _, launch = config_lib.from_words([*launch_words, f"run_dir={resume}"])
             config = resume_config(resume, {k: v for k, v in pairs.items() if k not in config_lib.LAUNCH_KEYS})
-    except (config_lib.ConfigError, RunError) as error:
-        return _fail(str(error))
+        except (config_lib.ConfigError, RunError) as error:
+            return _fail(str(error))
     if launch.procs > 1:
         return _launch_processes(args, config, launch, resuming=resume is not None)
     expose_cpu_cores()

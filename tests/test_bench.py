@@ -74,6 +74,7 @@ def test_gym_bench_smoke_without_mjx(tmp_path):
     assert "| Swimmer-v4 |" in out.with_suffix(".md").read_text()
 
 
+@pytest.mark.slow  # procs=2 launched for every row of the table
 def test_procs_bench_smoke(tmp_path):
     out = tmp_path / "procs"
     done = subprocess.run([sys.executable, str(BENCH.with_name("procs.py")), "tasks=Swimmer-v4", "population=4",

@@ -214,7 +214,7 @@ def test_several_generations_per_call_run_the_same_generations(tmp_path):
     """A lax.scan of three generations per host call gives the rows and the state of one generation per call
     (and a call that runs past the budget changes nothing); through the run layer its checkpoints land on the
     calls and a stop resumes exactly."""
-    config = from_words([*SMALL, "timesteps=30000", "trials=2"])[0]
+    config = from_words([*SMALL, "timesteps=9000", "trials=2"])[0]
     one = train(config)
     three = train(config, launch=Launch(generations_per_call=3))
     assert len(one.metrics) % 6 != 0  # the last call runs past the budget

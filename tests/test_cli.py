@@ -96,6 +96,26 @@ def test_a_population_too_large_for_memory_is_one_line_and_exit_2(tmp_path):
     assert "needs more memory than this machine has" in done.stderr and done.stderr.count("\n") == 1
 
 
+def test_the_compilation_cache_keeps_even_a_small_quick_program(tmp_path):
+    import jax
+    import jax.numpy as jnp
+
+    from rcnjax import compile_cache
+
+    x = jnp.ones(3)
+    folder = compile_cache.enable(str(tmp_path / "cache"))
+    try:
+        jax.jit(lambda x: x * 2.0 + 1.0)(x).block_until_ready()  # compiles in milliseconds, a few bytes
+        assert any(folder.iterdir())
+        jax.clear_caches()  # as a new process would be
+        with compile_cache.count_hits() as hits:
+            jax.jit(lambda x: x * 2.0 + 1.0)(x).block_until_ready()
+        assert hits[0] == 1
+    finally:
+        compile_cache.enable(None)
+
+
+@pytest.mark.slow  # two launches, the first compiling MJX's generation into an empty cache
 def test_a_second_launch_reads_its_program_from_the_compilation_cache(tmp_path):
     args = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=50",
             "timesteps=100", f"compile_cache={tmp_path / 'cache'}"]

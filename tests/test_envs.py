@@ -50,7 +50,7 @@ def test_gym_task_builds_and_steps_on_c(name):
     assert np.isfinite(second.obs).all() and not np.array_equal(state.obs, second.obs)
 
 
-@pytest.mark.parametrize("name", [n if n in ("hopper", "inverted_pendulum") else pytest.param(n, marks=pytest.mark.slow)
+@pytest.mark.parametrize("name", [n if n == "inverted_pendulum" else pytest.param(n, marks=pytest.mark.slow)
                                   for n in BRAX_NAMES])  # each compiles an MJX step: the rest in the slow run
 def test_env_builds_and_steps(name):
     env = make_env(name)
@@ -98,7 +98,8 @@ def _applied_controls(name, action):
     return np.clip(np.asarray(seen[0]), ctrlrange[:, 0], ctrlrange[:, 1]), ctrlrange
 
 
-@pytest.mark.parametrize("name", ENV_NAMES)
+@pytest.mark.parametrize("name", [n if n in GYM_NAMES or n == "humanoid" else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in ENV_NAMES])  # brax's tasks step op by op on MJX: humanoid, the one that failed
 def test_applied_controls_reach_both_ends_of_ctrlrange(name):
     # The policy's output range is the task's action interface, applied once (brax's humanoid once mapped
     # [-1, 1] onto ctrlrange after the policy had already been bounded to ctrlrange: +-0.16 of +-0.4).

@@ -205,13 +205,17 @@ def test_a_ppo_run_is_labelled_ppo_in_plots():
 
 
 def test_a_ppo_run_folder_serves_the_run_layer(tmp_path, capsys):
-    """A PPO run writes the run folder ES's does, resumes from it, and its best policy evaluates on gymnasium's own
-    env and draws its rhythm."""
+    """A PPO run compiles its iteration once, writes the run folder ES's does, resumes from it, and its best policy
+    evaluates on gymnasium's own env and draws its rhythm."""
     from rcnjax import eval as eval_cli
     from rcnjax import plot as plot_cli
 
+    from test_sweep import GenerationCompiles
+
     run = tmp_path / "run"
-    assert main([*SMALL, "arch=rcn", "timesteps=400", f"run_dir={run}"]) == 0
+    with GenerationCompiles() as compiles:
+        assert main([*SMALL, "arch=rcn", "timesteps=400", f"run_dir={run}"]) == 0
+    assert compiles.count == 1  # every iteration runs the one program
     assert all((run / name).exists() for name in ("config.json", "metrics.csv", "summary.csv", "best", "tb"))
     with open(run / "metrics.csv") as f:
         last = f.read().splitlines()[-1].split(",")

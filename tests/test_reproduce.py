@@ -90,6 +90,7 @@ def test_an_interrupted_cell_resumes_and_a_finished_one_is_skipped(tmp_path):
     assert (done / "metrics.csv").stat().st_mtime == stamp
 
 
+@pytest.mark.slow  # three cells trained
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two cores")
 def test_two_jobs_train_two_cells_at_once_each_on_its_own_core(tmp_path):
     assert _run(tmp_path / "one", tmp_path / "runs-one").wait(300) == 0

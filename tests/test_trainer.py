@@ -10,12 +10,11 @@ from rcnjax.loop import train
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS
 
 SMALL = ["env=inverted_pendulum", "physics=c", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]
-MJX = [*SMALL, "physics=mjx"]  # MJX shards the population over both test devices (C runs one device per process)
+MJX = [*SMALL, "physics=mjx"]  # MJX shards the population over the test devices (C runs one device per process)
 
 
 def test_generation_compiles_once_over_generations():
-    setup = make_setup(from_words([*MJX, "eval_every=2"])[0])
-    assert setup.mesh.size == 2  # the population is sharded over both test devices by default
+    setup = make_setup(from_words([*SMALL, "eval_every=2"])[0])
     traces = []
 
     def counted(states):
@@ -31,6 +30,14 @@ def test_generation_compiles_once_over_generations():
     assert len(traces) == 1
     assert evaluated == [False, True, False, True]
     assert int(state.generation[0]) == 4 and int(state.timesteps[0]) > 0
+
+
+def test_by_default_mjx_splits_the_population_over_every_device_and_c_takes_one():
+    from rcnjax.mesh import population_mesh
+
+    assert population_mesh(8, 2, "mjx").size == len(jax.devices()) == 2
+    assert population_mesh(8, 2, "c").size == 1
+    assert population_mesh(6, 2, "mjx").size == 1  # three antithetic pairs do not split over two devices
 
 
 def test_timesteps_count_alive_steps_of_every_episode_evaluation_included():

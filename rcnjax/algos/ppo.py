@@ -215,7 +215,7 @@ class PPO:
             step=jnp.zeros((num_envs,), jnp.int32),
             episode_return=jnp.zeros((num_envs,)),
             discounted=jnp.zeros((num_envs,)),
-            last_return=jnp.full((num_envs,), jnp.nan),
+            last_return=jnp.full((num_envs,), jnp.nan, jnp.float32),
             last_length=jnp.zeros((num_envs,), jnp.int32),
         )
         return PPOState(params=params, critic=critic, log_std=log_std,
