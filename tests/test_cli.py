@@ -89,6 +89,12 @@ def test_bad_input_from_the_shell(word, tmp_path):
     assert not (tmp_path / "r").exists()
 
 
+def test_a_bad_word_fails_before_jax_is_imported():
+    code = "import sys; from rcnjax.train import main; main(['es.sigma=abc']); print('jax' in sys.modules)"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.stdout.strip() == "False" and "es.sigma='abc' is not valid" in done.stderr, done
+
+
 def test_a_population_too_large_for_memory_is_one_line_and_exit_2(tmp_path):
     done = subprocess.run([sys.executable, "-m", "rcnjax.train", "env=InvertedPendulum-v4", "population=2000000000",
                            f"run_dir={tmp_path / 'r'}"], capture_output=True, text=True, timeout=300)
