@@ -108,14 +108,14 @@ def test_the_compilation_cache_keeps_even_a_small_quick_program(tmp_path):
 
     from rcnjax import compile_cache
 
-    x = jnp.ones(3)
+    x, program = jnp.ones(3), jax.jit(lambda x: x * 2.0 + 1.0)  # compiles in milliseconds, a few bytes
     folder = compile_cache.enable(str(tmp_path / "cache"))
     try:
-        jax.jit(lambda x: x * 2.0 + 1.0)(x).block_until_ready()  # compiles in milliseconds, a few bytes
+        program(x).block_until_ready()
         assert any(folder.iterdir())
         jax.clear_caches()  # as a new process would be
         with compile_cache.count_hits() as hits:
-            jax.jit(lambda x: x * 2.0 + 1.0)(x).block_until_ready()
+            program(x).block_until_ready()
         assert hits[0] == 1
     finally:
         compile_cache.enable(None)
