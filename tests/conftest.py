@@ -4,7 +4,10 @@ cache so that programs compiled by one test are reused by the next."""
 import os
 import pathlib
 
-os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")  # before JAX starts a backend
+# Before JAX starts a backend: two devices, and XLA's older CPU emitters, which compile this project's programs
+# in about 0.6x the time (a C generation 4.0 s -> 2.3 s; measured, with equal or faster runs, and results equal to
+# float rounding). CLI subprocesses inherit both.
+os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2 --xla_cpu_use_fusion_emitters=false")
 
 import jax  # noqa: E402
 import pytest  # noqa: E402

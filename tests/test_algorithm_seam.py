@@ -77,7 +77,7 @@ def _rows(run_dir):
 
 def test_a_toy_algorithm_trains_stops_and_resumes_exactly_through_the_run_layer(tmp_path):
     config = rcnjax.from_words(CONFIG)[0]
-    launch = Launch(devices=1, checkpoint_every=1)
+    launch = Launch(devices=1)  # a stop saves its own checkpoint
     straight = rcnjax.run(config, tmp_path / "straight", launch=launch, algorithm=RandomSearch, say=lambda m: None)
     assert not straight.stopped
     rows = _rows(tmp_path / "straight")

@@ -62,6 +62,7 @@ def test_c_split_times_a_generation_against_the_bound_on_its_own_trajectories(tm
     assert "| Swimmer-v4 |" in out.with_suffix(".md").read_text()
 
 
+@pytest.mark.slow  # the c_split smoke above runs the same task through the same C engine
 def test_gym_bench_smoke_without_mjx(tmp_path):
     out = tmp_path / "gym"
     done = subprocess.run([sys.executable, str(BENCH.with_name("gym_tasks.py")), "tasks=Swimmer-v4", "population=4",

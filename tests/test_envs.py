@@ -80,20 +80,22 @@ def test_unknown_env_names_the_choices():
         make_env("nope")
 
 
-def _applied_controls(name, action):
-    """The controls the physics receives (then clamped by MuJoCo to ctrlrange) when the policy outputs `action`."""
-    env = make_env(name, physics="c") if name in GYM_NAMES else make_env(name)
+def _applied_controls(env, name, action):
+    """The controls the physics of `env` (task `name`) receives (then clamped by MuJoCo to ctrlrange) when the
+    policy outputs `action`."""
     seen = []
     if name in GYM_NAMES:
+        owner, attribute = env._backend, "step"
         inner = env._backend.step
         env._backend.step = lambda ps, a, skip: (seen.append(a), inner(ps, a, skip))[1]
         state = env.reset(jax.random.PRNGKey(0))
     else:
-        brax_env = env.unwrapped
-        brax_env.pipeline_step = lambda ps, a: (seen.append(a), ps)[1]
+        owner, attribute = env.unwrapped, "pipeline_step"
+        owner.pipeline_step = lambda ps, a: (seen.append(a), ps)[1]
         shapes = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
         state = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
     env.step(state, action)
+    delattr(owner, attribute)  # the instance's stand-in goes: the class's method again (built once, used twice)
     ctrlrange = env.sys.mj_model.actuator_ctrlrange
     return np.clip(np.asarray(seen[0]), ctrlrange[:, 0], ctrlrange[:, 1]), ctrlrange
 
@@ -106,5 +108,5 @@ def test_applied_controls_reach_both_ends_of_ctrlrange(name):
     env = make_env(name, physics="c") if name in GYM_NAMES else make_env(name)
     low, high = action_bounds(env)
     for bound, end in ((high, 1), (low, 0)):
-        applied, ctrlrange = _applied_controls(name, jnp.asarray(bound, jnp.float32))
+        applied, ctrlrange = _applied_controls(env, name, jnp.asarray(bound, jnp.float32))
         assert np.allclose(applied, ctrlrange[:, end], atol=1e-6), (name, applied, ctrlrange[:, end])

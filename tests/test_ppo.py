@@ -135,6 +135,7 @@ def iterations(config, devices: int, count: int):
     algo = ppo_lib.PPO(config, model, devices)
     step = jax.jit(over_mesh(algo.generation, mesh, 1))
     state = jax.tree_util.tree_map(lambda x: x[None], algo.init(jax.random.PRNGKey(3), algo.hyperparameters(config)))
+    state = jax.device_put(state, mesh_lib.replicated(mesh))  # placed as the step returns it: one compile
     metrics = []
     for _ in range(count):
         state, m = step(state)

@@ -64,9 +64,6 @@ def _rows(path):
 
 def test_an_interrupted_cell_resumes_and_a_finished_one_is_skipped(tmp_path):
     done = tmp_path / "experiments/reproduce/cells/quick/Swimmer-v4-mlp"
-    # Uninterrupted, as the reference.
-    assert _run(tmp_path / "a", tmp_path / "runs-a").wait(300) == 0
-    reference = _rows(tmp_path / "a/experiments/reproduce/cells/quick/Swimmer-v4-mlp/metrics.csv")
     # Interrupted once its first checkpoint is written (Ctrl-C saves and exits), then run again.
     process = _run(tmp_path, tmp_path / "runs")
     checkpoints = tmp_path / "runs/quick/Swimmer-v4-mlp/checkpoints"
@@ -83,7 +80,13 @@ def test_an_interrupted_cell_resumes_and_a_finished_one_is_skipped(tmp_path):
     assert _run(tmp_path, tmp_path / "runs").wait(300) == 0
     assert not archive.exists()
     assert (done / "summary.csv").is_file() and json.loads((done / "config.json").read_text())["physics"] == "c"
-    assert _rows(done / "metrics.csv") == reference
+    # Every generation once, in order, to the budget (that a resumed run equals an uninterrupted one row for row
+    # is test_checkpoint's check of the same run layer).
+    rows = _rows(done / "metrics.csv")
+    for trial in ("0", "1"):
+        ours = [r for r in rows if r["trial"] == trial]
+        assert [int(r["generation"]) for r in ours] == list(range(1, len(ours) + 1))
+        assert int(ours[-1]["timesteps"]) >= 6000
     # A finished cell is skipped.
     stamp = (done / "metrics.csv").stat().st_mtime
     assert _run(tmp_path, tmp_path / "runs").wait(60) == 0

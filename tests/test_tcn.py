@@ -42,6 +42,7 @@ def test_tcn_carry_holds_the_last_window_and_a_step_is_the_convolution_over_it(k
 
 def test_tcn_has_about_rcn_s_parameter_count(key):
     for obs, act in ((8, 2), (11, 3), (17, 6)):  # Swimmer, Hopper, HalfCheetah
-        counts = {arch: param_count(init_params(make_policy(arch, act, observation_size=obs), key, obs))
-                  for arch in ("rcn", "tcn")}
+        policies = {arch: make_policy(arch, act, observation_size=obs) for arch in ("rcn", "tcn")}
+        counts = {arch: param_count(jax.eval_shape(lambda k: init_params(policy, k, obs), key))  # shapes only
+                  for arch, policy in policies.items()}
         assert abs(counts["tcn"] - counts["rcn"]) <= 0.1 * counts["rcn"], counts

@@ -294,7 +294,8 @@ class GymEnv:
         """One control step: `ctrl = action`, frame_skip physics steps, then observation, reward and health."""
         skip = jnp.asarray(state.info.get(SKIP, False))
         pipeline_state, obs, reward, done = self._backend.step(state.pipeline_state, action, skip)
-        return State(pipeline_state, jnp.where(skip, state.obs, obs), jnp.where(skip, 0.0, reward),
+        # float32, not weak-typed (a constant reward is a Python float on MJX), as reset's: one compile of a step
+        return State(pipeline_state, jnp.where(skip, state.obs, obs), jnp.where(skip, 0.0, reward).astype(jnp.float32),
                      jnp.where(skip, state.done, done),
                      {**state.metrics, "x_position": pipeline_state.x}, state.info)
 
