@@ -17,7 +17,6 @@ An algorithm is built from a config, its `Model` and the number of shares its po
 
 from __future__ import annotations
 
-import functools
 import time
 from typing import Any, Callable, NamedTuple, Protocol
 
@@ -61,13 +60,6 @@ def _init_trials(algorithm: Algorithm):
     return jax.vmap(lambda seed, hyper: algorithm.init(jax.random.PRNGKey(seed), hyper))
 
 
-@functools.lru_cache(maxsize=8)
-def _init_program(algorithm: Algorithm, mesh: jax.sharding.Mesh) -> Callable:
-    """The jitted initialisation of every trial of `algorithm`, one per algorithm and mesh, so that a setup's
-    fresh states (one per exact-resume check, say) share one compilation."""
-    return jax.jit(_init_trials(algorithm), out_shardings=mesh_lib.replicated(mesh))
-
-
 def state_template(algorithm: Algorithm, config: Config, sharding: jax.sharding.Sharding | None = None):
     """The shapes and dtypes of every trial's state (leading trial axis), placed by `sharding` (default: this
     process's first device), computed without running anything: what a checkpoint is restored into. A `hyper`
@@ -103,7 +95,7 @@ class Setup(NamedTuple):
     def initial_state(self):
         """The states of every trial, stacked on a leading axis, replicated over the mesh: trial i of a sweep point
         starts from seed + i, exactly as a single run of that point with that seed does."""
-        init = _init_program(self.algorithm, self.mesh)
+        init = jax.jit(_init_trials(self.algorithm), out_shardings=mesh_lib.replicated(self.mesh))
         return init(trial_seeds(self.config), trial_hyperparameters(self.algorithm, self.config))
 
     def state_template(self):

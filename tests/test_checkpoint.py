@@ -65,9 +65,11 @@ def assert_resume_is_exact(config, tmp_path, launch=None):
     """Four generations straight through equal two, a checkpoint, a restore and two more, all with one compiled
     program (the loop's path through a restored state is the run layer's tests'); returns the four's metrics."""
     setup = make_setup(config, launch)
-    step = compile_call(setup, setup.initial_state(), 1)  # it donates the state it is given: a fresh one each time
-    straight, straight_metrics = generations(step, setup.initial_state(), 4)
-    half, first = generations(step, setup.initial_state(), 2)
+    initial = setup.initial_state()
+    fresh = lambda: jax.tree_util.tree_map(lambda x: x.copy(), initial)  # the step donates the state it is given
+    step = compile_call(setup, initial, 1)
+    straight, straight_metrics = generations(step, fresh(), 4)
+    half, first = generations(step, fresh(), 2)
     checkpoints = Checkpoints(tmp_path)
     checkpoints.save(half, {})
     restored, _ = checkpoints.restore(setup.state_template())
