@@ -85,17 +85,17 @@ def _applied_controls(env, name, action):
     policy outputs `action`."""
     seen = []
     if name in GYM_NAMES:
-        owner, attribute = env._backend, "step"
-        inner = env._backend.step
-        env._backend.step = lambda ps, a, skip: (seen.append(a), inner(ps, a, skip))[1]
+        owner, inner = env._backend, env._backend.step
+        owner.step = lambda ps, a, skip: (seen.append(a), inner(ps, a, skip))[1]
         state = env.reset(jax.random.PRNGKey(0))
     else:
-        owner, attribute = env.unwrapped, "pipeline_step"
+        owner = env.unwrapped
         owner.pipeline_step = lambda ps, a: (seen.append(a), ps)[1]
         shapes = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
         state = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
     env.step(state, action)
-    delattr(owner, attribute)  # the instance's stand-in goes: the class's method again (built once, used twice)
+    # the stand-in goes, so the class's method is back for the next call on the same env
+    delattr(owner, "step" if name in GYM_NAMES else "pipeline_step")
     ctrlrange = env.sys.mj_model.actuator_ctrlrange
     return np.clip(np.asarray(seen[0]), ctrlrange[:, 0], ctrlrange[:, 1]), ctrlrange
 
