@@ -10,6 +10,10 @@ distance at the evaluation nearest to the budget, as the mean of the median tria
 interval, and the wall seconds per trial (the program's wall time over its trials: trials share the program's
 physics calls, so this is a per-seed cost on this machine, shared and noisy); and ES's return at the wall seconds
 per trial PPO took to reach the budget (equal wall time).
+
+A finished cell's evaluated rows (and each trial's last row) and its config are kept in OUT/cells/<cell>/, to be
+committed: the table and curves come from there where this machine has no run folder (run folders do not outlast
+a machine). A cell with neither keeps its entry of the previous OUT/compare.json, marked "carried".
 """
 
 from __future__ import annotations
@@ -31,6 +35,10 @@ ES_CELLS = pathlib.Path("experiments/reproduce/cells")
 CLEANRL = {"HalfCheetah-v4": "1867 +/- 48 (ppo_fix_continuous_action, seed 2, 1M steps: its model card)",
            "Hopper-v4": "1477 +/- 349, 1608 +/- 419, 2504 +/- 688 (ppo_fix_continuous_action, seeds 1, 4, 5, "
                         "1M steps: their model cards)"}
+
+
+def cell_name(task: str, arch: str, steps: int) -> str:
+    return f"{task}-{arch}-{steps}"
 
 
 def words(task: str, arch: str, steps: int) -> list[str]:
@@ -76,6 +84,28 @@ def at_wall(rows: list[dict], wall_per_trial: float) -> dict | None:
     return {**at_budget(rows, timesteps), "timesteps": timesteps}
 
 
+def keep_cell(run: RunFolder, kept: pathlib.Path) -> None:
+    """Writes a finished run's evaluated rows, each trial's last row and its config into `kept`."""
+    rows = read_rows(run.metrics_file)
+    last = {int(r["trial"]): i for i, r in enumerate(rows)}
+    rows = [r for i, r in enumerate(rows) if r["eval_return"] not in ("", None) or i in last.values()]
+    kept.mkdir(parents=True, exist_ok=True)
+    with open(kept / "metrics.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    (kept / "config.json").write_text(run.config_file.read_text())
+
+
+def ppo_rows(runs: pathlib.Path, out: pathlib.Path, name: str) -> list[dict] | None:
+    """A finished PPO cell's metric rows: from this machine's run folder, else from the kept copy in OUT/cells."""
+    run = RunFolder(runs / name)
+    if run.finished:
+        return read_rows(run.metrics_file)
+    kept = out / "cells" / name / "metrics.csv"
+    return read_rows(kept) if kept.exists() else None
+
+
 def es_cell(task: str, arch: str, budget: int, wall_per_trial: float | None = None) -> dict | None:
     for protocol in ("full", "quick"):
         path = ES_CELLS / protocol / f"{task}-{arch}" / "metrics.csv"
@@ -104,7 +134,7 @@ def table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def plot(results: list[dict], runs: pathlib.Path, out: pathlib.Path) -> None:
+def plot(runs: pathlib.Path, out: pathlib.Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -116,9 +146,9 @@ def plot(results: list[dict], runs: pathlib.Path, out: pathlib.Path) -> None:
         for arch, colour in zip(ARCHS, ("#1f77b4", "#d62728", "#2ca02c")):
             curves = []
             for steps in BUDGETS:
-                folder = runs / f"{task}-{arch}-{steps}"
-                if RunFolder(folder).finished:
-                    curves.append((f"PPO {arch} {steps // 1_000_000}M", read_rows(folder / "metrics.csv"), "-"))
+                rows = ppo_rows(runs, out, cell_name(task, arch, steps))
+                if rows:
+                    curves.append((f"PPO {arch} {steps // 1_000_000}M", rows, "-"))
             for protocol in ("full", "quick"):
                 path = ES_CELLS / protocol / f"{task}-{arch}" / "metrics.csv"
                 if path.exists():
@@ -144,7 +174,7 @@ def plot(results: list[dict], runs: pathlib.Path, out: pathlib.Path) -> None:
             axes[row_axis][col].grid(alpha=0.3)
             axes[row_axis][col].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out, dpi=100)
+    fig.savefig(out / "compare.png", dpi=100)
     plt.close(fig)
 
 
@@ -160,30 +190,41 @@ def main(argv: list[str]) -> None:
                  f"ARCH in {', '.join(ARCHS)} and STEPS in {', '.join(map(str, BUDGETS))}")
     with campaign.stopping_runs():
         for task, arch, steps in cells:
-            done = campaign.train(words(task, arch, steps), runs / f"{task}-{arch}-{steps}")
+            name = cell_name(task, arch, steps)
+            done = campaign.train(words(task, arch, steps), runs / name)
             print(f"{task}/{arch}/{steps}: {'reused' if done.reused else f'exit {done.status}'}", flush=True)
             if done.status:
                 sys.exit(done.stderr[-2000:])
+            keep_cell(RunFolder(runs / name), out / "cells" / name)
+    previous = out / "compare.json"
+    previous = {(r["task"], r["arch"], r["timesteps"]): r["ppo"] for r in json.loads(previous.read_text())} \
+        if previous.exists() else {}
     results = []
     for steps in BUDGETS:
         for task in TASKS:
             for arch in ARCHS:
-                folder = runs / f"{task}-{arch}-{steps}"
-                ppo = at_budget(read_rows(folder / "metrics.csv"), steps) if RunFolder(folder).finished else None
+                rows = ppo_rows(runs, out, cell_name(task, arch, steps))
+                ppo = at_budget(rows, steps) if rows else None
                 if ppo:
                     ppo["command"] = "python -m rcnjax.train " + " ".join(words(task, arch, steps))
+                elif previous.get((task, arch, steps)):
+                    ppo = {**previous[(task, arch, steps)], "carried": True}
                 results.append({"task": task, "arch": arch, "timesteps": steps, "ppo": ppo,
                                 "es": es_cell(task, arch, steps, ppo and ppo["wall_seconds_per_trial"])})
     out.mkdir(parents=True, exist_ok=True)
-    text = (f"`python experiments/ppo_vs_es.py {' '.join(argv)}`: PPO at its defaults (CleanRL's), {TRIALS} trials "
+    carried = [f"{r['task']}/{r['arch']}/{r['timesteps']}" for r in results if r["ppo"] and r["ppo"].get("carried")]
+    text = (f"`make ppo-vs-es` (cells trained apart; this file last written by `python experiments/ppo_vs_es.py "
+            f"{' '.join(argv)}`): PPO at its defaults (CleanRL's), {TRIALS} trials "
             "per cell, against es=paper's reproduction cells (10 trials x 10M on HalfCheetah-v4, read at the budget; "
             "5 trials x 1M on Hopper-v4); evaluation return of the deterministic policy at the evaluation nearest to "
             "the budget (mean of the median trials, bootstrap 95% interval), PPO's train return (its envs' last "
             "finished exploring episodes, what CleanRL reports), forward distance of the evaluation episodes, wall seconds per trial on this 2-core machine, shared. CleanRL's published PPO: "
-            + "; ".join(f"{k} {v}" for k, v in CLEANRL.items()) + "\n\n" + table(results) + "\n")
+            + "; ".join(f"{k} {v}" for k, v in CLEANRL.items()) + "\n\n" + table(results) + "\n"
+            + (f"\nCarried from the previous compare.json (their run folders were on an earlier machine and their rows "
+               f"were not kept; no curves): {', '.join(carried)}.\n" if carried else ""))
     (out / "compare.md").write_text(text)
     (out / "compare.json").write_text(json.dumps(results, indent=2) + "\n")
-    plot(results, runs, out / "compare.png")
+    plot(runs, out)
     print(text)
 
 

@@ -1,0 +1,51 @@
+"""experiments/ppo_vs_es.py keeps a finished cell's evaluated rows, and the table reads the same from them as from
+the run folder."""
+
+import csv
+import json
+import pathlib
+import sys
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "experiments"))
+import ppo_vs_es  # noqa: E402
+
+from rcnjax.run_folder import RunFolder  # noqa: E402
+
+COLUMNS = ["generation", "trial", "timesteps", "train_return", "eval_return", "wall_seconds", "eval_distance"]
+
+
+def fake_run(path: pathlib.Path) -> RunFolder:
+    """A finished run folder of two trials, 2048 steps an iteration, evaluated every 5 iterations."""
+    run = RunFolder(path)
+    path.mkdir()
+    rows = []
+    for iteration in range(1, 13):
+        for trial in range(2):
+            evaluated = iteration % 5 == 0
+            rows.append({"generation": iteration, "trial": trial, "timesteps": 2048 * iteration,
+                         "train_return": float(iteration + trial), "wall_seconds": 1.5 * iteration,
+                         "eval_return": float(10 * iteration + trial) if evaluated else "",
+                         "eval_distance": float(iteration) if evaluated else ""})
+    with open(run.metrics_file, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    run.config_file.write_text(json.dumps({"algo": "ppo"}))
+    run.summary_file.write_text("trial,final\n0,1\n")
+    assert run.finished
+    return run
+
+
+def test_kept_rows_give_the_run_folders_figures(tmp_path):
+    run = fake_run(tmp_path / "HalfCheetah-v4-mlp-20000")
+    kept = tmp_path / "out" / "cells" / run.path.name
+    ppo_vs_es.keep_cell(run, kept)
+    rows = ppo_vs_es.read_rows(kept / "metrics.csv")
+    assert [int(r["generation"]) for r in rows] == [5, 5, 10, 10, 12, 12]  # evaluations and each trial's last row
+    whole = ppo_vs_es.at_budget(ppo_vs_es.read_rows(run.metrics_file), 20_000)
+    assert ppo_vs_es.at_budget(rows, 20_000) == whole
+    assert whole["trials"] == [100.0, 101.0]
+    # Without the run folder, the kept copy is what the table reads.
+    assert ppo_vs_es.ppo_rows(tmp_path / "elsewhere", tmp_path / "out", run.path.name) == rows
+    assert ppo_vs_es.ppo_rows(tmp_path / "elsewhere", tmp_path / "out", "Hopper-v4-mlp-20000") is None
