@@ -5,7 +5,8 @@ MLP-64, RCN-32 and GRU-32, 3 seeds (trials=3 in one program), at 1M and 3M times
 (`python -m rcnjax.train algo=ppo ...` at its defaults) into runs/ppo-vs-es/<task>-<arch>-<steps>, reusing a
 finished one and resuming a stopped one, then writes OUT/compare.{json,md,png} from every finished cell beside
 ES's: the reproduction's cells (es=paper; experiments/reproduce/cells/: HalfCheetah-v4's full cells, 10 trials x
-10M, read at 1M and 3M; Hopper-v4's quick cells, 5 trials x 1M), each trial's evaluation return and forward
+10M, read at 1M and 3M; Hopper-v4's quick cells, 5 trials x 1M) or, where none reaches the budget (Hopper-v4 at
+3M), an es=paper cell of 3 trials this script trains into runs/ppo-vs-es/es-<task>-<arch>-<steps>, each trial's evaluation return and forward
 distance at the evaluation nearest to the budget, as the mean of the median trials with a bootstrap 95%
 interval, and the wall seconds per trial (the program's wall time over its trials: trials share the program's
 physics calls, so this is a per-seed cost on this machine, shared and noisy); and ES's return at the wall seconds
@@ -41,8 +42,10 @@ def cell_name(task: str, arch: str, steps: int) -> str:
     return f"{task}-{arch}-{steps}"
 
 
-def words(task: str, arch: str, steps: int) -> list[str]:
-    return ["algo=ppo", f"env={task}", f"arch={arch}", "physics=c", f"trials={TRIALS}", f"timesteps={steps}"]
+def words(task: str, arch: str, steps: int, algo: str = "ppo") -> list[str]:
+    """The cell's `rcnjax.train` settings: PPO at its defaults, or ES as the reproduction runs it (es=paper)."""
+    algo = ["algo=ppo"] if algo == "ppo" else ["algo=es", "es=paper"]
+    return [*algo, f"env={task}", f"arch={arch}", "physics=c", f"trials={TRIALS}", f"timesteps={steps}"]
 
 
 def read_rows(path: pathlib.Path) -> list[dict]:
@@ -97,8 +100,8 @@ def keep_cell(run: RunFolder, kept: pathlib.Path) -> None:
     (kept / "config.json").write_text(run.config_file.read_text())
 
 
-def ppo_rows(runs: pathlib.Path, out: pathlib.Path, name: str) -> list[dict] | None:
-    """A finished PPO cell's metric rows: from this machine's run folder, else from the kept copy in OUT/cells."""
+def cell_rows(runs: pathlib.Path, out: pathlib.Path, name: str) -> list[dict] | None:
+    """A finished cell's metric rows: from this machine's run folder, else from the kept copy in OUT/cells."""
     run = RunFolder(runs / name)
     if run.finished:
         return read_rows(run.metrics_file)
@@ -106,16 +109,28 @@ def ppo_rows(runs: pathlib.Path, out: pathlib.Path, name: str) -> list[dict] | N
     return read_rows(kept) if kept.exists() else None
 
 
-def es_cell(task: str, arch: str, budget: int, wall_per_trial: float | None = None) -> dict | None:
+def es_source(task: str, arch: str, budget: int, runs: pathlib.Path, out: pathlib.Path) -> tuple[str, list] | None:
+    """ES's (source, rows) for a cell: the reproduction's cell (full, then quick) where it reaches `budget`, else
+    this script's own es=paper cell of TRIALS trials (trained where the reproduction has none: Hopper-v4 at 3M)."""
     for protocol in ("full", "quick"):
         path = ES_CELLS / protocol / f"{task}-{arch}" / "metrics.csv"
         if path.exists():
             rows = read_rows(path)
-            result = at_budget(rows, budget)
-            if result:
-                return {**result, "source": str(path.parent), "algo": "es=paper",
-                        "at_ppo_wall": at_wall(rows, wall_per_trial) if wall_per_trial else None}
-    return None
+            if at_budget(rows, budget):
+                return str(path.parent), rows
+    name = "es-" + cell_name(task, arch, budget)
+    rows = cell_rows(runs, out, name)
+    return (str(out / "cells" / name), rows) if rows else None
+
+
+def es_cell(task: str, arch: str, budget: int, runs: pathlib.Path, out: pathlib.Path,
+            wall_per_trial: float | None = None) -> dict | None:
+    source = es_source(task, arch, budget, runs, out)
+    if source is None:
+        return None
+    path, rows = source
+    return {**at_budget(rows, budget), "source": path, "algo": "es=paper",
+            "at_ppo_wall": at_wall(rows, wall_per_trial) if wall_per_trial else None}
 
 
 def table(results: list[dict]) -> str:
@@ -146,15 +161,15 @@ def plot(runs: pathlib.Path, out: pathlib.Path) -> None:
         for arch, colour in zip(ARCHS, ("#1f77b4", "#d62728", "#2ca02c")):
             curves = []
             for steps in BUDGETS:
-                rows = ppo_rows(runs, out, cell_name(task, arch, steps))
+                rows = cell_rows(runs, out, cell_name(task, arch, steps))
                 if rows:
                     curves.append((f"PPO {arch} {steps // 1_000_000}M", rows, "-"))
-            for protocol in ("full", "quick"):
-                path = ES_CELLS / protocol / f"{task}-{arch}" / "metrics.csv"
-                if path.exists():
-                    rows = [r for r in read_rows(path) if int(r["timesteps"]) <= BUDGETS[-1] * 1.05]
-                    curves.append((f"ES {arch} ({protocol})", rows, ":"))
-                    break
+            source = es_source(task, arch, BUDGETS[-1], runs, out) or es_source(task, arch, BUDGETS[0], runs, out)
+            if source:
+                rows = [r for r in source[1] if int(r["timesteps"]) <= BUDGETS[-1] * 1.05]
+                protocol = pathlib.Path(source[0]).parent.name  # the reproduction's protocol, or OUT/cells
+                curves.append((f"ES {arch} ({protocol if protocol in ('full', 'quick') else f'{TRIALS} trials'})",
+                               rows, ":"))
             for label, rows, style in curves:
                 rows = [r for r in rows if r["eval_return"] not in ("", None)]
                 trials = sorted({int(r["trial"]) for r in rows})
@@ -191,11 +206,13 @@ def main(argv: list[str]) -> None:
     with campaign.stopping_runs():
         for task, arch, steps in cells:
             name = cell_name(task, arch, steps)
-            done = campaign.train(words(task, arch, steps), runs / name)
-            print(f"{task}/{arch}/{steps}: {'reused' if done.reused else f'exit {done.status}'}", flush=True)
-            if done.status:
-                sys.exit(done.stderr[-2000:])
-            keep_cell(RunFolder(runs / name), out / "cells" / name)
+            todo = [("ppo", name)] + ([("es", "es-" + name)] if es_source(task, arch, steps, runs, out) is None else [])
+            for algo, folder in todo:
+                done = campaign.train(words(task, arch, steps, algo), runs / folder)
+                print(f"{folder}: {'reused' if done.reused else f'exit {done.status}'}", flush=True)
+                if done.status:
+                    sys.exit(done.stderr[-2000:])
+                keep_cell(RunFolder(runs / folder), out / "cells" / folder)
     previous = out / "compare.json"
     previous = {(r["task"], r["arch"], r["timesteps"]): r["ppo"] for r in json.loads(previous.read_text())} \
         if previous.exists() else {}
@@ -203,14 +220,14 @@ def main(argv: list[str]) -> None:
     for steps in BUDGETS:
         for task in TASKS:
             for arch in ARCHS:
-                rows = ppo_rows(runs, out, cell_name(task, arch, steps))
+                rows = cell_rows(runs, out, cell_name(task, arch, steps))
                 ppo = at_budget(rows, steps) if rows else None
                 if ppo:
                     ppo["command"] = "python -m rcnjax.train " + " ".join(words(task, arch, steps))
                 elif previous.get((task, arch, steps)):
                     ppo = {**previous[(task, arch, steps)], "carried": True}
                 results.append({"task": task, "arch": arch, "timesteps": steps, "ppo": ppo,
-                                "es": es_cell(task, arch, steps, ppo and ppo["wall_seconds_per_trial"])})
+                                "es": es_cell(task, arch, steps, runs, out, ppo and ppo["wall_seconds_per_trial"])})
     out.mkdir(parents=True, exist_ok=True)
     carried = [f"{r['task']}/{r['arch']}/{r['timesteps']}" for r in results if r["ppo"] and r["ppo"].get("carried")]
     text = (f"`make ppo-vs-es` (cells trained apart; this file last written by `python experiments/ppo_vs_es.py "

@@ -15,15 +15,15 @@ from rcnjax.run_folder import RunFolder  # noqa: E402
 COLUMNS = ["generation", "trial", "timesteps", "train_return", "eval_return", "wall_seconds", "eval_distance"]
 
 
-def fake_run(path: pathlib.Path) -> RunFolder:
-    """A finished run folder of two trials, 2048 steps an iteration, evaluated every 5 iterations."""
+def fake_run(path: pathlib.Path, steps: int = 2048) -> RunFolder:
+    """A finished run folder of two trials, `steps` an iteration, evaluated every 5 iterations."""
     run = RunFolder(path)
     path.mkdir()
     rows = []
     for iteration in range(1, 13):
         for trial in range(2):
             evaluated = iteration % 5 == 0
-            rows.append({"generation": iteration, "trial": trial, "timesteps": 2048 * iteration,
+            rows.append({"generation": iteration, "trial": trial, "timesteps": steps * iteration,
                          "train_return": float(iteration + trial), "wall_seconds": 1.5 * iteration,
                          "eval_return": float(10 * iteration + trial) if evaluated else "",
                          "eval_distance": float(iteration) if evaluated else ""})
@@ -47,5 +47,18 @@ def test_kept_rows_give_the_run_folders_figures(tmp_path):
     assert ppo_vs_es.at_budget(rows, 20_000) == whole
     assert whole["trials"] == [100.0, 101.0]
     # Without the run folder, the kept copy is what the table reads.
-    assert ppo_vs_es.ppo_rows(tmp_path / "elsewhere", tmp_path / "out", run.path.name) == rows
-    assert ppo_vs_es.ppo_rows(tmp_path / "elsewhere", tmp_path / "out", "Hopper-v4-mlp-20000") is None
+    assert ppo_vs_es.cell_rows(tmp_path / "elsewhere", tmp_path / "out", run.path.name) == rows
+    assert ppo_vs_es.cell_rows(tmp_path / "elsewhere", tmp_path / "out", "Hopper-v4-mlp-20000") is None
+
+
+def test_es_comes_from_the_reproduction_where_it_reaches_the_budget_else_from_its_own_cell(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)  # the reproduction's cells are read from the repository
+    out = tmp_path / "out"
+    source, _ = ppo_vs_es.es_source("Hopper-v4", "mlp", 1_000_000, tmp_path, out)
+    assert source == "experiments/reproduce/cells/quick/Hopper-v4-mlp"
+    assert ppo_vs_es.es_source("Hopper-v4", "mlp", 3_000_000, tmp_path, out) is None  # the quick cell ends at 1M
+    run = fake_run(tmp_path / "es-Hopper-v4-mlp-3000000", steps=300_000)
+    ppo_vs_es.keep_cell(run, out / "cells" / run.path.name)
+    source, rows = ppo_vs_es.es_source("Hopper-v4", "mlp", 3_000_000, tmp_path / "elsewhere", out)
+    assert source == str(out / "cells" / run.path.name) and len(rows) == 6
+    assert ppo_vs_es.es_cell("Hopper-v4", "mlp", 3_000_000, tmp_path, out)["trials"] == [100.0, 101.0]
