@@ -28,7 +28,7 @@ def test_a_run_trained_on_two_devices_evaluates_on_one(tmp_path):
     run_dir = tmp_path / "two"  # MJX shards the population over both test devices (C runs one per process)
     assert train_main([*SMALL, "physics=mjx", "timesteps=3000", "devices=2", f"run_dir={run_dir}"]) == 0
     assert eval_cli.main([f"run={run_dir}", "episodes=2", f"out={tmp_path / 'two.json'}"]) == 0
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1"}
+    env = {**os.environ, "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=1"}
     done = subprocess.run([sys.executable, "-m", "rcnjax.eval", f"run={run_dir}", "episodes=2",
                            f"out={tmp_path / 'one.json'}"], env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]

@@ -29,6 +29,7 @@ from brax.io import mjcf
 from flax import struct
 
 from rcnjax.tasks.physics_c import CEngine, from_bits, host_call, to_bits
+from rcnjax.tasks.placement import on_this_process
 from rcnjax.tasks.protocol import SKIP
 
 _VELOCITY_SENSORS = (mujoco.mjtSensor.mjSENS_FRAMELINVEL, mujoco.mjtSensor.mjSENS_FRAMEANGVEL)
@@ -150,6 +151,7 @@ def make_on_c(cls: type, xml_path: str, solver: dict, nthread: int | None = None
     """An instance of `on_c(cls)`: the brax task built with `options`, its system's solver fields replaced by
     `solver` (as `sys.tree_replace` takes them), and its C physics from `xml_path`."""
     env = on_c(cls)(**options)
+    env.sys = on_this_process(env.sys)
     if solver:
         env.sys = env.sys.tree_replace(solver)
     env.c_physics = CPhysics(env.sys, xml_path, env._n_frames, nthread)

@@ -31,6 +31,7 @@ from brax.envs.base import State
 from flax import struct
 
 from rcnjax.tasks.physics_c import CEngine, from_bits, host_call, to_bits
+from rcnjax.tasks.placement import this_process_device
 from rcnjax.tasks.protocol import SKIP
 
 ASSETS = pathlib.Path(__file__).parents[1] / "assets" / "gymnasium"
@@ -372,7 +373,7 @@ class MJXStepper:
             model = mujoco.MjModel.from_xml_path(str(ASSETS / env.task.xml))
             model.opt.solver = mujoco.mjtSolver.mjSOL_NEWTON  # MJX has no PGS (Humanoid-v4)
             model.opt.iterations, model.opt.ls_iterations = env.model.opt.iterations, env.model.opt.ls_iterations
-        self.model = mjx.put_model(model)
+        self.model = mjx.put_model(model, device=this_process_device())
         self._post_constraint = "cfrc_ext" in env.task.fields
 
     def _fields(self, data):

@@ -32,6 +32,7 @@ from etils import epath
 
 from rcnjax.tasks.brax_on_c import make_on_c
 from rcnjax.tasks.gymnasium import GymEnv
+from rcnjax.tasks.placement import on_this_process
 # Names re-exported from here too (BRAX_NAMES, PHYSICS: the tests and benchmarks import them from the registry).
 from rcnjax.names import BRAX_NAMES, ENV_NAMES, GYM_NAMES, PHYSICS, resolve_physics
 from rcnjax.names import unknown_env_message
@@ -135,22 +136,6 @@ class _SizedEnv(Wrapper):
         return self._observation_size
 
 
-@contextlib.contextmanager
-def _models_on_this_process():
-    """MJX's `put_model` (called inside brax) places a model on `jax.devices()[0]`, which under several processes
-    is process 0's device, out of reach of the others; while a task is built, this process's devices come first."""
-    if jax.process_count() == 1:
-        yield
-        return
-    devices = jax.devices
-    jax.devices = lambda *args, **kwargs: sorted(devices(*args, **kwargs),
-                                                 key=lambda d: d.process_index != jax.process_index())
-    try:
-        yield
-    finally:
-        jax.devices = devices
-
-
 def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | None = None, physics: str = "mjx",
              terminate: bool = True, **options):
     """Builds a task, its physics stepped by MJX or by MuJoCo's C engine.
@@ -187,13 +172,13 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     if ls_iterations is not None:
         solver["opt.ls_iterations"] = int(ls_iterations)
     options = {"backend": "mjx", **options}
-    with _models_on_this_process():
-        if physics == "c":
-            env = make_on_c(task.cls, asset_path(name), solver, **options)
-        else:
-            env = task.cls(**options)
-            if solver:
-                env.sys = env.sys.tree_replace(solver)
+    if physics == "c":
+        env = make_on_c(task.cls, asset_path(name), solver, **options)
+    else:
+        env = task.cls(**options)
+        env.sys = on_this_process(env.sys)
+        if solver:
+            env.sys = env.sys.tree_replace(solver)
     return _SizedEnv(env, task.rescales_actions)
 
 
