@@ -1,7 +1,7 @@
 """`make ppo-vs-es`: PPO against ES (the paper's question, sections 6 and 7) on HalfCheetah-v4 and Hopper-v4 for
 MLP-64, RCN-32 and GRU-32, 3 seeds (trials=3 in one program), at 1M and 3M timesteps, physics=c.
 
-`python experiments/ppo_vs_es.py [cells=TASK/ARCH/STEPS,...] [runs=DIR] [out=DIR]` trains each PPO cell
+`python experiments/ppo_vs_es.py [cells=TASK/ARCH/STEPS,...] [runs=DIR] [out=DIR] [train=false]` trains each PPO cell
 (`python -m rcnjax.train algo=ppo ...` at its defaults) into runs/ppo-vs-es/<task>-<arch>-<steps>, reusing a
 finished one and resuming a stopped one, then writes OUT/compare.{json,md,png} from every finished cell beside
 ES's: the reproduction's cells (es=paper; experiments/reproduce/cells/: HalfCheetah-v4's full cells, 10 trials x
@@ -11,6 +11,8 @@ distance at the evaluation nearest to the budget, as the mean of the median tria
 interval, and the wall seconds per trial (the program's wall time over its trials: trials share the program's
 physics calls, so this is a per-seed cost on this machine, shared and noisy); and ES's return at the wall seconds
 per trial PPO took to reach the budget (equal wall time).
+
+`train=false` trains nothing: it keeps the cells that have finished and rewrites the table.
 
 A finished cell's evaluated rows (and each trial's last row) and its config are kept in OUT/cells/<cell>/, to be
 committed: the table and curves come from there where this machine has no run folder (run folders do not outlast
@@ -203,11 +205,16 @@ def main(argv: list[str]) -> None:
     if unknown:
         sys.exit(f"unknown cells {', '.join(unknown)}; cells are TASK/ARCH/STEPS with TASK in {', '.join(TASKS)}, "
                  f"ARCH in {', '.join(ARCHS)} and STEPS in {', '.join(map(str, BUDGETS))}")
+    train = args.get("train", "true") != "false"
     with campaign.stopping_runs():
         for task, arch, steps in cells:
             name = cell_name(task, arch, steps)
             todo = [("ppo", name)] + ([("es", "es-" + name)] if es_source(task, arch, steps, runs, out) is None else [])
             for algo, folder in todo:
+                if not train:  # train=false: keep what has finished, train nothing
+                    if RunFolder(runs / folder).finished:
+                        keep_cell(RunFolder(runs / folder), out / "cells" / folder)
+                    continue
                 done = campaign.train(words(task, arch, steps, algo), runs / folder)
                 print(f"{folder}: {'reused' if done.reused else f'exit {done.status}'}", flush=True)
                 if done.status:
