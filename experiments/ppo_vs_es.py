@@ -211,7 +211,8 @@ def main(argv: list[str]) -> None:
             name = cell_name(task, arch, steps)
             todo = [("ppo", name)] + ([("es", "es-" + name)] if es_source(task, arch, steps, runs, out) is None else [])
             for algo, folder in todo:
-                if not train:  # train=false: keep what has finished, train nothing
+                on_earlier_machine = (out / "cells" / folder).exists() and not RunFolder(runs / folder).is_run()
+                if not train or on_earlier_machine:  # train=false, or finished before (its rows kept): train nothing
                     if RunFolder(runs / folder).finished:
                         keep_cell(RunFolder(runs / folder), out / "cells" / folder)
                     continue
