@@ -26,7 +26,8 @@ def free_port() -> int:
 def launch(args, devices):
     # Appended, as procs=N does, so the child keeps the suite's other XLA flags (the reference runs of test_procs
     # are compared with procs=N runs, which inherit them).
-    env = {**os.environ, "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={devices}"}
+    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={devices}"
+    env = {**os.environ, "XLA_FLAGS": flags}
     return subprocess.Popen([sys.executable, "-m", "rcnjax.train", *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
