@@ -211,16 +211,14 @@ def main(argv: list[str]) -> None:
             name = cell_name(task, arch, steps)
             todo = [("ppo", name)] + ([("es", "es-" + name)] if es_source(task, arch, steps, runs, out) is None else [])
             for algo, folder in todo:
-                on_earlier_machine = (out / "cells" / folder).exists() and not RunFolder(runs / folder).is_run()
-                if not train or on_earlier_machine:  # train=false, or finished before (its rows kept): train nothing
-                    if RunFolder(runs / folder).finished:
-                        keep_cell(RunFolder(runs / folder), out / "cells" / folder)
-                    continue
-                done = campaign.train(words(task, arch, steps, algo), runs / folder)
-                print(f"{folder}: {'reused' if done.reused else f'exit {done.status}'}", flush=True)
-                if done.status:
-                    sys.exit(done.stderr[-2000:])
-                keep_cell(RunFolder(runs / folder), out / "cells" / folder)
+                run, kept = RunFolder(runs / folder), out / "cells" / folder
+                if train and not (kept.exists() and not run.is_run()):  # not finished on an earlier machine
+                    done = campaign.train(words(task, arch, steps, algo), run.path)
+                    print(f"{folder}: {'reused' if done.reused else f'exit {done.status}'}", flush=True)
+                    if done.status:
+                        sys.exit(done.stderr[-2000:])
+                if run.finished:
+                    keep_cell(run, kept)
     previous = out / "compare.json"
     previous = {(r["task"], r["arch"], r["timesteps"]): r["ppo"] for r in json.loads(previous.read_text())} \
         if previous.exists() else {}

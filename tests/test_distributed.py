@@ -23,11 +23,15 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def launch(args, devices):
-    # Appended, as procs=N does, so the child keeps the suite's other XLA flags (the reference runs of test_procs
-    # are compared with procs=N runs, which inherit them).
+def with_devices(devices: int) -> dict:
+    """This environment with `devices` CPU devices, appended as procs=N does, so a child keeps the suite's other XLA
+    flags (the reference runs of test_procs are compared with procs=N runs, which inherit them)."""
     flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={devices}"
-    env = {**os.environ, "XLA_FLAGS": flags}
+    return {**os.environ, "XLA_FLAGS": flags}
+
+
+def launch(args, devices):
+    env = with_devices(devices)
     return subprocess.Popen([sys.executable, "-m", "rcnjax.train", *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 

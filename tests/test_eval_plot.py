@@ -12,6 +12,7 @@ from rcnjax import eval as eval_cli
 from rcnjax import plot
 from rcnjax.rhythm import dominant_period
 from rcnjax.train import main as train_main
+from test_distributed import with_devices
 
 SMALL = ["env=inverted_pendulum", "physics=c", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20"]
 
@@ -28,7 +29,7 @@ def test_a_run_trained_on_two_devices_evaluates_on_one(tmp_path):
     run_dir = tmp_path / "two"  # MJX shards the population over both test devices (C runs one per process)
     assert train_main([*SMALL, "physics=mjx", "timesteps=3000", "devices=2", f"run_dir={run_dir}"]) == 0
     assert eval_cli.main([f"run={run_dir}", "episodes=2", f"out={tmp_path / 'two.json'}"]) == 0
-    env = {**os.environ, "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=1"}
+    env = with_devices(1)
     done = subprocess.run([sys.executable, "-m", "rcnjax.eval", f"run={run_dir}", "episodes=2",
                            f"out={tmp_path / 'one.json'}"], env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
