@@ -111,15 +111,23 @@ def cell_rows(runs: pathlib.Path, out: pathlib.Path, name: str) -> list[dict] | 
     return read_rows(kept) if kept.exists() else None
 
 
-def es_source(task: str, arch: str, budget: int, runs: pathlib.Path, out: pathlib.Path) -> tuple[str, list] | None:
-    """ES's (source, rows) for a cell: the reproduction's cell (full, then quick) where it reaches `budget`, else
-    this script's own es=paper cell of TRIALS trials (trained where the reproduction has none: Hopper-v4 at 3M)."""
+def reproduction_source(task: str, arch: str, budget: int) -> tuple[str, list] | None:
+    """The reproduction's cell (full, then quick) as (source, rows) where it reaches `budget`."""
     for protocol in ("full", "quick"):
         path = ES_CELLS / protocol / f"{task}-{arch}" / "metrics.csv"
         if path.exists():
             rows = read_rows(path)
             if at_budget(rows, budget):
                 return str(path.parent), rows
+    return None
+
+
+def es_source(task: str, arch: str, budget: int, runs: pathlib.Path, out: pathlib.Path) -> tuple[str, list] | None:
+    """ES's (source, rows) for a cell: the reproduction's cell where it reaches `budget`, else this script's own
+    es=paper cell of TRIALS trials (trained where the reproduction has none: Hopper-v4 at 3M)."""
+    found = reproduction_source(task, arch, budget)
+    if found:
+        return found
     name = "es-" + cell_name(task, arch, budget)
     rows = cell_rows(runs, out, name)
     return (str(out / "cells" / name), rows) if rows else None
@@ -133,6 +141,13 @@ def es_cell(task: str, arch: str, budget: int, runs: pathlib.Path, out: pathlib.
     path, rows = source
     return {**at_budget(rows, budget), "source": path, "algo": "es=paper",
             "at_ppo_wall": at_wall(rows, wall_per_trial) if wall_per_trial else None}
+
+
+def folders(task: str, arch: str, steps: int) -> list[tuple[str, str]]:
+    """The (algo, run folder) this script trains and keeps for a cell: PPO's, and ES's own where the reproduction
+    does not reach the budget."""
+    name = cell_name(task, arch, steps)
+    return [("ppo", name)] + ([("es", "es-" + name)] if reproduction_source(task, arch, steps) is None else [])
 
 
 def table(results: list[dict]) -> str:
@@ -208,9 +223,7 @@ def main(argv: list[str]) -> None:
     train = args.get("train", "true") != "false"
     with campaign.stopping_runs():
         for task, arch, steps in cells:
-            name = cell_name(task, arch, steps)
-            todo = [("ppo", name)] + ([("es", "es-" + name)] if es_source(task, arch, steps, runs, out) is None else [])
-            for algo, folder in todo:
+            for algo, folder in folders(task, arch, steps):
                 run, kept = RunFolder(runs / folder), out / "cells" / folder
                 if train and not (kept.exists() and not run.is_run()):  # not finished on an earlier machine
                     done = campaign.train(words(task, arch, steps, algo), run.path)

@@ -62,3 +62,17 @@ def test_es_comes_from_the_reproduction_where_it_reaches_the_budget_else_from_it
     source, rows = ppo_vs_es.es_source("Hopper-v4", "mlp", 3_000_000, tmp_path / "elsewhere", out)
     assert source == str(out / "cells" / run.path.name) and len(rows) == 6
     assert ppo_vs_es.es_cell("Hopper-v4", "mlp", 3_000_000, tmp_path, out)["trials"] == [100.0, 101.0]
+
+
+def test_a_finished_es_cell_of_this_machine_is_kept(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    runs, out = tmp_path / "runs", tmp_path / "out"
+    runs.mkdir()
+    fake_run(runs / "es-Hopper-v4-mlp-3000000", steps=300_000)
+    assert ppo_vs_es.folders("Hopper-v4", "mlp", 3_000_000)[-1] == ("es", "es-Hopper-v4-mlp-3000000")
+    assert ppo_vs_es.folders("Hopper-v4", "mlp", 1_000_000) == [("ppo", "Hopper-v4-mlp-1000000")]
+    ppo_vs_es.main(["cells=Hopper-v4/mlp/3000000", f"runs={runs}", f"out={out}", "train=false"])
+    assert len(ppo_vs_es.read_rows(out / "cells" / "es-Hopper-v4-mlp-3000000" / "metrics.csv")) == 6
+    es = next(r["es"] for r in json.loads((out / "compare.json").read_text())
+              if (r["task"], r["arch"], r["timesteps"]) == ("Hopper-v4", "mlp", 3_000_000))
+    assert es["trials"] == [100.0, 101.0]
