@@ -36,7 +36,8 @@ def cores() -> list[int]:
     return sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else list(range(os.cpu_count() or 1))
 
 
-def _free_port() -> int:
+def free_port() -> int:
+    """A TCP port on localhost that nothing listens on now (for a local coordinator)."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -49,7 +50,7 @@ def launch(words: list[str], procs: int) -> int:
     takes the others down with it (they would wait for it forever)."""
     env = {**os.environ, "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=1",
            LAUNCHED: str(procs)}
-    coordinator = f"127.0.0.1:{_free_port()}"
+    coordinator = f"127.0.0.1:{free_port()}"
     children = [subprocess.Popen(pinned([sys.executable, "-m", "rcnjax.train", *words,
                                          f"dist.coordinator={coordinator}", f"dist.num_processes={procs}",
                                          f"dist.process_id={i}"], core), env=env, start_new_session=True)

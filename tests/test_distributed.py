@@ -4,23 +4,17 @@ process with two devices, and only process 0 writes the run's files."""
 import csv
 import os
 import signal
-import socket
 import subprocess
 import sys
 
 import pytest
 
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS
+from rcnjax.procs import free_port
 
 RUN = ["env=inverted_pendulum", "physics=mjx", "population=8", "eval_episodes=2", "episode_length=100", "chunk_length=20",
        "timesteps=3000", "checkpoint_every=2"]
 LIMIT = 600  # seconds
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def with_devices(devices: int) -> dict:
@@ -31,8 +25,7 @@ def with_devices(devices: int) -> dict:
 
 
 def launch(args, devices):
-    env = with_devices(devices)
-    return subprocess.Popen([sys.executable, "-m", "rcnjax.train", *args], env=env, stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-m", "rcnjax.train", *args], env=with_devices(devices), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
 

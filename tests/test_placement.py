@@ -1,10 +1,10 @@
 """Under several processes every process builds its tasks' MJX models where it can read them (MJX alone would put
 them on process 0's device)."""
 
-import socket
 import subprocess
 import sys
 
+from rcnjax.procs import free_port
 from test_distributed import with_devices
 
 # Each process: a brax task whose constructor changes static solver fields (Ant on MJX: opt.solver, iterations 1),
@@ -27,9 +27,7 @@ print("READ", jax.process_index(), np.asarray(state.obs).tolist(), float(state.r
 
 
 def test_each_process_reads_its_tasks_models():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        coordinator = f"127.0.0.1:{s.getsockname()[1]}"
+    coordinator = f"127.0.0.1:{free_port()}"
     env = with_devices(1)
     processes = [subprocess.Popen([sys.executable, "-c", SCRIPT, coordinator, str(i)], env=env, text=True,
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE) for i in range(2)]
