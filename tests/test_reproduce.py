@@ -8,6 +8,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tarfile
 import time
 
 import numpy as np
@@ -241,6 +242,24 @@ def test_remaining_cells_are_estimated_from_measured_rates(tmp_path):
     assert rows["Walker2d-v4-rnn"]["rate"] == pytest.approx(10_000 * scale)  # HalfCheetah-v4's, scaled
     assert len(rows) == 34 + len(report.ABLATIONS) and "## What remains" in report.report({"full": cells})
     assert all(row["hours"] is None for row in report.remaining({}))  # nothing measured: no estimate
+
+
+def test_a_parked_cell_is_estimated_from_its_own_rate_and_what_it_has_left(tmp_path):
+    run_dir = tmp_path / "Walker2d-v4-mlp"
+    run_dir.mkdir()
+    with open(run_dir / "metrics.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["generation", "trial", "timesteps", "steps_per_second"])
+        writer.writerows([[1, 0, 1_000_000, 4_000.0], [1, 1, 2_000_000, 4_000.0],
+                          [2, 0, 2_000_000, 5_000.0], [2, 1, 3_000_000, 5_000.0], [3, 0, 3_000_000, 6_000.0]])
+    with tarfile.open(tmp_path / "Walker2d-v4-mlp.tar.gz", "w:gz") as archive:
+        archive.add(run_dir / "metrics.csv", arcname="metrics.csv")
+    parked = report.parked_progress(tmp_path)
+    assert parked == {"Walker2d-v4-mlp": {"rate": 5_000.0, "done": 6_000_000}}  # median rate; each trial's newest
+    rows = {row["cell"]: row for row in report.remaining({}, parked)}
+    assert rows["Walker2d-v4-mlp"]["hours"] == pytest.approx((1e8 - 6e6) / 5_000 / 3600)
+    assert "parked at full, 6% run" in rows["Walker2d-v4-mlp"]["source"]
+    assert rows["Walker2d-v4-scn"]["hours"] is None  # not parked, nothing else measured
 
 
 def test_differences_from_the_paper_use_our_interval_and_the_reading_error():

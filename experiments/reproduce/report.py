@@ -14,8 +14,11 @@ original code plotted it: the mean over every trial's episode rows, then a forwa
 
 from __future__ import annotations
 
+import csv
+import io
 import pathlib
 import sys
+import tarfile
 
 import numpy as np
 
@@ -99,10 +102,27 @@ def read_cell(folder: pathlib.Path) -> dict:
             "rate": float(np.median(list(rates.values()))) if rates else None}
 
 
-def remaining(cells: dict) -> list[dict]:
+def parked_progress(folder: pathlib.Path) -> dict[str, dict]:
+    """Each parked full cell (run.py's `park=true`: folder/CELL.tar.gz) read from its archived metrics.csv: the
+    median generation's env steps/s and the env steps its trials have run so far."""
+    out = {}
+    for archive in sorted(folder.glob("*.tar.gz")):
+        with tarfile.open(archive) as tar:
+            rows = list(csv.DictReader(io.TextIOWrapper(tar.extractfile("metrics.csv"), encoding="utf-8")))
+        done: dict[str, int] = {}
+        for row in rows:
+            done[row["trial"]] = max(done.get(row["trial"], 0), int(row["timesteps"]))
+        rates = {int(r["generation"]): float(r["steps_per_second"]) for r in rows if r.get("steps_per_second")}
+        out[archive.name.removesuffix(".tar.gz")] = {"rate": float(np.median(list(rates.values()))) if rates else None,
+                                                     "done": sum(done.values())}
+    return out
+
+
+def remaining(cells: dict, parked: dict[str, dict] | None = None) -> list[dict]:
     """Each (task, config) not yet run at the full protocol, with its estimated hours there: the full
-    protocol's timesteps over a measured rate (the median generation's env steps/s, so pauses and a busy machine
-    do not count): the cell's own (run at protocol=quick), else the mean of its task's cells, else
+    protocol's timesteps (less what a parked cell has run, `parked_progress`) over a measured rate (the median
+    generation's env steps/s, so pauses and a busy machine do not count): a parked cell's own at full, else the
+    cell's own (run at protocol=quick), else the mean of its task's cells, else
     HalfCheetah-v4's cell of the same config (or the mean of HalfCheetah-v4's cells) scaled by the C engine's
     speed on the task (`C_BOUND`). None where nothing was measured yet."""
     trials, timesteps = PROTOCOLS["full"]
@@ -116,7 +136,12 @@ def remaining(cells: dict) -> list[dict]:
         cell = cells.get((task, config))
         if cell is not None and cell["protocol"] == "full":
             continue
-        if (task, config) in measured:
+        progress = (parked or {}).get(f"{task}-{config}", {})
+        done = progress.get("done", 0)
+        if progress.get("rate"):
+            rate = progress["rate"]
+            source = f"this cell (parked at full, {done / (trials * timesteps):.0%} run)"
+        elif (task, config) in measured:
             rate, source = measured[(task, config)], "this cell (quick)"
         elif task_mean[task]:
             rate, source = task_mean[task], f"{task}'s cells"
@@ -129,7 +154,7 @@ def remaining(cells: dict) -> list[dict]:
         else:
             rate, source = None, "nothing measured yet"
         out.append({"cell": f"{task}-{config}", "rate": rate, "source": source,
-                    "hours": trials * timesteps / rate / 3600 if rate else None})
+                    "hours": (trials * timesteps - done) / rate / 3600 if rate else None})
     return out
 
 
@@ -249,8 +274,9 @@ def draw(cells: dict, figure: int, quantity: str, out: pathlib.Path) -> None:
     plt.close(fig)
 
 
-def report(by_protocol: dict[str, dict]) -> str:
-    """report.md's text, from the finished cells at each protocol ({protocol: `load_cells(root, protocol)`})."""
+def report(by_protocol: dict[str, dict], parked: dict[str, dict] | None = None) -> str:
+    """report.md's text, from the finished cells at each protocol ({protocol: `load_cells(root, protocol)`}) and
+    the parked full cells' progress (`parked_progress`)."""
     lines = ["# The paper reproduced: Figures 3 to 5 on Gymnasium's v4 tasks", "",
              "Made by `make reproduce-report` from the cells in `cells/` (each with its config.json, metrics.csv "
              "and summary.csv; `make reproduce` runs them). ES: `es=paper`; physics: as each cell's config.json "
@@ -294,7 +320,7 @@ def report(by_protocol: dict[str, dict]) -> str:
     lines += ablation_lines(by_protocol.get("full", {}))
     lines += future_work_lines(by_protocol)
     preferred = {**by_protocol.get("quick", {}), **by_protocol.get("full", {})}
-    return "\n".join(lines + _remaining_lines(preferred))
+    return "\n".join(lines + _remaining_lines(preferred, parked))
 
 
 RESTORES = {
@@ -436,8 +462,8 @@ def differences(finals: dict) -> list[dict]:
     return rows
 
 
-def _remaining_lines(cells: dict) -> list[str]:
-    todo = remaining(cells)
+def _remaining_lines(cells: dict, parked: dict[str, dict] | None) -> list[str]:
+    todo = remaining(cells, parked)
     if not todo:
         return []
     hours = sum(row["hours"] or 0.0 for row in todo)
@@ -445,12 +471,13 @@ def _remaining_lines(cells: dict) -> list[str]:
              "`make reproduce PROTOCOL=full JOBS=2` runs every cell at the full protocol (finished cells are skipped, "
              f"an interrupted one resumes from its checkpoint). {len(todo)} cell(s) are not yet run at it: about "
              f"{hours:.0f} cell-hours, {hours / 2:.0f} hours on this machine with two cells at once (JOBS=2), "
-             "from each cell's measured median generation rate (see `remaining` in report.py; a rate is as "
+             "from each cell's measured median generation rate and, for a cell parked part-way at full, the "
+             "timesteps it has left at its own rate there (see `remaining` in report.py; a rate is as "
              "measured, on the cores its cell had: both under JOBS=1, one under JOBS=2, so estimates from a "
              "cell that ran under JOBS=1 are low; and the machines of the campaign's sessions differed, one "
              "stepping MuJoCo about 3.5x slower than another, so an estimate holds for a machine like the one "
              "its rate came from):", "",
-             "| cell | env steps/s | measured from | hours at full |", "|---|---|---|---|"]
+             "| cell | env steps/s | measured from | hours left at full |", "|---|---|---|---|"]
     for row in todo:
         rate = f"{row['rate']:,.0f}" if row["rate"] else "-"
         time_text = f"{row['hours']:.1f}" if row["hours"] else "-"
@@ -466,7 +493,8 @@ def main() -> int:
     for figure in FIGURES:
         for quantity in ("train", "eval"):
             draw(cells, figure, quantity, HERE / f"figure{figure}_{quantity}.png")
-    (HERE / "report.md").write_text(report({p: load_cells(HERE / "cells", p) for p in PROTOCOLS}))
+    (HERE / "report.md").write_text(report({p: load_cells(HERE / "cells", p) for p in PROTOCOLS},
+                                          parked_progress(HERE / "parked" / "full")))
     print(f"report: {len(cells)} finished cell(s); wrote {HERE / 'report.md'} and figures")
     return 0
 
