@@ -95,11 +95,15 @@ def read_cell(folder: pathlib.Path) -> dict:
         averaged = moving_average(blocks, window)
         train_by_trial[trial] = [(int(r["timesteps"]), m) for r, m in zip(trial_rows, averaged)]
         blocks_by_trial[trial] = blocks
-    rates = {int(r["generation"]): float(r["steps_per_second"]) for r in rows if r.get("steps_per_second")}
     return {"config": config, "eval": evals_by_trial, "train": train_by_trial, "blocks": blocks_by_trial,
             "window": window,
-            "protocol": folder.parent.name, "name": folder.name,
-            "rate": float(np.median(list(rates.values()))) if rates else None}
+            "protocol": folder.parent.name, "name": folder.name, "rate": median_rate(rows)}
+
+
+def median_rate(rows: list[dict]) -> float | None:
+    """The median generation's env steps/s in metrics.csv rows (None where none was measured)."""
+    rates = {int(r["generation"]): float(r["steps_per_second"]) for r in rows if r.get("steps_per_second")}
+    return float(np.median(list(rates.values()))) if rates else None
 
 
 def parked_progress(folder: pathlib.Path) -> dict[str, dict]:
@@ -112,9 +116,7 @@ def parked_progress(folder: pathlib.Path) -> dict[str, dict]:
         done: dict[str, int] = {}
         for row in rows:
             done[row["trial"]] = max(done.get(row["trial"], 0), int(row["timesteps"]))
-        rates = {int(r["generation"]): float(r["steps_per_second"]) for r in rows if r.get("steps_per_second")}
-        out[archive.name.removesuffix(".tar.gz")] = {"rate": float(np.median(list(rates.values()))) if rates else None,
-                                                     "done": sum(done.values())}
+        out[archive.name.removesuffix(".tar.gz")] = {"rate": median_rate(rows), "done": sum(done.values())}
     return out
 
 
