@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
+
 
 class Column(NamedTuple):
     """One column of metrics.csv."""
@@ -13,6 +15,14 @@ class Column(NamedTuple):
     source: str  # "generation": from the generation's metrics; "evaluation": the same, empty when not evaluated;
     # "host": measured around the program ("trial", and the wall-clock columns)
     wall_clock: bool = False  # depends on the machine's speed or on the other trials, not on the seed
+
+    def value(self, x) -> int | float:
+        """`x`, one value of a generation's metrics, as this column's Python type; a float32 as the float of its
+        shortest decimal form (837.99554, not 837.9955444335938): metrics.csv writes it in about half the digits,
+        and it reads back as the same float32."""
+        if self.kind is float and getattr(x, "dtype", None) == np.float32:
+            return float(str(x))
+        return self.kind(x)
 
 
 GENERATION = Column("generation", int, "generation")

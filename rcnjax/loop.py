@@ -164,14 +164,15 @@ class TrainResult(NamedTuple):
 def metrics_rows(columns: tuple[Column, ...], metrics: dict[str, Any], rate: float, wall: float,
                  config: Config | None = None) -> list[dict]:
     """The host-side rows of one generation, one per trial still training: the `columns`, in order, with the
-    loop's `steps_per_second` (`rate`) and `wall_seconds` (`wall`), and each trial's sweep values (`config`'s)."""
+    loop's `steps_per_second` (`rate`) and `wall_seconds` (`wall`) to a thousandth, and each trial's sweep values
+    (`config`'s); each value at the precision it holds (`Column.value`), so metrics.csv writes no noise digits."""
     rows = []
     for trial in np.flatnonzero(np.asarray(metrics["active"], bool)):
         point = config.trial_point(int(trial))[0] if config is not None else {}
-        host = {"trial": int(trial), "steps_per_second": rate, "wall_seconds": wall, **point}
+        host = {"trial": int(trial), "steps_per_second": round(rate, 3), "wall_seconds": round(wall, 3), **point}
         evaluated = bool(metrics["evaluated"][trial])
         rows.append({c.name: host[c.name] if c.source == "host" else
-                     None if c.source == "evaluation" and not evaluated else c.kind(metrics[c.name][trial])
+                     None if c.source == "evaluation" and not evaluated else c.value(metrics[c.name][trial])
                      for c in columns})
     return rows
 

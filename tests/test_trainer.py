@@ -143,3 +143,26 @@ def test_hopper_rcn_learns_to_stay_up():
     result = train(Config(env="hopper", arch="rcn", timesteps=1_000_000))
     evals = [r["eval_return"] for r in result.metrics if r["eval_return"] is not None]
     assert evals[0] < 300 and max(evals) >= 800, evals
+
+
+def test_metrics_csv_writes_a_float32_in_its_shortest_form_and_reads_back_the_same_float32(tmp_path):
+    from rcnjax.columns import EVAL_RETURN, GENERATION, STEPS_PER_SECOND, TRIAL, Column, names
+    from rcnjax.loop import metrics_rows
+    from rcnjax.run_folder import RunFolder
+
+    columns = (GENERATION, TRIAL, Column("fitness_mean", float, "generation"), EVAL_RETURN, STEPS_PER_SECOND)
+    fitness = np.array([837.9955444335938, 1 / 3, -1e-7, 3e38, np.nan], np.float32)
+    metrics = {"generation": np.full(5, 7, np.int32), "fitness_mean": fitness, "eval_return": fitness[::-1],
+               "active": np.ones(5, bool), "evaluated": np.array([1, 1, 1, 1, 0], bool)}
+    rate = 5473.720649309535  # measured on the host: written to a thousandth
+    folder = RunFolder(tmp_path)
+    writer = folder.open_metrics(names(columns), [])
+    writer.write(metrics_rows(columns, metrics, rate, 1.0))
+    writer.close()
+    text = folder.metrics_file.read_text()
+    assert "837.99554," in text and "837.9955444" not in text and "0.33333334," in text and ",5473.721" in text
+    rows = folder.rows(columns)
+    np.testing.assert_array_equal(np.array([r["fitness_mean"] for r in rows], np.float32), fitness)
+    np.testing.assert_array_equal(np.array([r["eval_return"] for r in rows[:4]], np.float32), fitness[::-1][:4])
+    assert rows[4]["eval_return"] is None and all(r["steps_per_second"] == 5473.721 for r in rows)
+    assert [r["generation"] for r in rows] == [7] * 5 and [r["trial"] for r in rows] == list(range(5))
