@@ -160,17 +160,18 @@ def test_moving_average_over_episodes():
     assert report.moving_average([(2, 1.0, 0, 0.0)], 10) == [1.0]  # generations without an evaluation
 
 
-def _fixture_cell(root, task, config, finals, protocol="full"):
+def _fixture_cell(root, task, config, finals, protocol="full", distances=None):
     folder = root / protocol / f"{task}-{config}"
     folder.mkdir(parents=True)
     (folder / "config.json").write_text(json.dumps({"env": task, "population": 2, "eval_episodes": 1,
                                                     "physics": "c", "timesteps": 1000}))
     with open(folder / "metrics.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=["generation", "trial", "timesteps", "fitness_mean", "eval_return"])
+        columns = ["generation", "trial", "timesteps", "fitness_mean", "eval_return"]
+        writer = csv.DictWriter(f, fieldnames=columns + ["eval_distance"] * (distances is not None))
         writer.writeheader()
         for trial, value in enumerate(finals):
-            writer.writerow({"generation": 1, "trial": trial, "timesteps": 1000, "fitness_mean": value,
-                             "eval_return": value})
+            row = {"generation": 1, "trial": trial, "timesteps": 1000, "fitness_mean": value, "eval_return": value}
+            writer.writerow(row if distances is None else {**row, "eval_distance": distances[trial]})
     (folder / "summary.csv").write_text("generation\n1\n")
 
 
@@ -198,6 +199,14 @@ def test_report_marks_claims_from_given_numbers(tmp_path):
     assert status[report.CLAIMS[4]] == "not held"  # gru 160 > rnn 150
     assert "| Swimmer-v4 | mlp | not yet run |" in text and "| HalfCheetah-v4 | rcn | full (4 trials) | c |" in text
     assert report.judge({})[0]["status"] == "not yet run"
+
+
+def test_the_table_gives_the_range_of_the_trials_last_forward_distances(tmp_path):
+    _fixture_cell(tmp_path, "Walker2d-v4", "mlp", [1000, 990, 1010], distances=[-0.04, 2.43, 0.5])
+    _fixture_cell(tmp_path, "Walker2d-v4", "scn", [900, 910])  # written before metrics.csv had eval_distance
+    text = report.report({"full": report.load_cells(tmp_path)})
+    assert "| 995 [990, 1010] | 995 [990, 1010] | 0.0 to 2.4 | 1000 | 990 |" in text  # -0.04 m written 0.0
+    assert "| 900 [900, 910] | 900 [900, 910] | - | 905 | 930 |" in text
 
 
 def test_claims_compare_cells_at_one_protocol_only():

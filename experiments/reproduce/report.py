@@ -77,7 +77,8 @@ def moving_average(generations: list[tuple[int, float, int, float]], window: int
 
 
 def read_cell(folder: pathlib.Path) -> dict:
-    """A finished cell: its config and, per trial, (timesteps, eval_return) and (timesteps, moving average)."""
+    """A finished cell: its config and, per trial, (timesteps, eval_return), (timesteps, moving average) and the
+    forward distance of its last evaluation (where metrics.csv has eval_distance)."""
     run = RunFolder(folder)
     config, rows = run.config_dict(), run.raw_rows()
     population, evals = int(config["population"]), int(config["eval_episodes"])
@@ -85,18 +86,21 @@ def read_cell(folder: pathlib.Path) -> dict:
     per_trial: dict[int, list[dict]] = {}
     for row in rows:
         per_trial.setdefault(int(row["trial"]), []).append(row)
-    evals_by_trial, train_by_trial, blocks_by_trial = {}, {}, {}
+    evals_by_trial, train_by_trial, blocks_by_trial, distance_by_trial = {}, {}, {}, {}
     for trial, trial_rows in sorted(per_trial.items()):
         trial_rows.sort(key=lambda r: int(r["generation"]))
         evaluated = [r for r in trial_rows if r["eval_return"] not in ("", None)]
         evals_by_trial[trial] = [(int(r["timesteps"]), float(r["eval_return"])) for r in evaluated]
+        distances = [float(r["eval_distance"]) for r in evaluated if r.get("eval_distance") not in ("", None)]
+        if distances:
+            distance_by_trial[trial] = distances[-1]
         blocks = [(population, float(r["fitness_mean"]), evals if r["eval_return"] not in ("", None) else 0,
                    float(r["eval_return"] or 0.0)) for r in trial_rows]
         averaged = moving_average(blocks, window)
         train_by_trial[trial] = [(int(r["timesteps"]), m) for r, m in zip(trial_rows, averaged)]
         blocks_by_trial[trial] = blocks
     return {"config": config, "eval": evals_by_trial, "train": train_by_trial, "blocks": blocks_by_trial,
-            "window": window,
+            "window": window, "distance": distance_by_trial,
             "protocol": folder.parent.name, "name": folder.name, "rate": median_rate(rows)}
 
 
@@ -192,6 +196,12 @@ def load_cells(root: pathlib.Path, protocol: str | None = None) -> dict[tuple[st
     return cells
 
 
+def _distances(cell: dict) -> str:
+    """The lowest and highest forward distance of the trials' last evaluations, or "-" where none was written."""
+    distances = cell.get("distance", {}).values()
+    return f"{round(min(distances), 1) + 0.0:.1f} to {round(max(distances), 1) + 0.0:.1f}" if distances else "-"
+
+
 def _with_interval(result: dict) -> str:
     return f"{result['value']:.0f} [{result['low']:.0f}, {result['high']:.0f}]"
 
@@ -285,10 +295,13 @@ def report(by_protocol: dict[str, dict], parked: dict[str, dict] | None = None) 
              "says. Final reward: the mean of the median trials (5 of 10; 3 of 5 at protocol=quick, 2 of 3 for "
              "Humanoid-v4 there) of each trial's last value, with a bootstrap 95% interval over trials. **train** "
              "is the quantity the original code plotted (moving average of training-episode returns); **eval** is "
-             "the unperturbed policy's return. A quick cell (1M timesteps) is not comparable with the paper's 10M "
-             "readings.", "",
-             "| task | config | protocol | physics | timesteps | train [95%] | eval [95%] | train (original) | "
-             "paper (10M) |", "|---|---|---|---|---|---|---|---|---|"]
+             "the unperturbed policy's return; **eval distance** is how far forward (m) each trial's last "
+             "evaluation episode went, the lowest and highest of the trials: it tells a gait from a stand, since "
+             "Walker2d-v4, Hopper-v4 and Humanoid-v4 pay a bonus for every step the body stays up (a 1000-step "
+             "Walker2d-v4 or Hopper-v4 episode that goes nowhere earns about 1000). A quick cell (1M timesteps) is "
+             "not comparable with the paper's 10M readings.", "",
+             "| task | config | protocol | physics | timesteps | train [95%] | eval [95%] | eval distance (m) | "
+             "train (original) | paper (10M) |", "|---|---|---|---|---|---|---|---|---|---|"]
     finals = {p: {} for p in PROTOCOLS}  # protocol -> (task, config) -> the train quantity's final reward
     for task in TASKS:
         for config in CONFIGS:
@@ -296,13 +309,14 @@ def report(by_protocol: dict[str, dict], parked: dict[str, dict] | None = None) 
             paper_text = "-" if paper is None else f"{paper}"
             ran = [(p, by_protocol[p][(task, config)]) for p in PROTOCOLS if (task, config) in by_protocol.get(p, {})]
             if not ran:
-                lines.append(f"| {task} | {config} | not yet run | | | | | | {paper_text} |")
+                lines.append(f"| {task} | {config} | not yet run | | | | | | | {paper_text} |")
             for protocol, cell in ran:
                 train, evaluation = final(cell, "train"), final(cell, "eval")
                 finals[protocol][(task, config)] = train
                 lines.append(f"| {task} | {config} | {protocol} ({train['trials']} trials) | "
                              f"{cell['config']['physics']} | {train['timesteps']:,} | {_with_interval(train)} | "
-                             f"{_with_interval(evaluation)} | {original_final(cell):.0f} | {paper_text} |")
+                             f"{_with_interval(evaluation)} | {_distances(cell)} | {original_final(cell):.0f} | "
+                             f"{paper_text} |")
     lines += ["", "## The paper's claims (on the train quantity, within each task, at one protocol)", "",
               "A claim is decided on the final rewards; each carries its 95% interval, and where the intervals of "
               "the numbers compared overlap, the order may not survive other seeds. A claim decided on quick cells "
