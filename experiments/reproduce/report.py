@@ -91,7 +91,7 @@ def read_cell(folder: pathlib.Path) -> dict:
         trial_rows.sort(key=lambda r: int(r["generation"]))
         evaluated = [r for r in trial_rows if r["eval_return"] not in ("", None)]
         evals_by_trial[trial] = [(int(r["timesteps"]), float(r["eval_return"])) for r in evaluated]
-        distances = [float(r["eval_distance"]) for r in evaluated if r.get("eval_distance") not in ("", None)]
+        distances = [float(r["eval_distance"]) for r in evaluated if r.get("eval_distance")]
         if distances:
             distance_by_trial[trial] = distances[-1]
         blocks = [(population, float(r["fitness_mean"]), evals if r["eval_return"] not in ("", None) else 0,
@@ -198,7 +198,7 @@ def load_cells(root: pathlib.Path, protocol: str | None = None) -> dict[tuple[st
 
 def _distances(cell: dict) -> str:
     """The lowest and highest forward distance of the trials' last evaluations, or "-" where none was written."""
-    distances = cell.get("distance", {}).values()
+    distances = cell["distance"].values()
     return f"{round(min(distances), 1) + 0.0:.1f} to {round(max(distances), 1) + 0.0:.1f}" if distances else "-"
 
 
