@@ -34,9 +34,8 @@ examples:  ## the short hopper RCN run of experiments/examples: curve, rhythm, e
 	$(PY) -m rcnjax.train config=experiments/hopper_rcn_example.yaml run_dir=$(EXAMPLE)
 	$(PY) -m rcnjax.plot $(EXAMPLE) out=experiments/examples/hopper_rcn_curve.png
 	$(PY) -m rcnjax.plot rhythm run=$(EXAMPLE) out=experiments/examples/hopper_rcn_rhythm.png
-	$(PY) -m rcnjax.eval run=$(EXAMPLE) video=true
+	$(PY) -m rcnjax.eval run=$(EXAMPLE) video=true out=experiments/examples/hopper_rcn_eval.json
 	cp $(EXAMPLE)/metrics.csv experiments/examples/hopper_rcn.metrics.csv
-	cp $(EXAMPLE)/eval.json experiments/examples/hopper_rcn_eval.json
 
 solver-compare:  ## does the fast MJX solver (1, 4) change what ES learns? against (4, 50) on MJX and on MuJoCo C
 	$(PY) experiments/solver_compare.py

@@ -13,14 +13,15 @@ import dataclasses
 import functools
 import itertools
 import json
+import os
 import pathlib
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from rcnjax import options
-from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NAMES, ES_NAMES, EVOSAX_PARAMS,
-                          EVOSAX_PREFIX, FITNESS_SHAPINGS, GATES, OPTIMIZERS, PHYSICS, resolve_physics,
-                          unknown_env_message)
+from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, BRAX_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NAMES, ES_NAMES,
+                          EVOSAX_PARAMS, EVOSAX_PREFIX, FITNESS_SHAPINGS, GATES, GYM_NAMES, OPTIMIZERS, PHYSICS,
+                          resolve_physics)
 from rcnjax.options import checked, choice, mapping
 from rcnjax import procs
 
@@ -333,7 +334,16 @@ ORIGINAL_BIASES = ("rnn", "lstm")
 """Architectures whose original code trained biases at ec1b2e7 (`config.py`: `rnn_params['use_bias']: True`,
 LSTM's on); `es=paper-code` turns use_bias on for them unless use_bias= is given."""
 
+_ALIVE_SHIFT = {
+    # ARS's shift of the survival bonus (Mania et al. 2018: 1 on Hopper, Walker2d and Ant, 5 on Humanoid, the
+    # bonus each pays per step), training only. Without it OpenAI's ES first learns to stand: hopper's RCN-32 at
+    # 10M stood on 1 of 3 seeds (eval ~1000 at under 1 m), at 2M on every seed (experiments/defaults/).
+    **{name: 1.0 for name in ("hopper", "walker2d", "ant", "Hopper-v4", "Hopper-v5", "Walker2d-v4", "Walker2d-v5",
+                              "Ant-v4", "Ant-v5")},
+    **{name: 5.0 for name in ("humanoid", "Humanoid-v4", "Humanoid-v5")},
+}
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
+    **{name: {"es.alive_shift": shift} for name, shift in _ALIVE_SHIFT.items()},
     # Measured at 1M timesteps with every other key at its default (best eval_return of RCN-32): the pendulums'
     # short early episodes give few generations; at 0.01 RCN reaches 354 / 382 / 381, at 0.03 1000 on all three
     # (MLP-64 reaches 1000 at either). InvertedDoublePendulum-v5 needs nothing: RCN-32 reaches 9347 at 0.01.
@@ -341,7 +351,8 @@ TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "InvertedPendulum-v4": {"es.learning_rate": 0.03},
     "InvertedPendulum-v5": {"es.learning_rate": 0.03},
 }
-"""Per-task defaults of OpenAI's ES (es=openai), used where the command names the task and leaves the key out."""
+"""Per-task defaults of OpenAI's ES (es=openai), used where a command (or the default env) names the task and
+leaves the key out; es=paper keeps the paper's settings."""
 
 ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     # PPO evaluates its deterministic policy less often: an iteration is 2048 steps, and evaluation episodes count
@@ -364,24 +375,43 @@ flatten = options.flatten
 def _build(base: Config, overrides: dict[str, Any]) -> Config:
     """`base` with dotted-key overrides applied, constructed (and so validated) once; `es=NAME` first applies that
     preset's values, and an `env=` whose task has `TASK_DEFAULTS` adds those that the overrides leave out (under
-    es=openai)."""
+    es=openai and evosax's strategies; es=paper keeps the paper's)."""
     values = flatten(dataclasses.asdict(base))
     overrides = dict(overrides)
     preset = overrides.pop("es", None)
     if preset is not None:
         preset = str(preset)
         if preset not in PRESETS:
-            raise ConfigError(f"es={preset!r} is not a preset; valid choices: {', '.join(PRESETS)}")
+            raise ConfigError(f"es={preset!r} is not a preset; {options.choices_text(preset, PRESETS)}")
         values.update({f"es.{k}": v for k, v in flatten(dataclasses.asdict(ESConfig())).items()})
         values.update(PRESETS[preset])
     if "algo" in overrides:
         values.update({k: v for k, v in ALGO_DEFAULTS.get(str(overrides["algo"]), {}).items() if k not in overrides})
-    if "env" in overrides and preset in (None, "openai"):
+    if "env" in overrides and str(overrides.get("es.name", values["es.name"])) not in ("paper", "paper-code"):
         values.update(TASK_DEFAULTS.get(str(overrides["env"]), {}))
     values.update(overrides)
     if preset == "paper-code" and "use_bias" not in overrides:
         values["use_bias"] = str(values["arch"]) in ORIGINAL_BIASES
     return options.build(Config, values, extra_keys=(*LAUNCH_KEYS, "es", "config"))
+
+
+def describe(config: Config, width: int = 116) -> list[str]:
+    """The config as a few readable lines for the start of a run: the run's own keys, then the settings of the
+    algorithm that runs (and MJX's solver where it steps); config.json holds the whole."""
+    import textwrap
+
+    def words(values: dict) -> str:
+        return " ".join(f"{k}={v}" for k, v in values.items())
+
+    tree = to_dict(config)
+    sections = {"es", "ppo", "solver"}
+    top = {k: v for k, v in tree.items() if k not in sections and not (k == "sweep" and not v)}
+    algorithm = {k: v for k, v in tree[config.algo].items() if not (k == "params" and not v)}
+    lines = [("config: ", words(top)), (f"{config.algo}: ", words(algorithm))]
+    if config.resolved_physics == "mjx" and any(v is not None for v in tree["solver"].values()):
+        lines.append(("solver: ", words(tree["solver"])))
+    return [wrapped for head, text in lines
+            for wrapped in textwrap.wrap(text, width, initial_indent=head, subsequent_indent=" " * len(head))]
 
 
 def field_docs() -> dict[str, str]:
@@ -416,6 +446,8 @@ def from_words(words: list[str], base: Config | None = None) -> tuple[Config, La
     overrides = options.split_words(words)
     loaded = _load_file(overrides.pop("config")) if "config" in overrides else {}
     overrides = {**loaded, **overrides}
+    if base is None:  # the default env's own defaults apply as a named env's do
+        overrides.setdefault("env", Config.env)
     launch = options.build(Launch, {k: v for k, v in overrides.items() if k in LAUNCH_KEYS})
     return _build(base or Config(), {k: v for k, v in overrides.items() if k not in LAUNCH_KEYS}), launch
 
@@ -435,11 +467,17 @@ def to_dict(config: Config) -> dict[str, Any]:
     return tree
 
 
+MAX_MEMBERS = 1_000_000
+"""Simulations one generation may step side by side, every trial's together (more does not fit in memory)."""
+
+
 def _validate(config: Config) -> None:
     """Raises ConfigError naming the first invalid value and what would be valid."""
     options.check(config)
     if config.env not in ENV_NAMES:
-        raise ConfigError(f"env={config.env!r} is not valid: {unknown_env_message(config.env).split('; ', 1)[1]}")
+        raise ConfigError(f"env={config.env!r} is not valid; {options.did_you_mean(config.env, ENV_NAMES)}valid "
+                          f"choices: Gymnasium's exact tasks ({', '.join(GYM_NAMES[:3])}, ...) or brax's ("
+                          f"{', '.join(BRAX_NAMES[:3])}, ...); --help lists all {len(ENV_NAMES)}")
     if config.algo == "ppo":
         _validate_ppo(config)
     elif config.population < 2:
@@ -452,9 +490,16 @@ def _validate(config: Config) -> None:
             f"population={config.population} is not valid: antithetic pairs need an even population "
             f"(for example {config.population + 1}), or set es.antithetic=false"
         )
+    members = config.parallel[0] * config.trial_count
+    if members > MAX_MEMBERS:
+        raise ConfigError(f"trials={config.trial_count} x {config.parallel_key}={config.parallel[0]} is {members:,} "
+                          f"simulations per generation; at most {MAX_MEMBERS:,}: choose fewer trials= or a smaller "
+                          f"{config.parallel_key}=")
     strategy = config.es.strategy
     settable = EVOSAX_PARAMS.get(strategy, ())
-    for name, _ in config.es.params:
+    for name, value in config.es.params:
+        if name in settable and not value > 0:
+            raise ConfigError(f"es.params.{name}={value:g} is not valid: it must be positive")
         if name not in settable:
             where = (f"evosax:{strategy}'s are: {', '.join(settable) or 'none'}" if strategy else
                      "es.params.* sets an evosax strategy's hyperparameters (es.name=evosax:...); rcnjax's ES takes "
@@ -510,9 +555,23 @@ def sweep_keys(config: Config) -> tuple[str, ...]:
     return ("es.alive_shift", *(f"es.params.{name}" for name in EVOSAX_PARAMS[strategy]))
 
 
+def _check_creatable(run_dir: str | None) -> None:
+    """Raises ConfigError where run_dir= could not be made: an ancestor that is a file, or one not writable."""
+    if run_dir is None:
+        return
+    path = pathlib.Path(run_dir).absolute()
+    existing = next(p for p in (path, *path.parents) if p.exists())
+    if not existing.is_dir():
+        raise ConfigError(f"run_dir={run_dir!r} cannot be made: {str(existing)!r} is a file; choose another run_dir=")
+    if existing != path and not os.access(existing, os.W_OK | os.X_OK):
+        raise ConfigError(f"run_dir={run_dir!r} cannot be made: {str(existing)!r} is not writable; choose another "
+                       f"run_dir=")
+
+
 def _validate_launch(launch: Launch) -> None:
     """Raises ConfigError where a launch value, or the multi-process settings together, are not valid."""
     options.check(launch)
+    _check_creatable(launch.run_dir)
     dist = launch.dist
     if launch.procs > 1:
         if dist.enabled:

@@ -2,10 +2,13 @@
 [physics=mjx|c] [solver.iterations=N] [solver.ls_iterations=N] [backend=rcnjax|gymnasium] [out=PATH]`.
 
 Deterministic returns of a saved policy (no perturbation, no exploration), printed and written to
-RUN_DIR/eval.json (or OUT). `physics` and `solver.*` evaluate the policy on other physics than it trained with
-(unset: the run's own), for example a policy trained with the fast MJX solver on brax's default solver.
+RUN_DIR/eval-CHECKPOINT-WHERE[-trialN].json (WHERE: the physics, or gymnasium), or OUT: each kind of evaluation
+keeps its own file. `physics` and `solver.*` evaluate the policy on other physics than it trained with (unset:
+the run's own), for example a policy trained with the fast MJX solver on brax's default solver.
 `video=true` also renders one episode offscreen with MuJoCo's renderer to RUN_DIR/episode.mp4 (episode.gif where
-no MP4 encoder is installed); without a display, `import rcnjax` selects MUJOCO_GL=egl.
+no MP4 encoder is installed) at `fps=30` frames per second of simulated time: a frame every few control steps,
+not one per step, since rendering costs far more than simulating (about 0.2 s a frame without a GPU);
+without a display, `import rcnjax` selects MUJOCO_GL=egl.
 `backend=gymnasium` runs the policy (its observation statistics and carry included) in gymnasium's own env of
 a Gymnasium task (`pip install rcnjax[gym]`), a check of our returns against the reference implementation.
 """
@@ -17,15 +20,16 @@ import json
 import os
 import pathlib
 import sys
+import warnings
 from dataclasses import dataclass, field
 from typing import Optional
 
 from rcnjax import options as options_lib
 from rcnjax.config import SolverConfig
-from rcnjax.names import GYM_NAMES, PHYSICS
+from rcnjax.names import GYM_NAMES, PHYSICS, STATIONARY_NAMES
 from rcnjax.files import write_atomic
 from rcnjax.options import OptionError, checked, choice
-from rcnjax.run_folder import RunFolder
+from rcnjax.run_folder import RunError, RunFolder
 
 
 @dataclass(frozen=True)
@@ -41,7 +45,9 @@ class EvalOptions:
     trial: int = 0
     """Which trial of a trials=N run."""
     video: bool = False
-    """Also render one episode to RUN/episode.mp4."""
+    """Also render one episode (the first seed's) to RUN/episode.mp4."""
+    fps: int = checked(30, "positive")
+    """Video frames per second of simulated time (at most one per control step)."""
     seed: int = 0
     """Seed of the resets."""
     width: int = checked(480, "positive")
@@ -55,7 +61,12 @@ class EvalOptions:
     backend: str = choice("rcnjax", ("rcnjax", "gymnasium"))
     """rcnjax's env, or gymnasium's own (Gymnasium tasks)."""
     out: str = ""
-    """Where eval.json goes; empty: RUN/eval.json."""
+    """Where the JSON goes; empty: RUN/eval-CHECKPOINT-WHERE[-trialN].json (WHERE: physics or gymnasium)."""
+
+    def default_out(self, physics: str) -> pathlib.Path:
+        """The evaluation's own file in the run folder, named by what was evaluated where."""
+        where = "gymnasium" if self.backend == "gymnasium" else physics
+        return pathlib.Path(self.run) / f"eval-{self.checkpoint}-{where}{f'-trial{self.trial}' if self.trial else ''}.json"
 
     def overrides(self) -> dict:
         """The physics settings that replace the run's own."""
@@ -67,8 +78,9 @@ class RenderError(RuntimeError):
     """No OpenGL context could be made."""
 
 
-def render_frames(mj_model, qpos, width: int, height: int) -> list:
-    """RGB frames (height, width, 3) of the model at each row of `qpos`, a camera tracking the root body."""
+def render_frames(mj_model, qpos, width: int, height: int, on_frame=None) -> list:
+    """RGB frames (height, width, 3) of the model at each row of `qpos`, a camera tracking the root body;
+    `on_frame(done, total)` after each."""
     import mujoco
 
     try:
@@ -93,6 +105,8 @@ def render_frames(mj_model, qpos, width: int, height: int) -> list:
             mujoco.mj_forward(mj_model, data)
             renderer.update_scene(data, camera)
             frames.append(renderer.render().copy())
+            if on_frame:
+                on_frame(len(frames), len(qpos))
     finally:
         renderer.close()
     return frames
@@ -105,7 +119,10 @@ def write_video(frames: list, path_stem: pathlib.Path, fps: float) -> pathlib.Pa
         import imageio_ffmpeg  # noqa: F401  (the MP4 encoder)
 
         path = path_stem.with_suffix(".mp4")
-        imageio.mimwrite(path, frames, fps=fps, macro_block_size=1)
+        with warnings.catch_warnings():  # imageio starts ffmpeg by fork and exec, which JAX's fork warning
+            # cannot tell from a fork that goes on running Python
+            warnings.filterwarnings("ignore", r"os\.fork\(\) was called", RuntimeWarning)
+            imageio.mimwrite(path, frames, fps=fps, macro_block_size=1)
         return path
     except ImportError:
         from PIL import Image
@@ -164,7 +181,9 @@ def evaluate_in_gymnasium(model, params, obs_stats, episodes: int, seed: int) ->
     except ImportError:
         raise ValueError("backend=gymnasium needs gymnasium: pip install 'rcnjax[gym]'") from None
     kwargs = {} if not model.env.task.healthy_reward else {"terminate_when_unhealthy": config.terminate}
-    env = gymnasium.make(config.env, max_episode_steps=config.episode_length, **kwargs)
+    with warnings.catch_warnings():  # the v4 tasks are the paper's, and asked for by name
+        warnings.filterwarnings("ignore", r".*The environment \S+-v4 is out of date", DeprecationWarning)
+        env = gymnasium.make(config.env, max_episode_steps=config.episode_length, **kwargs)
     act = jax.jit(lambda carry, obs: model.policy.apply(
         {"params": params}, carry, normalize.normalize(obs_stats, obs, config.input_clip)))
     returns, lengths, distances = [], [], []
@@ -187,18 +206,26 @@ def evaluate_in_gymnasium(model, params, obs_stats, episodes: int, seed: int) ->
             "distances": distances}
 
 
+USAGE = """usage: python -m rcnjax.eval run=RUN_DIR [key=value ...]
+
+Deterministic episodes of a saved policy, printed and written to a JSON file. Keys (default):"""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Runs the CLI; returns the exit status."""
     args = sys.argv[1:] if argv is None else argv
+    if any(a in options_lib.HELP_WORDS for a in args):
+        print("\n".join([USAGE, *options_lib.help_lines(EvalOptions)]))
+        return 0
     try:
-        options = options_lib.parse(EvalOptions, args)
-        run_dir = pathlib.Path(options.run)
-        if not options.run or not RunFolder(run_dir).is_run():
-            raise OptionError(f"run={options.run!r} is not a run folder (it needs config.json); "
-                              f"for example run=runs/hopper-rcn-s0-...")
-    except OptionError as error:
+        options = options_lib.parse(EvalOptions, args, example="run=runs/<name> episodes=10")
+        if not options.run:
+            raise OptionError("give the run to evaluate: run=RUN_DIR (for example run=runs/hopper-rcn-s0-...)")
+        RunFolder(options.run).check_is_run()
+    except (OptionError, RunError) as error:
         print(f"rcnjax.eval: error: {error}", file=sys.stderr)
         return 2
+    run_dir = pathlib.Path(options.run)
     try:
         overrides = options.overrides()
         episodes = 1 if options.backend == "gymnasium" else options.episodes
@@ -213,36 +240,57 @@ def main(argv: list[str] | None = None) -> int:
     where = ("gymnasium's own env" if options.backend == "gymnasium" else
              f"{summary['physics']} physics, solver {summary['solver']['iterations']}/"
              f"{summary['solver']['ls_iterations']}")
+    distance = (f", forward distance {summary['distance_mean']:.2f} m" if model.config.env not in STATIONARY_NAMES
+                else "")
     print(f"{run_dir} ({summary['checkpoint']} policy of trial {summary['trial']}, generation "
           f"{summary.get('generation')}): return {summary['return_mean']:.1f} +/- {summary['return_std']:.1f} (min "
-          f"{summary['return_min']:.1f}, max {summary['return_max']:.1f}), forward distance "
-          f"{summary['distance_mean']:.2f} m, over {len(summary['returns'])} episodes on {where}; lengths "
-          f"{summary['lengths']}")
+          f"{summary['return_min']:.1f}, max {summary['return_max']:.1f}){distance}, over "
+          f"{len(summary['returns'])} episodes on {where}; lengths {summary['lengths']}", flush=True)
     status = 0
     if options.video:
-        import jax
-        import numpy as np
-
-        from rcnjax.rollout import make_trace
-
-        config = model.config
-        trace = jax.jit(make_trace(model.env, model.policy, config.episode_length, config.input_clip))
-        records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(options.seed)))
-        qpos = np.asarray(records["qpos"])[np.asarray(records["alive"])]
         try:
-            frames = render_frames(model.env.sys.mj_model, qpos, options.width, options.height)
-            path = write_video(frames, run_dir / "episode", fps=1.0 / float(model.env.dt))
-            summary["video"] = {"path": str(path), "frames": len(frames), "length": int(records["alive"].sum()),
-                                "return": float(records["reward"].sum())}
-            print(f"video: {path} ({len(frames)} frames)")
+            summary["video"] = video(model, params, obs_stats, options, run_dir / "episode")
         except RenderError as error:
             print(f"rcnjax.eval: error: video=true: {error}", file=sys.stderr)
             status = 1
-    out = pathlib.Path(options.out) if options.out else run_dir / "eval.json"
+    out = pathlib.Path(options.out) if options.out else options.default_out(summary.get("physics", ""))
+    replaced = out.exists()
     out.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(out, json.dumps(summary, indent=2) + "\n")
-    print(f"wrote {out}")
+    print(f"wrote {out}" + (" (replacing the earlier evaluation of the same policy there)" if replaced else ""))
     return status
+
+
+def video(model, params, obs_stats, options: EvalOptions, path_stem: pathlib.Path) -> dict:
+    """Renders one deterministic episode at `options.fps` (frames done and time left shown as it goes)."""
+    import time
+
+    import jax
+    import numpy as np
+
+    from rcnjax.rollout import make_trace
+
+    config = model.config
+    trace = jax.jit(make_trace(model.env, model.policy, config.episode_length, config.input_clip))
+    records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(options.seed)))
+    dt = float(model.env.dt)
+    every = max(1, round(1.0 / (options.fps * dt)))  # control steps per frame
+    qpos = np.asarray(records["qpos"])[np.asarray(records["alive"])][::every]
+    start, shown = time.perf_counter(), [0.0]
+
+    def on_frame(done, total):  # a line every 5 s, and the last
+        spent = time.perf_counter() - start
+        if spent - shown[0] >= 5.0 or done == total:
+            shown[0] = spent
+            print(f"video: {done}/{total} frames, {spent:.0f}s, {spent / done * (total - done):.0f}s left", flush=True)
+
+    print(f"video: rendering {len(qpos)} frames ({options.width}x{options.height}, one every {every} control "
+          f"steps: {1.0 / (every * dt):.0f} fps of simulated time)", flush=True)
+    frames = render_frames(model.env.sys.mj_model, qpos, options.width, options.height, on_frame)
+    path = write_video(frames, path_stem, fps=1.0 / (every * dt))
+    print(f"video: {path} ({len(frames)} frames)")
+    return {"path": str(path), "frames": len(frames), "steps_per_frame": every,
+            "length": int(records["alive"].sum()), "return": float(records["reward"].sum())}
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ from rcnjax import compile_cache
 from rcnjax import mesh as mesh_lib
 from rcnjax.algos import make_algorithm
 from rcnjax.columns import LOOP_COLUMNS, Column
-from rcnjax.config import Config, Launch
+from rcnjax.config import Config, ConfigError, Launch
 from rcnjax.model import Model, make_model
 
 
@@ -124,12 +124,25 @@ def over_mesh(trial_generation: Callable, mesh: jax.sharding.Mesh, trials: int) 
     return jax.shard_map(per_device, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
 
 
+MAX_ELEMENTS = 2**31 - 1  # XLA's arrays index with 32-bit integers on CPU
+
+
+def _check_size(config: Config, param_count: int) -> None:
+    """Refuses a policy whose perturbed copies for a generation do not fit one XLA array."""
+    members = config.trial_count * (config.population if config.algo == "es" else 1)
+    if param_count * members > MAX_ELEMENTS:
+        raise ConfigError(f"{config.arch}-{config.resolved_hidden_size} has {param_count:,} parameters, too many for "
+                          f"{members:,} members per generation in one array (at most {MAX_ELEMENTS:,} numbers): "
+                          f"choose a smaller hidden_size= or population=")
+
+
 def make_setup(config: Config, launch: Launch | None = None, algorithm: AlgorithmFactory | None = None) -> Setup:
     """Builds the model, the algorithm (default: the one `config` names) and the generation program of a config,
     over the devices `launch` asks for (default: all of them)."""
     launch = launch or Launch()
     compile_cache.enable(launch.compile_cache)  # before the first compilation of this process
     model = make_model(config)
+    _check_size(config, model.param_count)
     mesh = mesh_lib.population_mesh(*config.parallel, config.resolved_physics, launch.devices,
                                     name=config.parallel_key)
     algo = (algorithm or make_algorithm)(config, model, mesh.size)

@@ -13,6 +13,9 @@ BRAX_NAMES = ("hopper", "halfcheetah", "walker2d", "ant", "humanoid", "swimmer",
 """brax's tasks and our swimmer (`rcnjax.tasks.registry`)."""
 ENV_NAMES = GYM_NAMES + BRAX_NAMES
 """Every task: Gymnasium's v4 and v5 tasks, then brax's (and our swimmer)."""
+STATIONARY_NAMES = ("InvertedPendulum-v4", "InvertedPendulum-v5", "InvertedDoublePendulum-v5", "inverted_pendulum",
+                    "inverted_double_pendulum", "reacher")
+"""Tasks that are not about going forward (balancing, reaching): no forward distance is reported for them."""
 PHYSICS = ("auto", "mjx", "c")
 """Physics backends: MJX (JAX, any accelerator), MuJoCo's C engine through a callback (CPU), or auto: C where JAX
 runs on a CPU (faster there, and accurate: it keeps the model's own solver settings) and MJX on accelerators."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import difflib
 import inspect
 import math
 import typing
@@ -20,6 +21,36 @@ from typing import Any
 
 class OptionError(ValueError):
     """A bad key or value; the message names it and what would be valid."""
+
+
+HELP_HINT = "--help lists them"
+"""What an error says where the valid choices are too many for one line."""
+_LISTED = 150
+"""Choices are listed in an error while they take at most this many characters (else --help lists them)."""
+
+
+def suggestions(word: str, choices) -> list[str]:
+    """The choices `word` was probably meant to be: the same but for case, a dotted key whose last part it is
+    (`sigma` -> `es.sigma`), or a near spelling (`hoper` -> `hopper`)."""
+    choices = [str(c) for c in choices]
+    same = [c for c in choices if c.lower() == word.lower() or c.rpartition(".")[2] == word]
+    if same:
+        return same[:3]
+    by_lower = {c.lower(): c for c in choices}
+    return [by_lower[m] for m in difflib.get_close_matches(word.lower(), list(by_lower), n=3, cutoff=0.75)]
+
+
+def did_you_mean(word: str, choices) -> str:
+    """"did you mean X?" (or "X or Y") for a near miss, else ""."""
+    near = suggestions(word, choices)
+    return f"did you mean {' or '.join(near)}? " if near else ""
+
+
+def choices_text(word: str, choices, what: str = "valid choices") -> str:
+    """What an error offers in place of `word`: a near miss, then the choices where they fit on a line."""
+    listed = ", ".join(map(str, choices))
+    rest = f"{what}: {listed}" if len(listed) <= _LISTED else HELP_HINT
+    return f"{did_you_mean(word, choices)}{rest}"
 
 
 def choice(default: Any, choices) -> Any:
@@ -42,9 +73,10 @@ def read_mapping(key: str, name: str, value: Any, values: str):
     """One entry of a mapping field read from a word or a file."""
     if values == "number":
         return coerce(f"{key}.{name}", value, float)
-    items = value if isinstance(value, (list, tuple)) else [v for v in str(value).split(",") if v.strip()]
-    if not items:
-        raise OptionError(f"{key}.{name}={value!r} is not valid: give one or more comma-separated numbers")
+    items = value if isinstance(value, (list, tuple)) else str(value).split(",")
+    if not items or any(not str(v).strip() for v in items):
+        raise OptionError(f"{key}.{name}={value!r} is not valid: give one or more comma-separated numbers, none "
+                          f"empty (for example {key}.{name}=0.01,0.02)")
     return tuple(coerce(f"{key}.{name}", v, float) for v in items)
 
 
@@ -99,13 +131,13 @@ def coerce(key: str, value: Any, kind: Any) -> Any:
     raise OptionError(f"{key}={value!r} is not valid: expected {expected}")
 
 
-def split_words(words: list[str]) -> dict[str, str]:
-    """`key=value` words as an ordered dict; anything else is an error."""
+def split_words(words: list[str], example: str = "env=hopper arch=rcn") -> dict[str, str]:
+    """`key=value` words as an ordered dict; anything else is an error (which shows the command's `example`)."""
     pairs = {}
     for word in words:
         key, sep, value = word.partition("=")
         if not sep or not key:
-            raise OptionError(f"expected key=value, got {word!r} (for example env=hopper arch=rcn)")
+            raise OptionError(f"expected key=value, got {word!r} (for example {example})")
         pairs[key.strip()] = value
     return pairs
 
@@ -130,7 +162,7 @@ def build(cls, values: dict[str, Any], extra_keys: tuple[str, ...] = ()):
             read[key] = coerce(key, value, fields[key][1])
         else:
             keys = [*(f"{k}.NAME" if k in mappings else k for k in fields), *extra_keys]
-            raise OptionError(f"unknown key {key!r}; valid keys: {', '.join(keys)}")
+            raise OptionError(f"unknown key {key!r}; {choices_text(key, keys, 'valid keys')}")
     read.update({k: tuple(sorted(v.items())) for k, v in entries.items() if v or k in values})
     return _build(cls, read)
 
@@ -169,16 +201,17 @@ def check(instance) -> None:
             raise OptionError(f"{key}={value} is not valid: it must be at most {_INT32_MAX:,}")
         choices = f.metadata.get("choices")
         if choices is not None and value is not None and value not in choices:
-            raise OptionError(f"{key}={value!r} is not valid; valid choices: {', '.join(map(str, choices))}")
+            raise OptionError(f"{key}={value!r} is not valid; {choices_text(str(value), choices)}")
         if "check" in f.metadata:
             ok, message = _CHECKS[f.metadata["check"]]
             if not ok(value):
                 raise OptionError(f"{key}={value!r} is not valid: {message}")
 
 
-def parse(cls, words: list[str]):
-    """An instance of the options dataclass `cls` from `key=value` words, checked."""
-    instance = build(cls, split_words(words))
+def parse(cls, words: list[str], example: str = "env=hopper arch=rcn"):
+    """An instance of the options dataclass `cls` from `key=value` words, checked (`example`: see
+    `split_words`)."""
+    instance = build(cls, split_words(words, example))
     check(instance)
     return instance
 
@@ -195,3 +228,13 @@ def field_docs(cls, prefix: str = "") -> dict[str, str]:
         if dataclasses.is_dataclass(kind):
             docs.update(field_docs(kind, f"{prefix}{f.name}."))
     return docs
+
+
+HELP_WORDS = ("-h", "--help", "help")
+"""Words that ask an entry point for its help."""
+
+
+def help_lines(cls) -> list[str]:
+    """`key=default  its docstring` for every key of the options dataclass `cls`, for --help."""
+    docs, defaults = field_docs(cls), flatten(dataclasses.asdict(cls()))
+    return [f"  {key}={defaults[key]}".ljust(30) + f" {docs.get(key, '')}" for key in leaves(cls)]

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from rcnjax import options as options_lib
 from rcnjax.files import write_atomic
 from rcnjax.options import OptionError, checked, choice
-from rcnjax.run_folder import RunFolder
+from rcnjax.run_folder import RunError, RunFolder
 
 
 @dataclass(frozen=True)
@@ -256,8 +256,7 @@ def _figure_of_a_run(options, name: str, draw) -> tuple[pathlib.Path, pathlib.Pa
     """A subcommand on one run folder (`options.run`): `draw(run_dir, out)` makes the PNG (`options.out`, default
     RUN/`name`) and returns its numbers, written beside it as JSON. Returns (PNG, JSON, numbers)."""
     run_dir = pathlib.Path(options.run)
-    if not RunFolder(run_dir).is_run():
-        raise OptionError(f"run={options.run!r} is not a run folder (it needs config.json)")
+    RunFolder(run_dir).check_is_run()
     out = pathlib.Path(options.out or run_dir / name)
     numbers = draw(run_dir, out)
     json_path = out.with_suffix(".json")
@@ -265,12 +264,30 @@ def _figure_of_a_run(options, name: str, draw) -> tuple[pathlib.Path, pathlib.Pa
     return out, json_path, numbers
 
 
+USAGES = {
+    None: ("usage: python -m rcnjax.plot RUN_DIR [RUN_DIR ...] [out=curves.png]\n"
+           "       python -m rcnjax.plot rhythm run=RUN_DIR [key=value ...]\n"
+           "       python -m rcnjax.plot sweep run=RUN_DIR [out=PNG]\n\n"
+           "Learning curves of runs (the same env and arch grouped: the mean of the median trials, the trials' "
+           "interquartile\nband); `rhythm` and `sweep --help` tell theirs. Keys (default):", CurveOptions),
+    "rhythm": ("usage: python -m rcnjax.plot rhythm run=RUN_DIR [key=value ...]\n\nOne deterministic episode's "
+               "actions and hidden units, with each action's dominant period. Keys (default):", RhythmOptions),
+    "sweep": ("usage: python -m rcnjax.plot sweep run=RUN_DIR [out=PNG]\n\nA sweep's final return against each "
+              "swept value, trials' spread shown. Keys (default):", SweepOptions),
+}
+"""Each form's usage and its options, for --help."""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Runs the CLI; returns the exit status."""
     args = sys.argv[1:] if argv is None else argv
+    if any(a in options_lib.HELP_WORDS for a in args):
+        usage, options = USAGES[args[0] if args[:1] in (["rhythm"], ["sweep"]) else None]
+        print("\n".join([usage, *options_lib.help_lines(options)]))
+        return 0
     try:
         if args[:1] == ["rhythm"]:
-            options = options_lib.parse(RhythmOptions, args[1:])
+            options = options_lib.parse(RhythmOptions, args[1:], example="rhythm run=runs/<name>")
             out, json_path, numbers = _figure_of_a_run(
                 options, "rhythm.png", lambda run_dir, out: rhythm(run_dir, options.checkpoint, options.seed, out,
                                                                    options.trial))
@@ -279,8 +296,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"wrote {out} and {json_path}; dominant action periods: {summary}")
             return 0
         if args[:1] == ["sweep"]:
-            out, json_path, numbers = _figure_of_a_run(options_lib.parse(SweepOptions, args[1:]), "sweep.png",
-                                                       sweep_plot)
+            out, json_path, numbers = _figure_of_a_run(
+                options_lib.parse(SweepOptions, args[1:], example="sweep run=runs/<name>"), "sweep.png", sweep_plot)
             print(f"wrote {out} and {json_path}: " + "; ".join(
                 f"{' '.join(f'{k}={v:g}' for k, v in p['values'].items())}: "
                 + ("n/a" if p["median_trials_mean"] is None else f"{p['median_trials_mean']:.1f}")
@@ -290,14 +307,16 @@ def main(argv: list[str] | None = None) -> int:
         options = options_lib.parse(CurveOptions, [a for a in args if "=" in a])
         if not runs:
             raise OptionError("give one or more run folders, for example: python -m rcnjax.plot runs/a runs/b")
-        missing = [str(r) for r in runs if not RunFolder(r).metrics_file.is_file() or not RunFolder(r).is_run()]
+        for run in runs:
+            RunFolder(run).check_is_run("run folder")
+        missing = [str(r) for r in runs if not RunFolder(r).metrics_file.is_file()]
         if missing:
-            raise OptionError(f"not a run folder (needs config.json and metrics.csv): {', '.join(missing)}")
+            raise OptionError(f"no metrics.csv yet (the run has not finished a generation): {', '.join(missing)}")
         groups = learning_curves(runs, pathlib.Path(options.out))
         print(f"wrote {options.out}: " + "; ".join(
             f"{env}: " + ", ".join(f"{label} x{n}" for label, n in labels.items()) for env, labels in groups.items()))
         return 0
-    except (OptionError, FileNotFoundError, ValueError) as error:
+    except (OptionError, RunError, FileNotFoundError, ValueError) as error:
         print(f"rcnjax.plot: error: {error}", file=sys.stderr)
         return 2
 

@@ -11,14 +11,20 @@ complete row and the previous config.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import pathlib
 from typing import Any, Iterable
 
 from rcnjax.columns import Column
+from rcnjax import config as config_lib
 from rcnjax.config import from_dict, to_dict
 from rcnjax.files import write_atomic
+
+
+class RunError(ValueError):
+    """A run folder that cannot be used as asked (missing, already used, or saved with other shapes)."""
 
 
 class RunFolder:
@@ -49,6 +55,14 @@ class RunFolder:
     def is_run(self) -> bool:
         """Whether the folder holds a run's config (and so can be resumed, evaluated or plotted)."""
         return self.config_file.is_file()
+
+    def check_is_run(self, key: str = "run") -> None:
+        """Raises RunError, naming `key=`, where the folder does not exist or holds no run's config."""
+        if not self.path.exists():
+            raise RunError(f"{key}={str(self.path)!r} does not exist; give the folder of a run (runs/<name>)")
+        if not self.is_run():
+            raise RunError(f"{key}={str(self.path)!r} is not a run folder (it holds no config.json); give the "
+                           f"folder of a run (runs/<name>)")
 
     @property
     def finished(self) -> bool:
@@ -181,3 +195,20 @@ class MetricsWriter:
 
     def close(self) -> None:
         self.file.close()
+
+
+def resume_config(run_dir: str | pathlib.Path, overrides: dict[str, Any] | None = None) -> config_lib.Config:
+    """The config saved in `run_dir` with `overrides` applied (timesteps=, for example); overrides that would
+    change the saved state's shapes are refused."""
+    folder = RunFolder(run_dir)
+    folder.check_is_run("resume")
+    saved = folder.config()
+    config = config_lib.from_dict(overrides or {}, base=saved)
+    old, new = (config_lib.flatten(dataclasses.asdict(c)) for c in (saved, config))
+    changed = [k for k in config_lib.SHAPE_KEYS if old[k] != new[k]]
+    if changed:
+        raise RunError(
+            f"resume cannot change {', '.join(f'{k} ({old[k]!r} -> {new[k]!r})' for k in changed)}: these set the "
+            f"shapes of the saved state; start a new run instead"
+        )
+    return config

@@ -23,12 +23,8 @@ from rcnjax import mesh
 from rcnjax.checkpoint import CheckpointError, Checkpoints
 from rcnjax.columns import names
 from rcnjax.loop import AlgorithmFactory, TrainResult, make_setup, train
-from rcnjax.run_folder import RunFolder
+from rcnjax.run_folder import RunError, RunFolder, resume_config  # noqa: F401  (part of the run layer's API)
 from rcnjax.trials import SUMMARY_COLUMNS, final_returns, summarize
-
-
-class RunError(ValueError):
-    """A run folder that cannot be used as asked (missing, already used, or saved with other shapes)."""
 
 
 class Best(NamedTuple):
@@ -72,24 +68,6 @@ class RunResult(NamedTuple):
     final_eval_return: float | None  # the mean of the median trials' last evaluations (one trial: its last; a
     # sweep: None, see `finals`)
     finals: dict[tuple[float, ...], float] | None = None  # per sweep point (its values, in config.sweep's order)
-
-
-def resume_config(run_dir: str | pathlib.Path, overrides: dict[str, Any] | None = None) -> config_lib.Config:
-    """The config saved in `run_dir` with `overrides` applied (timesteps=, for example); overrides that would
-    change the saved state's shapes are refused."""
-    folder = RunFolder(run_dir)
-    if not folder.is_run():
-        raise RunError(f"resume={str(run_dir)!r} holds no config.json; give the folder of an earlier run")
-    saved = folder.config()
-    config = config_lib.from_dict(overrides or {}, base=saved)
-    old, new = (config_lib.flatten(dataclasses.asdict(c)) for c in (saved, config))
-    changed = [k for k in config_lib.SHAPE_KEYS if old[k] != new[k]]
-    if changed:
-        raise RunError(
-            f"resume cannot change {', '.join(f'{k} ({old[k]!r} -> {new[k]!r})' for k in changed)}: these set the "
-            f"shapes of the saved state; start a new run instead"
-        )
-    return config
 
 
 def _check_processes_agree(config: config_lib.Config, launch: config_lib.Launch) -> None:
@@ -169,9 +147,9 @@ def resume(run_dir: str | pathlib.Path, overrides: dict[str, Any] | None = None,
 
 
 def check_new_run_dir(run_dir: str | pathlib.Path) -> None:
-    """Raises RunError if a new run may not start in `run_dir` (it holds files)."""
+    """Raises RunError if a new run may not start in `run_dir` (it holds files; empty folders do not count)."""
     run_dir = pathlib.Path(run_dir)
-    if run_dir.exists() and any(run_dir.iterdir()):
+    if run_dir.exists() and any(not p.is_dir() for p in run_dir.rglob("*")):
         raise RunError(f"run_dir={str(run_dir)!r} already holds files; choose another run_dir=, or continue it "
                        f"with resume={run_dir} (nothing was changed)")
 
@@ -265,7 +243,8 @@ class _Run:
         state, rows, self.wall_seconds = self.restore(resume)
         self.best, self.generation = self.restore_best(state), None
         self.saved = int(mesh.to_host(state.generation).max()) if state is not None else 0  # last checkpoint's
-        self.say("config: " + json.dumps(config_lib.to_dict(config)))
+        for line in config_lib.describe(config):  # the whole config is in config.json
+            self.say(line)
         if self.main_process:
             first = int(mesh.to_host(state.generation).max()) + 1 if state is not None else 1
             self.open_writers(rows, first, resume)

@@ -8,6 +8,8 @@ The CLI parses the words, turns Ctrl-C and SIGTERM into a clean stop and prints 
 from __future__ import annotations
 
 import os
+import pathlib
+import shlex
 import shutil
 import signal
 import statistics
@@ -15,7 +17,8 @@ import sys
 
 from rcnjax import config as config_lib
 from rcnjax import options, procs
-from rcnjax.names import ARCH_NAMES, BRAX_NAMES, EVOSAX_PARAMS, GYM_NAMES
+from rcnjax.names import ARCH_NAMES, BRAX_NAMES, EVOSAX_PARAMS, GYM_NAMES, STATIONARY_NAMES
+from rcnjax.run_folder import RunError, RunFolder, resume_config
 from rcnjax.signals import two_signal_stop
 
 USAGE = """usage: python -m rcnjax.train [key=value ...]
@@ -67,28 +70,31 @@ def _duration(seconds: float) -> str:
 
 
 class Eta:
-    """Seconds left in a run, from the median rate of its last `window` generations: a stretch where the machine
-    was busy or the process stopped (SIGSTOP, a suspended laptop) soon drops out, where the run's average rate
-    would carry to the end (seen: pauses early in a run put its last 45 minutes at 3h23m)."""
+    """Seconds left in a run, from its rate of timesteps smoothed exponentially over generations (each new
+    generation's rate weighs `alpha`: about the last ten). A run's rate climbs as its episodes lengthen, dips while
+    the machine is busy and drops to nothing while the process is stopped; the median of the last ten generations'
+    rates swung the ETA of a 20-minute hopper run from 50m to 1h12m to 24m (tests/test_cli.py replays recorded
+    runs). `timesteps` counts every trial's, each up to its budget."""
 
-    def __init__(self, total: int, window: int = 10):
-        self.total, self.rates, self.window, self.last = total, [], window, None
+    def __init__(self, total: int, alpha: float = 0.1):
+        self.total, self.alpha, self.rate, self.last = total, alpha, None, None
 
     def update(self, timesteps: int, wall_seconds: float) -> float:
         if self.last is not None and wall_seconds > self.last[1]:
-            self.rates = [*self.rates, (timesteps - self.last[0]) / (wall_seconds - self.last[1])][-self.window:]
+            rate = (timesteps - self.last[0]) / (wall_seconds - self.last[1])
+            self.rate = rate if self.rate is None else self.rate + self.alpha * (rate - self.rate)
         self.last = (timesteps, wall_seconds)
         # Before two generations (or at a resumed run's first), the run's average rate.
-        rate = statistics.median(self.rates) if self.rates else timesteps / max(wall_seconds, 1e-9)
-        return (self.total - timesteps) / max(rate, 1e-9)
+        rate = self.rate if self.rate else timesteps / max(wall_seconds, 1e-9)
+        return max(self.total - timesteps, 0) / max(rate, 1e-9)
 
 
-def _progress_line(row: dict, eta: float) -> str:
+def _progress_line(row: dict, eta: float, distance: bool = True) -> str:
+    """One generation's line; `distance`: the task goes forward, so the evaluation's forward distance is shown."""
     eval_text = f"{row['eval_return']:9.1f}" if row["eval_return"] is not None else " " * 9
-    if row.get("eval_distance") is not None:
-        eval_text += f" ({row['eval_distance']:6.2f} m)"
-    else:
-        eval_text += " " * 11
+    if distance:
+        shown = row.get("eval_distance")
+        eval_text += " " * 11 if shown is None else f" ({shown:6.2f} m)"
     if "fitness_mean" in row:  # ES
         train = f"fitness mean {row['fitness_mean']:9.1f} max {row['fitness_max']:9.1f}"
     else:  # PPO: the envs' last finished episodes
@@ -96,7 +102,7 @@ def _progress_line(row: dict, eta: float) -> str:
     unit = "gen" if "fitness_mean" in row else "iter"  # ES's generations, PPO's iterations
     return (
         f"{unit} {row['generation']:5d} | steps {row['timesteps']:>11,} | {train} | eval {eval_text} | "
-        f"{row['steps_per_second']:8,.0f} steps/s | ETA {_duration(eta)}"
+        f"{row['steps_per_second']:8,.0f} steps/s | {_duration(row['wall_seconds'])} elapsed, ETA {_duration(eta)}"
     )
 
 
@@ -125,33 +131,31 @@ def main(argv: list[str] | None = None) -> int:
     if any(a in ("-h", "--help", "help") for a in args):
         print(_help())
         return 0
-    try:  # the words are checked before JAX and the physics are imported, so that a mistyped one fails at once
+    try:  # the words and folders are checked before JAX and the physics are imported: a mistake fails at once
         pairs = options.split_words(args)
         resume = pairs.pop("resume", None)
         if resume is None:
             config, launch = config_lib.from_words(args)
-    except config_lib.ConfigError as error:
-        return _fail(str(error))
-    from rcnjax.mesh import MeshError, expose_cpu_cores
-    from rcnjax.runs import RunError, resume_config
-
-    if resume is not None:
-        try:
+        else:
             if "run_dir" in pairs or "config" in pairs:
                 raise RunError("resume= continues the run in its own folder; drop run_dir= and config=")
             launch_words = [f"{k}={v}" for k, v in pairs.items() if k in config_lib.LAUNCH_KEYS]
             _, launch = config_lib.from_words([*launch_words, f"run_dir={resume}"])
             config = resume_config(resume, {k: v for k, v in pairs.items() if k not in config_lib.LAUNCH_KEYS})
-        except (config_lib.ConfigError, RunError) as error:
-            return _fail(str(error))
+            if _at_budget(resume, config):
+                return 0
+    except (config_lib.ConfigError, RunError) as error:
+        return _fail(str(error))
     if launch.procs > 1:
         return _launch_processes(args, config, launch, resuming=resume is not None)
+    from rcnjax.mesh import MeshError, expose_cpu_cores
+
     expose_cpu_cores()
     import jax
 
     try:
         return _train(config, launch, resuming=resume is not None)
-    except (MeshError, RunError) as error:
+    except (MeshError, RunError, config_lib.ConfigError) as error:
         return _fail(str(error))
     except jax.errors.JaxRuntimeError as error:
         if "RESOURCE_EXHAUSTED" not in str(error):
@@ -161,10 +165,25 @@ def main(argv: list[str] | None = None) -> int:
                      f"machine has ({detail}); choose a smaller population= or trials=")
 
 
+def _command() -> str:
+    """How this interpreter runs the CLI, for the commands the CLI prints."""
+    return f"{shlex.quote(sys.executable)} -m rcnjax.train"
+
+
+def _at_budget(run_dir: str, config: config_lib.Config) -> bool:
+    """Says so where a finished run is resumed at its own budget (nothing would train) and returns True."""
+    folder = RunFolder(run_dir)
+    if not folder.finished or config.timesteps > folder.config().timesteps:
+        return False
+    print(f"{run_dir} finished at its budget of timesteps={config.timesteps:,}; nothing to train. To train it "
+          f"further, resume with a larger budget:\n  {_command()} resume={run_dir} timesteps={2 * config.timesteps}")
+    return True
+
+
 def _launch_processes(args: list[str], config: config_lib.Config, launch: config_lib.Launch, resuming: bool) -> int:
     """procs=N: the same words in N pinned processes (`rcnjax.procs`), after the checks whose errors every
     process would print."""
-    from rcnjax.runs import RunError, check_new_run_dir, default_run_dir
+    from rcnjax.runs import check_new_run_dir, default_run_dir
 
     size, pair = config.parallel
     if size % (launch.procs * pair):
@@ -201,7 +220,9 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
     signums = (signal.SIGINT,) if launch.dist.enabled else (signal.SIGINT, signal.SIGTERM)
     stopping = two_signal_stop(lambda: stop.update(requested=True), abort, "\ninterrupt: finishing this "
                                "generation, then saving a checkpoint (Ctrl-C again to abort)", signums)
-    printing, eta = {"tty": False}, Eta(config.timesteps)
+    printing, eta = {"tty": False}, Eta(config.timesteps * config.trial_count)
+    trial_steps = {}  # trial -> its timesteps, up to the budget (trials that finish apart report apart)
+    distance = config.env not in STATIONARY_NAMES
 
     def on_start(setup, compile_seconds, cached):
         printing["tty"] = jax.process_index() == 0 and sys.stdout.isatty()
@@ -210,8 +231,10 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
 
     def on_generation(rows, state):
         if jax.process_index() == 0:
+            trial_steps.update({r["trial"]: min(r["timesteps"], config.timesteps) for r in rows})
             row = _overview(rows)
-            _print_progress(row, config.timesteps, eta.update(row["timesteps"], row["wall_seconds"]), printing["tty"])
+            left = eta.update(sum(trial_steps.values()), row["wall_seconds"])
+            _print_progress(row, config.timesteps, left, printing["tty"], distance)
 
     with stopping:
         outcome = runs.run(config, launch=launch, resume=resuming, on_start=on_start, on_generation=on_generation,
@@ -224,7 +247,7 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
     if outcome.stopped:
         launched = os.environ.get(procs.LAUNCHED)
         print(f"stopped at generation {_generation(state)}; checkpoint saved. Resume with:\n"
-              f"  python -m rcnjax.train resume={outcome.run_dir}{f' procs={launched}' if launched else ''}",
+              f"  {_command()} resume={outcome.run_dir}{f' procs={launched}' if launched else ''}",
               flush=True)
         return 130
     label = "final eval_return" + (" (mean of the median trials' last evaluations)" if config.trials > 1 else "")
@@ -281,8 +304,8 @@ def _algorithm_text(config) -> str:
     return f"es {config.es.name}, population {config.population}"
 
 
-def _print_progress(row: dict, total: int, eta: float, tty: bool) -> None:
-    line = _progress_line(row, eta)
+def _print_progress(row: dict, total: int, eta: float, tty: bool, distance: bool = True) -> None:
+    line = _progress_line(row, eta, distance)
     if tty:  # one line redrawn in place, cut to the terminal's width so that it never wraps
         width = shutil.get_terminal_size().columns - 1
         print(f"\r{_bar(row['timesteps'] / total)} {line}"[: width + 1].ljust(width + 1), end="", flush=True)

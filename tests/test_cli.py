@@ -3,6 +3,7 @@
 import csv
 import dataclasses
 import json
+import pathlib
 import subprocess
 import sys
 
@@ -13,6 +14,7 @@ from rcnjax.config import ConfigError, from_words
 from rcnjax.train import Eta, main
 from rcnjax.algos.es import METRIC_COLUMNS, WALL_CLOCK_COLUMNS
 
+REPO = pathlib.Path(__file__).resolve().parents[1]
 REQUIRED_COLUMNS = ["generation", "timesteps", "fitness_mean", "fitness_max", "eval_return", "steps_per_second",
                     "wall_seconds"]
 
@@ -56,11 +58,20 @@ def test_a_config_checks_itself_when_it_is_constructed():
         config_lib.Launch(generations_per_call=0)
 
 BAD = {
-    "env=nope": "env='nope' is not valid: valid choices: Gymnasium's v4 and v5 tasks, exact (Hopper-v4",
+    "env=nope": "env='nope' is not valid; valid choices: Gymnasium's exact tasks (Hopper-v4",
+    "env=hoper": "env='hoper' is not valid; did you mean hopper? valid choices:",
     "arch=nope": "arch='nope' is not valid; valid choices: mlp, scn, rnn, rcn, gru, lstm, tcn",
     "es.sigma=abc": "es.sigma='abc' is not valid: expected a number",
     "population=7": "population=7 is not valid: antithetic pairs need an even population",
-    "nonexistent=1": "unknown key 'nonexistent'; valid keys: env, arch",
+    "nonexistent=1": "unknown key 'nonexistent'; --help lists them",
+    "sigma=0.1": "unknown key 'sigma'; did you mean es.sigma? --help lists them",
+    "es.name=evosax:snes": "es.name='evosax:snes' is not valid; did you mean evosax:SNES?",
+    "arch=rccn": "arch='rccn' is not valid; did you mean rcn? valid choices: mlp, scn, rnn, rcn, gru, lstm, tcn",
+    "es=paperr": "es='paperr' is not a preset; did you mean paper? valid choices: openai, paper, paper-code",
+    "sweep.es.sigma=0.1,": "sweep.es.sigma='0.1,' is not valid: give one or more comma-separated numbers, none empty",
+    "trials=1e9": "trials=1000000000 x population=64 is 64,000,000,000 simulations per generation; at most",
+    "es.name=evosax:PGPE es.params.std_init=-0.1": "es.params.std_init=-0.1 is not valid: it must be positive",
+    "run_dir=/dev/null/run": "run_dir='/dev/null/run' cannot be made: '/dev/null' is a file",
     "es=nope": "es='nope' is not a preset; valid choices: openai, paper",
     "timesteps=-5": "timesteps=-5 is not valid: it must be positive",
     "use_bias=maybe": "use_bias='maybe' is not valid: expected true or false",
@@ -74,8 +85,8 @@ BAD = {
 @pytest.mark.parametrize("word", BAD)
 def test_bad_input_is_one_clear_line_and_exit_2(word, capsys):
     with pytest.raises(ConfigError, match=None):
-        from_words([word])[0]
-    assert main([word]) == 2
+        from_words(word.split())[0]
+    assert main(word.split()) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and BAD[word] in err, err
 
@@ -95,11 +106,16 @@ def test_a_bad_word_fails_before_jax_is_imported():
     assert done.stdout.strip() == "False" and "es.sigma='abc' is not valid" in done.stderr, done
 
 
-def test_a_population_too_large_for_memory_is_one_line_and_exit_2(tmp_path):
-    done = subprocess.run([sys.executable, "-m", "rcnjax.train", "env=InvertedPendulum-v4", "population=2000000000",
+@pytest.mark.parametrize("words,message", [
+    (["population=2000000000"], "simulations per generation; at most 1,000,000"),
+    (["hidden_size=100000", "population=100000"], "too many for 100,000 members per generation in one array"),
+])
+def test_a_policy_or_population_too_large_is_one_line_and_exit_2(words, message, tmp_path):
+    done = subprocess.run([sys.executable, "-m", "rcnjax.train", "env=InvertedPendulum-v4", *words,
                            f"run_dir={tmp_path / 'r'}"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
-    assert "needs more memory than this machine has" in done.stderr and done.stderr.count("\n") == 1
+    assert message in done.stderr and done.stderr.count("\n") == 1
+    assert not any(p.is_file() for p in (tmp_path / "r").rglob("*"))  # the folder can be used as it is
 
 
 def test_the_compilation_cache_keeps_even_a_small_quick_program(tmp_path):
@@ -208,9 +224,59 @@ def test_dist_settings_must_come_together():
 
 
 def test_eta_follows_recent_generations_not_a_pause_long_ago():
-    eta = Eta(total=1000, window=3)
+    eta = Eta(total=1000)
     assert eta.update(100, 10.0) == pytest.approx(90.0)  # one generation: the run's average, 10 steps/s
-    eta.update(200, 1000.0)  # a generation that took 990 s (the process was stopped)
-    for step in range(3, 6):  # then 100 steps per 10 s again
-        left = eta.update(100 * step, 1000.0 + 10.0 * (step - 2))
-    assert left == pytest.approx(50.0)  # 500 steps left at 10 steps/s; the average rate would say 1030 s
+    eta.update(200, 20.0)
+    eta.update(300, 1000.0)  # a generation that took 980 s (the process was stopped)
+    for step in range(4, 8):  # then 100 steps per 10 s again
+        left = eta.update(100 * step, 1000.0 + 10.0 * (step - 3))
+    assert 30.0 < left < 45.0  # 300 steps left at 10 steps/s (30 s); the average rate would say 430 s
+
+
+@pytest.mark.parametrize("recorded", ["hopper_10m_shift0", "hopper_10m_shift1"])
+def test_the_eta_of_a_recorded_run_never_swings(recorded):
+    """Replays a 10M-timestep hopper run's generations (timesteps, wall seconds); its rate climbs 3x as episodes
+    lengthen. Past its first 5%, the predicted end moves by at most 15% between generations, where the median of
+    ten generations' rates swung it by up to 35% (and 5x between progress lines a user read)."""
+    rows = list(csv.DictReader(open(REPO / "experiments" / "defaults" / f"{recorded}.metrics.csv")))
+    total, end = int(rows[-1]["timesteps"]), float(rows[-1]["wall_seconds"])
+    eta, ends = Eta(total), []
+    for r in rows:
+        wall = float(r["wall_seconds"])
+        predicted = wall + eta.update(int(r["timesteps"]), wall)
+        if wall > 0.05 * end:
+            ends.append(predicted)
+    assert max(max(a, b) / min(a, b) for a, b in zip(ends, ends[1:])) < 1.15
+    assert ends[-1] == pytest.approx(end, rel=0.02)
+
+
+@pytest.mark.parametrize("command", [["rcnjax.train", "--help"], ["rcnjax.eval", "--help"], ["rcnjax.plot", "--help"],
+                                     ["rcnjax.plot", "rhythm", "--help"], ["rcnjax.plot", "sweep", "-h"]])
+def test_every_entry_point_answers_help_fast_without_jax(command):
+    module, *words = command
+    code = (f"import sys, time; t = time.perf_counter(); from {module} import main; status = main({words!r}); "
+            f"print(status, 'jax' in sys.modules, time.perf_counter() - t)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    status, jax_loaded, seconds = done.stdout.split()[-3:]
+    assert (status, jax_loaded) == ("0", "False"), done.stdout + done.stderr
+    assert float(seconds) < 1.0 and "usage: python -m " + module in done.stdout
+
+
+def test_a_resume_of_a_missing_folder_says_so_before_jax_loads():
+    code = ("import sys; from rcnjax.train import main; status = main(['resume=runs/does-not-exist']); "
+            "print(status, 'jax' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.stdout.split()[-2:] == ["2", "False"]
+    assert "resume='runs/does-not-exist' does not exist" in done.stderr and done.stderr.count("\n") == 1
+
+
+def test_a_finished_run_resumed_says_it_is_at_its_budget(tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    (run_dir).mkdir()
+    config = from_words(["env=inverted_pendulum", "timesteps=1000"])[0]
+    (run_dir / "config.json").write_text(json.dumps(config_lib.to_dict(config)))
+    (run_dir / "summary.csv").write_text("generation\n1\n")  # what a finished run has
+    assert main([f"resume={run_dir}"]) == 0
+    out = capsys.readouterr().out
+    assert "finished at its budget of timesteps=1,000; nothing to train" in out
+    assert f"{sys.executable} -m rcnjax.train resume={run_dir} timesteps=2000" in out

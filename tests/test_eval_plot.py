@@ -39,7 +39,7 @@ def test_a_run_trained_on_two_devices_evaluates_on_one(tmp_path):
 
 def test_eval_writes_finite_returns(run_dir, capsys):
     assert eval_cli.main([f"run={run_dir}", "episodes=3", "checkpoint=last"]) == 0
-    summary = json.loads((run_dir / "eval.json").read_text())
+    summary = json.loads((run_dir / "eval-last-c.json").read_text())
     assert summary["episodes"] == 3 and len(summary["returns"]) == 3
     assert np.isfinite([summary["return_mean"], summary["return_std"], summary["return_min"]]).all()
     assert all(1 <= n <= 100 for n in summary["lengths"])
@@ -48,9 +48,9 @@ def test_eval_writes_finite_returns(run_dir, capsys):
 
 def test_eval_is_deterministic(run_dir):
     assert eval_cli.main([f"run={run_dir}", "episodes=2"]) == 0
-    first = json.loads((run_dir / "eval.json").read_text())["returns"]
+    first = json.loads((run_dir / "eval-best-c.json").read_text())["returns"]
     assert eval_cli.main([f"run={run_dir}", "episodes=2"]) == 0
-    assert json.loads((run_dir / "eval.json").read_text())["returns"] == first
+    assert json.loads((run_dir / "eval-best-c.json").read_text())["returns"] == first
 
 
 def test_video_has_one_frame_per_step(run_dir):
@@ -63,7 +63,7 @@ def test_video_has_one_frame_per_step(run_dir):
     except Exception as error:
         pytest.skip(f"no OpenGL context on this machine ({type(error).__name__}); video cannot be rendered")
     assert eval_cli.main([f"run={run_dir}", "episodes=1", "video=true", "width=64", "height=48"]) == 0
-    summary = json.loads((run_dir / "eval.json").read_text())
+    summary = json.loads((run_dir / "eval-best-c.json").read_text())
     video = summary["video"]
     assert os.path.getsize(video["path"]) > 0
     import imageio.v2 as imageio
@@ -74,21 +74,32 @@ def test_video_has_one_frame_per_step(run_dir):
 
 def test_eval_on_other_physics_writes_out_and_keeps_the_run_eval(run_dir, tmp_path):
     assert eval_cli.main([f"run={run_dir}", "episodes=2"]) == 0
-    own = json.loads((run_dir / "eval.json").read_text())
+    own = json.loads((run_dir / "eval-best-c.json").read_text())
     out = tmp_path / "mjx" / "eval.json"
     assert eval_cli.main([f"run={run_dir}", "episodes=2", "physics=mjx", "solver.iterations=4",
                           "solver.ls_iterations=50", f"out={out}"]) == 0
     other = json.loads(out.read_text())
     assert (other["physics"], other["solver"]) == ("mjx", {"iterations": 4, "ls_iterations": 50})
     assert own["physics"] == "c" and own["solver"] != other["solver"]
-    assert json.loads((run_dir / "eval.json").read_text()) == own
+    assert json.loads((run_dir / "eval-best-c.json").read_text()) == own
     # The same policy from the same resets on the other engine and solver: close, not equal.
     np.testing.assert_allclose(other["returns"], own["returns"], rtol=0.05)
 
 
+def test_a_second_eval_does_not_overwrite_the_first(run_dir, capsys):
+    assert eval_cli.main([f"run={run_dir}", "episodes=2"]) == 0
+    first = (run_dir / "eval-best-c.json").read_text()
+    assert eval_cli.main([f"run={run_dir}", "episodes=2", "physics=mjx"]) == 0
+    assert eval_cli.main([f"run={run_dir}", "episodes=2", "checkpoint=last"]) == 0
+    assert (run_dir / "eval-best-c.json").read_text() == first
+    assert json.loads((run_dir / "eval-best-mjx.json").read_text())["physics"] == "mjx"
+    assert json.loads((run_dir / "eval-last-c.json").read_text())["checkpoint"] == "last"
+    assert "eval-last-c.json" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("words,message", [
-    (["episodes=3"], "run='' is not a run folder"),
-    (["run=/nope"], "run='/nope' is not a run folder"),
+    (["episodes=3"], "give the run to evaluate: run=RUN_DIR"),
+    (["run=/nope"], "run='/nope' does not exist"),
     (["checkpoint=first", "run=x"], "checkpoint='first' is not valid; valid choices: best, last"),
     (["bogus=1"], "unknown key 'bogus'"),
     (["physics=gpu", "run=x"], "physics='gpu' is not valid; valid choices: auto, mjx, c"),
@@ -145,7 +156,7 @@ def test_trials_run_writes_per_trial_rows_summary_and_best(tmp_path, capsys):
     assert summary[0]["trials"] == "3" and all(1 <= int(s["trials"]) <= 3 for s in summary)
     # Each trial's best policy is its own; eval picks a trial and refuses one the run does not have.
     assert eval_cli.main([f"run={run_dir}", "episodes=2", "trial=2"]) == 0
-    assert json.loads((run_dir / "eval.json").read_text())["trial"] == 2
+    assert json.loads((run_dir / "eval-best-c-trial2.json").read_text())["trial"] == 2
     assert eval_cli.main([f"run={run_dir}", "trial=3"]) == 2
     assert "trial=3 is not valid: the run has trials 0 to 2" in capsys.readouterr().err
     assert plot.main([str(run_dir), f"out={tmp_path / 'curves.png'}"]) == 0

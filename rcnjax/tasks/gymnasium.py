@@ -229,9 +229,23 @@ class _Sys:
         return self.mj_model.opt
 
 
+TOTAL_MASS = {"half_cheetah.xml": 14.0}
+"""Gymnasium's `settotalmass` of a model file, applied after compiling: MuJoCo 4 deprecates the attribute (and
+warns on every load), and mj_setTotalmass then mj_setConst give a model equal to it in every array."""
+
+
+def compile_asset(xml: str) -> mujoco.MjModel:
+    """A model file of ASSETS compiled, its total mass set as Gymnasium's file sets it."""
+    model = mujoco.MjModel.from_xml_path(str(ASSETS / xml))
+    if xml in TOTAL_MASS:
+        mujoco.mj_setTotalmass(model, TOTAL_MASS[xml])
+        mujoco.mj_setConst(model, mujoco.MjData(model))
+    return model
+
+
 def load_model(task: GymTask, iterations: int | None = None, ls_iterations: int | None = None) -> mujoco.MjModel:
     """The task's MuJoCo model, with solver iterations overridden where given."""
-    model = mujoco.MjModel.from_xml_path(str(ASSETS / task.xml))
+    model = compile_asset(task.xml)
     if iterations is not None:
         model.opt.iterations = int(iterations)
     if ls_iterations is not None:
@@ -370,7 +384,7 @@ class MJXStepper:
         self.env = env
         model = env.model
         if model.opt.solver == mujoco.mjtSolver.mjSOL_PGS:
-            model = mujoco.MjModel.from_xml_path(str(ASSETS / env.task.xml))
+            model = compile_asset(env.task.xml)
             model.opt.solver = mujoco.mjtSolver.mjSOL_NEWTON  # MJX has no PGS (Humanoid-v4)
             model.opt.iterations, model.opt.ls_iterations = env.model.opt.iterations, env.model.opt.ls_iterations
         self.model = mjx.put_model(model, device=this_process_device())

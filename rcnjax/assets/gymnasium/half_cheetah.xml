@@ -33,7 +33,9 @@
 
 -->
 <mujoco model="cheetah">
-  <compiler angle="radian" coordinate="local" inertiafromgeom="true" settotalmass="14"/>
+  <!-- rcnjax: gymnasium's settotalmass="14" is applied after compiling (rcnjax.tasks.gymnasium.TOTAL_MASS), as
+       MuJoCo 4 deprecates the attribute; the compiled model is the same in every array. -->
+  <compiler angle="radian" coordinate="local" inertiafromgeom="true"/>
   <default>
     <joint armature=".1" damping=".01" limited="true" solimplimit="0 .8 .03" solreflimit=".02 1" stiffness="8"/>
     <geom conaffinity="0" condim="3" contype="1" friction=".4 .1 .1" rgba="0.8 0.6 .4 1" solimp="0.0 0.8 0.01" solref="0.02 1"/>
