@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib.util
 import itertools
 import json
 import os
@@ -39,9 +40,9 @@ class ESConfig:
     name: str = choice("openai", ES_NAMES)
     """Preset these values came from: openai (Salimans et al. 2017), paper (the RCN paper's ES) or paper-code; or
     evosax:<Strategy>, one of evosax's strategies at its default hyperparameters (CMA_ES, Sep_CMA_ES, LM_MA_ES,
-    SNES, xNES, PGPE, ARS, Open_ES, SimpleES)."""
+    SNES, xNES, PGPE, ARS, Open_ES, SimpleES) with its starting std at es.sigma."""
     sigma: float = checked(0.02, "positive")
-    """Standard deviation of the parameter perturbations."""
+    """Standard deviation of the parameter perturbations (an evosax strategy's starting std)."""
     learning_rate: float = checked(0.01, "positive")
     """Optimiser step size."""
     lr_decay: float = checked(1.0, "positive")
@@ -496,6 +497,9 @@ def _validate(config: Config) -> None:
                           f"simulations per generation; at most {MAX_MEMBERS:,}: choose fewer trials= or a smaller "
                           f"{config.parallel_key}=")
     strategy = config.es.strategy
+    if strategy and importlib.util.find_spec("evosax") is None:
+        raise ConfigError(f"es.name={config.es.name} needs evosax, which is not installed: pip install "
+                          f"'rcnjax[strategies]'")
     settable = EVOSAX_PARAMS.get(strategy, ())
     for name, value in config.es.params:
         if name in settable and not value > 0:

@@ -113,7 +113,7 @@ def render_frames(mj_model, qpos, width: int, height: int, on_frame=None) -> lis
 
 
 def write_video(frames: list, path_stem: pathlib.Path, fps: float) -> pathlib.Path:
-    """MP4 through imageio's ffmpeg where installed, else an animated GIF through Pillow."""
+    """MP4 through imageio's ffmpeg where installed (`rcnjax[video]`), else an animated GIF through Pillow."""
     try:
         import imageio.v2 as imageio
         import imageio_ffmpeg  # noqa: F401  (the MP4 encoder)
@@ -288,7 +288,8 @@ def video(model, params, obs_stats, options: EvalOptions, path_stem: pathlib.Pat
           f"steps: {1.0 / (every * dt):.0f} fps of simulated time)", flush=True)
     frames = render_frames(model.env.sys.mj_model, qpos, options.width, options.height, on_frame)
     path = write_video(frames, path_stem, fps=1.0 / (every * dt))
-    print(f"video: {path} ({len(frames)} frames)")
+    hint = "" if path.suffix == ".mp4" else " (a GIF: pip install 'rcnjax[video]' for MP4)"
+    print(f"video: {path} ({len(frames)} frames){hint}")
     return {"path": str(path), "frames": len(frames), "steps_per_frame": every,
             "length": int(records["alive"].sum()), "return": float(records["reward"].sum())}
 

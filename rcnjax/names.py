@@ -36,9 +36,12 @@ EVOSAX_PARAMS = {
     "ARS": (), "Open_ES": (), "SimpleES": ("std_init", "c_std"),
 }
 """Each strategy's scalar hyperparameters (fields of its evosax `Params`), settable as `es.params.NAME=`; the
-array ones (the recombination weights, LM-MA-ES's per-vector rates) are derived from the population. ARS and
-Open_ES have none that act: their std is a constructor argument (`std_schedule`, 1.0; evosax 0.3's ARS has a
-`Params.std_init` that it never reads)."""
+array ones (the recombination weights, LM-MA-ES's per-vector rates) are derived from the population. std_init
+starts at es.sigma unless set. ARS and Open_ES have none that act (evosax 0.3's ARS has a `Params.std_init` that it
+never reads): see CONSTRUCTOR_STD."""
+CONSTRUCTOR_STD = ("ARS", "Open_ES")
+"""Strategies whose std and optimiser are constructor arguments: es.sigma is their std, es.optimizer at
+es.learning_rate their optimiser."""
 ES_NAMES = ("openai", "paper", "paper-code", *(EVOSAX_PREFIX + s for s in EVOSAX_STRATEGIES))
 """`es.name`: rcnjax's own ES presets, or an evosax strategy."""
 

@@ -3,8 +3,9 @@
 In the default run each shell command's words are read by its entry point's own parser (so a page cannot name a
 key, a value, a config file or a Makefile target that does not exist) and each Python block compiles. Under
 `make test-slow` every block runs, page by page in a fresh folder, in the order the page gives them, with two
-changes said here: a training command's `timesteps=` is cut to `TIMESTEPS` where it would train longer, and a
-`make` target (hours of benchmarks or experiments) is checked with `make -n`, which expands it without running it.
+changes said here: a training command's `timesteps=` is cut to `TIMESTEPS` where it would train longer, a `make`
+target (hours of benchmarks or experiments) is checked with `make -n`, which expands it without running it, and a
+`pip install` is a `--dry-run` from the repository (it resolves the extras against the index, installs nothing).
 Blocks marked ```text are output, not commands. The Layout page names only files that exist.
 """
 
@@ -14,6 +15,7 @@ import re
 import shlex
 import subprocess
 import sys
+import tomllib
 
 import pytest
 
@@ -28,6 +30,7 @@ FENCE = re.compile(r"^( *)```(\w*)\n(.*?)^\1```", re.S | re.M)
 SHELL = ("", "sh", "bash")
 TIMESTEPS = 5000
 """The most timesteps a training command of a page trains in the slow run."""
+EXTRAS = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]
 TARGETS = set(re.findall(r"^([\w-]+):", (REPO / "Makefile").read_text(), re.M))
 
 
@@ -54,6 +57,8 @@ def entry_point(words: list[str]) -> tuple[str, list[str]]:
         return words[2], words[3:]
     if words[:1] == ["make"]:
         return "make", words[1:]
+    if words[:2] == ["pip", "install"]:
+        return "pip", words[2:]
     raise AssertionError(f"a page's command runs something other than rcnjax or make: {' '.join(words)}")
 
 
@@ -71,6 +76,12 @@ def check_words(module: str, args: list[str]) -> None:
             options.parse(kinds[args[0]], args[1:])
         else:
             options.parse(CurveOptions, [a for a in args if "=" in a])
+    elif module == "pip":
+        for arg in args:
+            extras = re.fullmatch(r"\.(?:\[([\w,]+)\])?", arg)
+            assert extras, f"pip install {arg}: a page installs rcnjax from its folder (. or .[extra,...])"
+            unknown = set((extras.group(1) or "").split(",")) - set(EXTRAS) - {""}
+            assert not unknown, f"pip install {arg}: no extra {', '.join(sorted(unknown))}; extras: {', '.join(EXTRAS)}"
     elif module == "make":
         target = next((a for a in args if "=" not in a), "")
         assert target in TARGETS, f"make {target}: no such target in the Makefile"
@@ -116,6 +127,8 @@ def _runnable(words: list[str]) -> str:
     module, args = entry_point(list(words))
     if module == "make":
         return shlex.join(["make", "-n", "-C", str(REPO), *args])
+    if module == "pip":
+        return f"(cd {shlex.quote(str(REPO))} && {shlex.join([sys.executable, '-m', 'pip', 'install', '--dry-run', '--quiet', *args])})"
     if module == "rcnjax.train" and not any(a in options.HELP_WORDS for a in args):
         given = [a for a in args if a.startswith("timesteps=")]
         budget = float(given[0].partition("=")[2]) if given else config_lib.Config.timesteps

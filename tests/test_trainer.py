@@ -4,7 +4,7 @@ import jax
 import numpy as np
 import pytest
 
-from rcnjax import Config, from_words, make_setup
+from rcnjax import from_words, make_setup
 from rcnjax.config import Launch
 from rcnjax.loop import train
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS
@@ -114,14 +114,15 @@ def test_paper_preset_runs_with_its_protocol():
     assert np.isfinite([r["fitness_mean"] for r in result.metrics]).all()
 
 
-@pytest.mark.slow  # a learning run; `make test-slow`
+@pytest.mark.slow  # learning runs; `make test-slow`
 @pytest.mark.parametrize("arch", ["rcn", "mlp"])
-def test_inverted_pendulum_learns(arch):
-    """End to end, with every setting at its default (the command a user would type): ES reaches the 1000-step
-    return of the task well inside 1M timesteps (measured: best 1000 for both at about 40 s of training)."""
-    result = train(from_words(["env=inverted_pendulum", f"arch={arch}", "timesteps=1000000"])[0])
-    best = max(r["eval_return"] for r in result.metrics if r["eval_return"] is not None)
-    assert best >= 950, [r["eval_return"] for r in result.metrics]
+def test_inverted_pendulum_learns_on_every_seed(arch):
+    """End to end, with every setting at its default but the README's budget (the command a user would type):
+    each of 5 seeds, trained as trials=5 in one program, reaches 950 of the task's 1000 within 1M timesteps."""
+    result = train(from_words(["env=inverted_pendulum", f"arch={arch}", "timesteps=1000000", "trials=5"])[0])
+    best = {t: max(r["eval_return"] for r in result.metrics if r["trial"] == t and r["eval_return"] is not None)
+            for t in range(5)}
+    assert all(b >= 950 for b in best.values()), best
 
 
 def test_task_defaults_apply_where_the_command_names_the_task_and_leaves_the_key_out():
@@ -138,11 +139,12 @@ def test_task_defaults_apply_where_the_command_names_the_task_and_leaves_the_key
 
 
 @pytest.mark.slow
-def test_hopper_rcn_learns_to_stay_up():
-    """`make test-slow`: 1M timesteps of hopper RCN (about 5 minutes on 2 cores) get well past a falling policy."""
-    result = train(Config(env="hopper", arch="rcn", timesteps=1_000_000))
-    evals = [r["eval_return"] for r in result.metrics if r["eval_return"] is not None]
-    assert evals[0] < 300 and max(evals) >= 800, evals
+def test_the_headline_command_hops_on_every_seed():
+    """`make test-slow`: `python -m rcnjax.train env=hopper arch=rcn` at its defaults (10M timesteps) as trials=3 in
+    one program (about 20 minutes on 2 cores): every seed's final evaluation goes at least 5 m forward."""
+    result = train(from_words(["env=hopper", "arch=rcn", "trials=3"])[0])
+    last = {r["trial"]: r for r in result.metrics if r["eval_return"] is not None}
+    assert sorted(last) == [0, 1, 2] and all(r["eval_distance"] >= 5.0 for r in last.values()), last
 
 
 def test_metrics_csv_writes_a_float32_in_its_shortest_form_and_reads_back_the_same_float32(tmp_path):

@@ -5,9 +5,13 @@ statistics and metrics), with the candidates and the update the strategy's: ever
 for the whole population with the same key (so `ask` is replicated and only fitness crosses devices), rolls out
 its share, gathers everyone's fitness and tells the strategy, replicated. The strategy's state is ES's
 `opt_state` field, so it is checkpointed and resumed as ES's optimiser state is. evosax minimises: it is told
-the negated returns. The strategies run at evosax's default hyperparameters, each settable as `es.params.NAME=`
-(the `es.sigma`, `es.learning_rate` and `es.optimizer` keys are ES's own and do not reach them); the strategy's
-`Params` are data in the trial's state (`hyper`), so a sweep over them is one program.
+the negated returns.
+
+The strategies run at evosax's default hyperparameters, each settable as `es.params.NAME=`, with one change
+sized for a policy's weights: the starting std is `es.sigma`, not evosax's 1.0 (a perturbation of std 1 saturates
+every action of a small policy, and nothing is learnt). ARS and Open_ES keep their std and their optimiser in the
+constructor, so `es.sigma` is their constant std and `es.optimizer` at `es.learning_rate` their optimiser. The
+strategy's `Params` are data in the trial's state (`hyper`), so a sweep over them is one program.
 """
 
 from __future__ import annotations
@@ -15,11 +19,12 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 from jax.flatten_util import ravel_pytree
 
 from rcnjax.algos.es import ES, Members, TrainState
 from rcnjax.config import ConfigError
-from rcnjax.names import EVOSAX_STRATEGIES
+from rcnjax.names import CONSTRUCTOR_STD, EVOSAX_PARAMS, EVOSAX_STRATEGIES
 from rcnjax.policies import init_params, param_count
 
 FULL_COVARIANCE = {"CMA_ES": "evosax:Sep_CMA_ES or evosax:LM_MA_ES", "xNES": "evosax:SNES"}
@@ -47,11 +52,19 @@ class EvosaxES(ES):
         from evosax import algorithms as evosax_algorithms
 
         solution = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), solution)
-        self.strategy = getattr(evosax_algorithms, name)(population_size=config.population, solution=solution)
+        kwargs = {}
+        if name in CONSTRUCTOR_STD:
+            optimizer = {"adam": optax.adam, "sgd": optax.sgd}[config.es.optimizer]
+            kwargs = {"std_schedule": optax.constant_schedule(config.es.sigma),
+                      "optimizer": optimizer(config.es.learning_rate)}
+        self.strategy = getattr(evosax_algorithms, name)(population_size=config.population, solution=solution,
+                                                         **kwargs)
 
     def hyperparameters(self, config) -> dict:
-        """{"alive_shift", "strategy": the strategy's `Params`, evosax's defaults with config's es.params}."""
-        params = self.strategy.default_params.replace(**dict(config.es.params))
+        """{"alive_shift", "strategy": the strategy's `Params`: evosax's defaults, std_init at es.sigma, with
+        config's es.params}."""
+        start = {"std_init": config.es.sigma} if "std_init" in EVOSAX_PARAMS[config.es.strategy] else {}
+        params = self.strategy.default_params.replace(**{**start, **dict(config.es.params)})
         params = jax.tree_util.tree_map(lambda x: np.asarray(x, np.result_type(x, np.float32)), params)
         return {"alive_shift": np.float32(config.es.alive_shift), "strategy": params}
 
