@@ -45,7 +45,7 @@ class ESConfig:
     """Standard deviation of the parameter perturbations (an evosax strategy's starting std)."""
     learning_rate: float = checked(0.01, "positive")
     """Optimiser step size."""
-    lr_decay: float = checked(1.0, "positive")
+    lr_decay: float = checked(1.0, "unit_interval")
     """Learning rate multiplied by this after every update (the paper's code: 0.999)."""
     weight_decay: float = checked(0.005, "non_negative")
     """L2 coefficient on the parameters, with the meaning it has in OpenAI's ES code."""
@@ -159,7 +159,7 @@ class DistConfig:
     """HOST:PORT of process 0, which every process connects to."""
     num_processes: Optional[int] = checked(None, "at_least_1")
     """Number of processes in the run."""
-    process_id: Optional[int] = None
+    process_id: Optional[int] = checked(None, "index")
     """This process's index, 0 to num_processes - 1."""
     auto: bool = False
     """Let jax.distributed.initialize() find the coordinator and process ids in the environment (SLURM...)."""
@@ -194,7 +194,7 @@ class Config:
     """Perturbed policies evaluated per generation."""
     timesteps: int = checked(10_000_000, "positive")
     """Stop once this many alive env steps have been taken, evaluation episodes included."""
-    episode_length: int = checked(1000, "positive")
+    episode_length: int = checked(1000, "episode_length")
     """Episodes are truncated after this many steps."""
     terminate: bool = True
     """End an episode when the task's health check fails (false: every episode runs episode_length steps)."""
@@ -289,7 +289,7 @@ class Launch:
     """Number of newest checkpoints kept (the best policy is kept apart)."""
     compile_cache: Optional[str] = None
     """Folder of JAX's persistent compilation cache; none: the user's cache folder (~/.cache/rcnjax/jax); off."""
-    generations_per_call: int = checked(1, "positive")
+    generations_per_call: int = checked(1, "generations_per_call")
     """Generations run as one program between host calls (a lax.scan; checkpoints land on its calls). 1: on a
     CPU, 4 and 16 gave no steady gain (0.74-1.38x the time of 1, experiments/bench/calls.md)."""
     procs: int = checked(1, "positive")
@@ -496,6 +496,10 @@ def _validate(config: Config) -> None:
         raise ConfigError(f"trials={config.trial_count} x {config.parallel_key}={config.parallel[0]} is {members:,} "
                           f"simulations per generation; at most {MAX_MEMBERS:,}: choose fewer trials= or a smaller "
                           f"{config.parallel_key}=")
+    if config.eval_episodes * config.trial_count > MAX_MEMBERS:
+        raise ConfigError(f"trials={config.trial_count} x eval_episodes={config.eval_episodes} is "
+                          f"{config.eval_episodes * config.trial_count:,} evaluation episodes per generation; at most "
+                          f"{MAX_MEMBERS:,}: choose fewer trials= or eval_episodes=")
     strategy = config.es.strategy
     if strategy and importlib.util.find_spec("evosax") is None:
         raise ConfigError(f"es.name={config.es.name} needs evosax, which is not installed: pip install "
@@ -510,7 +514,10 @@ def _validate(config: Config) -> None:
                      "es.sigma, es.learning_rate, ...")
             raise ConfigError(f"es.params.{name} is not valid: {where}")
     swept = sweep_keys(config)
-    for key, _ in config.sweep:
+    for key, values in config.sweep:
+        if len(set(values)) < len(values):
+            raise ConfigError(f"sweep.{key}={','.join(f'{v:g}' for v in values)} is not valid: it repeats a value "
+                              f"(trials=N trains several seeds at each)")
         if key not in swept:
             which = "algo=ppo" if config.algo == "ppo" else f"es.name={config.es.name}"
             raise ConfigError(f"sweep.{key} is not valid: {which} sweeps its scalar hyperparameters: "

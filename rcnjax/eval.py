@@ -38,7 +38,7 @@ class EvalOptions:
 
     run: str = ""
     """The run folder."""
-    episodes: int = checked(10, "positive")
+    episodes: int = checked(10, "eval_episodes")
     """Deterministic episodes."""
     checkpoint: str = choice("best", ("best", "last"))
     """Which policy: each trial's best evaluated one, or the last checkpoint's."""
@@ -50,9 +50,9 @@ class EvalOptions:
     """Video frames per second of simulated time (at most one per control step)."""
     seed: int = 0
     """Seed of the resets."""
-    width: int = checked(480, "positive")
+    width: int = checked(480, "pixels")
     """Video width in pixels."""
-    height: int = checked(360, "positive")
+    height: int = checked(360, "pixels")
     """Video height in pixels."""
     physics: Optional[str] = choice(None, PHYSICS)
     """Physics to evaluate on; none: the run's own."""
@@ -81,8 +81,13 @@ class RenderError(RuntimeError):
 def render_frames(mj_model, qpos, width: int, height: int, on_frame=None) -> list:
     """RGB frames (height, width, 3) of the model at each row of `qpos`, a camera tracking the root body;
     `on_frame(done, total)` after each."""
+    import copy
+
     import mujoco
 
+    mj_model = copy.copy(mj_model)  # a framebuffer of the asked size, without changing the caller's model
+    mj_model.vis.global_.offwidth = max(width, mj_model.vis.global_.offwidth)
+    mj_model.vis.global_.offheight = max(height, mj_model.vis.global_.offheight)
     try:
         renderer = mujoco.Renderer(mj_model, height, width)
     except Exception as error:  # the GL stack's own errors vary by platform

@@ -84,6 +84,12 @@ _CHECKS = {
     "positive": (lambda v: v > 0, "it must be positive"),
     "at_least_1": (lambda v: v is None or v >= 1, "it must be at least 1 (or none)"),
     "non_negative": (lambda v: v >= 0, "it must not be negative"),
+    "index": (lambda v: v is None or v >= 0, "it must not be negative"),
+    "unit_interval": (lambda v: 0 < v <= 1, "it must be above 0 and at most 1"),
+    "episode_length": (lambda v: 1 <= v <= 1_000_000, "it must be from 1 to 1,000,000 steps"),
+    "eval_episodes": (lambda v: 1 <= v <= 100_000, "it must be from 1 to 100,000"),
+    "pixels": (lambda v: 16 <= v <= 4096, "it must be from 16 to 4096 pixels"),
+    "generations_per_call": (lambda v: 1 <= v <= 10_000, "it must be from 1 to 10,000"),
 }
 _INT32_MAX = 2**31 - 1
 """Counts live in int32 arrays inside the generation."""
@@ -156,8 +162,7 @@ def build(cls, values: dict[str, Any], extra_keys: tuple[str, ...] = ()):
             name = key[len(owner) + 1:]
             entries[owner][name] = read_mapping(owner, name, value, mappings[owner])
         elif key in mappings:
-            pairs = value.items() if isinstance(value, dict) else value
-            entries[key] = {n: read_mapping(key, n, v, mappings[key]) for n, v in pairs} | entries[key]
+            entries[key] = {n: read_mapping(key, n, v, mappings[key]) for n, v in _pairs(key, value)} | entries[key]
         elif key in fields:
             read[key] = coerce(key, value, fields[key][1])
         else:
@@ -165,6 +170,17 @@ def build(cls, values: dict[str, Any], extra_keys: tuple[str, ...] = ()):
             raise OptionError(f"unknown key {key!r}; {choices_text(key, keys, 'valid keys')}")
     read.update({k: tuple(sorted(v.items())) for k, v in entries.items() if v or k in values})
     return _build(cls, read)
+
+
+def _pairs(key: str, value: Any) -> list:
+    """The (name, value) entries of a whole mapping field given at once (a dict, or pairs from a saved config)."""
+    if value in ("", None):
+        return []
+    pairs = list(value.items()) if isinstance(value, dict) else value
+    if isinstance(pairs, str) or not all(isinstance(p, (list, tuple)) and len(p) == 2 for p in pairs):
+        raise OptionError(f"{key}={value!r} is not valid: {key} is a group of named values; give "
+                          f"{key}.NAME=VALUE (--help lists them)")
+    return pairs
 
 
 def _build(cls, values: dict[str, Any]):

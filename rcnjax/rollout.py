@@ -110,6 +110,7 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
     after its last alive step (without it nothing is held, so the program is the one of a rollout that returns
     no carry), and the result returns it.
     """
+    chunk_length = min(chunk_length, episode_length)  # steps past the episode's end would be stepped for nothing
     member_step = jax.vmap(make_step(env, policy, obs_clip, explore, epsilon_decay),
                            in_axes=(0, None, 0, 0, 0, 0, 0, None))
 

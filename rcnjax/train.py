@@ -161,8 +161,8 @@ def main(argv: list[str] | None = None) -> int:
         if "RESOURCE_EXHAUSTED" not in str(error):
             raise
         detail = str(error).split("RESOURCE_EXHAUSTED: ", 1)[-1].splitlines()[0]
-        return _fail(f"population={config.population} with {config.trial_count} trials needs more memory than this "
-                     f"machine has ({detail}); choose a smaller population= or trials=")
+        return _fail(f"{config.parallel_key}={config.parallel[0]} with {config.trial_count} trials needs more memory "
+                     f"than this machine has ({detail}); choose a smaller {config.parallel_key}= or trials=")
 
 
 def _command() -> str:

@@ -79,6 +79,15 @@ BAD = {
     "config=/no/such.yaml": "config='/no/such.yaml': no such file",
     "hopper": "expected key=value, got 'hopper'",
     "population=99999999999999999999": "population=100000000000000000000 is not valid: it must be at most 2,147,483,647",
+    # found by fuzzing every key with bad-looking values (each used to start work, hang or end in a traceback)
+    "es.params=abc": "es.params='abc' is not valid: es.params is a group of named values; give es.params.NAME=VALUE",
+    "sweep=0.1": "sweep='0.1' is not valid: sweep is a group of named values; give sweep.NAME=VALUE",
+    "sweep.es.sigma=0.1,0.1": "sweep.es.sigma=0.1,0.1 is not valid: it repeats a value",
+    "eval_episodes=1e9": "trials=1 x eval_episodes=1000000000 is 1,000,000,000 evaluation episodes per generation",
+    "episode_length=1e9": "episode_length=1000000000 is not valid: it must be from 1 to 1,000,000 steps",
+    "generations_per_call=1e9": "generations_per_call=1000000000 is not valid: it must be from 1 to 10,000",
+    "es.lr_decay=1.5": "es.lr_decay=1.5 is not valid: it must be above 0 and at most 1",
+    "dist.process_id=-1": "dist.process_id=-1 is not valid: it must not be negative",
 }
 
 

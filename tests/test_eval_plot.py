@@ -103,6 +103,8 @@ def test_a_second_eval_does_not_overwrite_the_first(run_dir, capsys):
     (["checkpoint=first", "run=x"], "checkpoint='first' is not valid; valid choices: best, last"),
     (["bogus=1"], "unknown key 'bogus'"),
     (["physics=gpu", "run=x"], "physics='gpu' is not valid; valid choices: auto, mjx, c"),
+    (["episodes=1e9", "run=x"], "episodes=1000000000 is not valid: it must be from 1 to 100,000"),
+    (["width=1e9", "run=x"], "width=1000000000 is not valid: it must be from 16 to 4096 pixels"),
 ])
 def test_eval_bad_input(words, message, capsys):
     assert eval_cli.main(words) == 2

@@ -68,6 +68,14 @@ def assert_rows_close(a, b, rtol):
                 assert x[k] == y[k], (k, x, y)
 
 
+def test_a_chunk_longer_than_the_episode_is_the_episode():
+    """chunk_length=1e9 (a key nothing bounds but the episode) steps as chunk_length=episode_length does, instead
+    of scanning a billion steps."""
+    short = [w for w in SMALL if not w.startswith("chunk_length=")] + ["timesteps=1500"]
+    whole, huge = (train(from_words([*short, f"chunk_length={c}"])[0]) for c in (100, 1_000_000_000))
+    assert comparable(whole.metrics) == comparable(huge.metrics)
+
+
 def test_sharded_generation_equals_single_device():
     """The same key gives the same run on one device and split over two (the sums cross devices in another
     order, hence a float tolerance)."""
