@@ -61,8 +61,8 @@ bench-procs:  ## physics=c as one process and as procs=N (one pinned process per
 bench-calls:  ## generations per host call (generations_per_call=1, 4, 16) side by side on MJX and C
 	$(PY) benchmarks/calls.py out=experiments/bench/calls.md
 
-bench-strategies:  ## every evosax strategy beside es=openai and es=paper, Swimmer-v4 and HalfCheetah-v4, RCN-32, 5 trials x 2M (resumable; JOBS=2)
-	$(PY) benchmarks/strategies.py $(if $(JOBS),jobs=$(JOBS))
+bench-strategies:  ## every evosax strategy beside es=openai and es=paper, Swimmer-v4 and HalfCheetah-v4, RCN-32, 5 trials x 2M (resumable; JOBS=2, TRIALS=N, OUT=DIR)
+	$(PY) benchmarks/strategies.py $(if $(JOBS),jobs=$(JOBS)) $(if $(TRIALS),trials=$(TRIALS)) $(if $(OUT),out=$(OUT))
 
 ppo-vs-es:  ## PPO against ES on HalfCheetah-v4 and Hopper-v4, MLP-64 RCN-32 GRU-32, 3 trials at 1M and 3M (long, resumable; CELLS=task/arch/steps,...)
 	$(PY) experiments/ppo_vs_es.py $(if $(CELLS),cells=$(CELLS))

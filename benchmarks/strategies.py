@@ -1,7 +1,7 @@
 """`make bench-strategies`: every evosax strategy beside `es=openai` and `es=paper` on Swimmer-v4 and HalfCheetah-v4
 (RCN-32, 5 trials x 2M timesteps, each algorithm at its default hyperparameters, physics=c).
 
-`python benchmarks/strategies.py [cells=TASK/ALGO,...] [jobs=N] [runs=DIR] [out=DIR]`: trains each cell as one run
+`python benchmarks/strategies.py [cells=TASK/ALGO,...] [jobs=N] [trials=5] [runs=DIR] [out=DIR]`: trains each cell as one run
 of `python -m rcnjax.train` (its trials vmapped in one program) into runs/bench-strategies/<task>-<algo>, jobs=N
 at a time, one pinned core each; a finished cell is reused and a stopped one resumed, so the benchmark continues
 where it was stopped. Then writes OUT/strategies.{json,md,png} from every finished cell (a cell in OUT/strategies.json
@@ -25,20 +25,20 @@ from rcnjax.trials import bootstrap_interval, median_trials_mean
 
 TASKS = ("Swimmer-v4", "HalfCheetah-v4")
 ALGOS = ("openai", "paper", *EVOSAX_STRATEGIES)
-BASE = ["arch=rcn", "physics=c", "trials=5", "timesteps=2000000"]
+BASE = ["arch=rcn", "physics=c", "timesteps=2000000"]
 
 
-def words(task: str, algo: str) -> list[str]:
+def words(task: str, algo: str, trials: int = 5) -> list[str]:
     preset = [f"es={algo}"] if algo in ("openai", "paper") else [f"es.name={EVOSAX_PREFIX}{algo}"]
-    return [f"env={task}", *preset, *BASE]
+    return [f"env={task}", *preset, *BASE, f"trials={trials}"]
 
 
-def result(task: str, algo: str, folder: RunFolder) -> dict:
+def result(task: str, algo: str, folder: RunFolder, trials: int) -> dict:
     last = {trial: points[-1][1] for trial, points in folder.evaluations().items()}
     finals = [last[t] for t in sorted(last)]
     low, high = bootstrap_interval(finals)
     rows = folder.raw_rows()
-    return {"task": task, "algo": algo, "command": "python -m rcnjax.train " + " ".join(words(task, algo)),
+    return {"task": task, "algo": algo, "command": "python -m rcnjax.train " + " ".join(words(task, algo, trials)),
             "final_return": median_trials_mean(finals), "interval": [low, high], "trials": finals,
             "wall_seconds": float(rows[-1]["wall_seconds"]) + folder.compile_record()["seconds"],
             "timesteps": max(int(r["timesteps"]) for r in rows)}
@@ -58,7 +58,7 @@ def table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def plot(results: list[dict], out: pathlib.Path) -> None:
+def plot(results: list[dict], out: pathlib.Path, trials: int) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -75,7 +75,7 @@ def plot(results: list[dict], out: pathlib.Path) -> None:
         for i, r in enumerate(rs):
             ax.scatter([i] * len(r["trials"]), r["trials"], color="k", s=8, alpha=0.6, zorder=3)
         ax.set_xticks(x, [r["algo"] for r in rs], rotation=45, ha="right")
-        ax.set_title(f"{task}, RCN-32, {BASE[2].split('=')[1]} trials x 2M timesteps: final return")
+        ax.set_title(f"{task}, RCN-32, {trials} trials x 2M timesteps: final return")
         ax.set_ylabel("last eval return (bars: mean of the median trials, 95% interval)")
         ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
@@ -93,18 +93,18 @@ def main(argv: list[str]) -> None:
     if unknown:
         sys.exit(f"unknown cells {', '.join(unknown)}; cells are TASK/ALGO with TASK in {', '.join(TASKS)} and ALGO "
                  f"in {', '.join(ALGOS)}")
-    jobs = int(args.get("jobs", 1))
+    jobs, trials = int(args.get("jobs", 1)), int(args.get("trials", 5))
     free = cores()
 
     def train(index_cell):
         index, (task, algo) = index_cell
-        done = campaign.train(words(task, algo), runs / f"{task}-{algo}", core=free[index % jobs] if jobs > 1 else None)
+        done = campaign.train(words(task, algo, trials), runs / f"{task}-{algo}", core=free[index % jobs] if jobs > 1 else None)
         print(f"{task}/{algo}: {'reused' if done.reused else f'exit {done.status}'}"
               + (f"\n{done.stderr[-1500:]}" if done.status else ""), flush=True)
 
     with campaign.stopping_runs(), concurrent.futures.ThreadPoolExecutor(jobs) as pool:
         list(pool.map(train, enumerate(cells)))
-    found = {(t, a): result(t, a, RunFolder(runs / f"{t}-{a}")) for t in TASKS for a in ALGOS
+    found = {(t, a): result(t, a, RunFolder(runs / f"{t}-{a}"), trials) for t in TASKS for a in ALGOS
              if RunFolder(runs / f"{t}-{a}").finished}
     # Cells finished on another machine (whose run folders are gone) stay in the table from its JSON.
     earlier = json.loads((out / "strategies.json").read_text()) if (out / "strategies.json").exists() else []
@@ -113,12 +113,12 @@ def main(argv: list[str]) -> None:
     out.mkdir(parents=True, exist_ok=True)
     text = (f"`make bench-strategies` (`python benchmarks/strategies.py`; the cells ran one or two at a time, "
             f"`cells=TASK/ALGO,...`, each row's command in strategies.json): {len(results)} of "
-            f"{len(TASKS) * len(ALGOS)} cells finished; {' '.join(BASE)}; each algorithm at its default "
+            f"{len(TASKS) * len(ALGOS)} cells finished; {' '.join(BASE)} trials={trials}; each algorithm at its default "
             "hyperparameters; wall time on this 2-core machine, shared, one cell per core\n\n" + table(results) + "\n")
     (out / "strategies.md").write_text(text)
     (out / "strategies.json").write_text(json.dumps(results, indent=2) + "\n")
     if results:
-        plot(results, out / "strategies.png")
+        plot(results, out / "strategies.png", trials)
     print(text)
 
 

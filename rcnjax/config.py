@@ -40,7 +40,8 @@ class ESConfig:
     name: str = choice("openai", ES_NAMES)
     """Preset these values came from: openai (Salimans et al. 2017), paper (the RCN paper's ES) or paper-code; or
     evosax:<Strategy>, one of evosax's strategies at its default hyperparameters (CMA_ES, Sep_CMA_ES, LM_MA_ES,
-    SNES, xNES, PGPE, ARS, Open_ES, SimpleES) with its starting std at es.sigma."""
+    SNES, xNES, PGPE, ARS, Open_ES, SimpleES) with its starting std at es.sigma (and ARS, Open_ES, PGPE stepping
+    with es.optimizer at es.learning_rate)."""
     sigma: float = checked(0.02, "positive")
     """Standard deviation of the parameter perturbations (an evosax strategy's starting std)."""
     learning_rate: float = checked(0.01, "positive")

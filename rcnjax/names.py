@@ -40,8 +40,11 @@ array ones (the recombination weights, LM-MA-ES's per-vector rates) are derived 
 starts at es.sigma unless set. ARS and Open_ES have none that act (evosax 0.3's ARS has a `Params.std_init` that it
 never reads): see CONSTRUCTOR_STD."""
 CONSTRUCTOR_STD = ("ARS", "Open_ES")
-"""Strategies whose std and optimiser are constructor arguments: es.sigma is their std, es.optimizer at
-es.learning_rate their optimiser."""
+"""Strategies whose std is a constructor argument: es.sigma is their constant std."""
+GRADIENT_STRATEGIES = ("ARS", "Open_ES", "PGPE")
+"""Strategies that step their mean along an estimated gradient with an optax optimiser: es.optimizer at
+es.learning_rate, as rcnjax's ES (evosax's own defaults move a policy's mean too little: Adam or SGD at 1e-3, or
+ClipUp at a step of 0.01 in L2 norm, against es=openai's Adam at 0.01 per parameter)."""
 ES_NAMES = ("openai", "paper", "paper-code", *(EVOSAX_PREFIX + s for s in EVOSAX_STRATEGIES))
 """`es.name`: rcnjax's own ES presets, or an evosax strategy."""
 

@@ -14,6 +14,8 @@ import dataclasses
 import difflib
 import inspect
 import math
+import os
+import sys
 import typing
 from dataclasses import field
 from typing import Any
@@ -248,6 +250,14 @@ def field_docs(cls, prefix: str = "") -> dict[str, str]:
 
 HELP_WORDS = ("-h", "--help", "help")
 """Words that ask an entry point for its help."""
+
+
+def print_help(text: str) -> None:
+    """Prints a command's help; a reader that closes the pipe early (`--help | head`) is not an error."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # Python's advice: no second error at exit
 
 
 def help_lines(cls) -> list[str]:

@@ -8,7 +8,6 @@ The CLI parses the words, turns Ctrl-C and SIGTERM into a clean stop and prints 
 from __future__ import annotations
 
 import os
-import pathlib
 import shlex
 import shutil
 import signal
@@ -129,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     """Runs the CLI; returns the exit status."""
     args = sys.argv[1:] if argv is None else argv
     if any(a in ("-h", "--help", "help") for a in args):
-        print(_help())
+        options.print_help(_help())
         return 0
     try:  # the words and folders are checked before JAX and the physics are imported: a mistake fails at once
         pairs = options.split_words(args)

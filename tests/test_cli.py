@@ -4,6 +4,7 @@ import csv
 import dataclasses
 import json
 import pathlib
+import shlex
 import subprocess
 import sys
 
@@ -163,7 +164,7 @@ def test_help_lists_every_key_with_its_docstring(capsys):
     out = capsys.readouterr().out
     for key in (*config_lib.KEYS, *config_lib.LAUNCH_KEYS):
         assert f"  {key}=" in out or f"  {key}.NAME=" in out or f"  {key}.KEY=" in out
-    assert "Standard deviation of the parameter perturbations." in out
+    assert "Standard deviation of the parameter perturbations" in out
     assert "Hopper-v5" in out and "InvertedDoublePendulum-v5" in out and "HalfCheetah-v4" in out  # the tasks
     assert "arch= (architectures): mlp, scn, rnn, rcn, gru, lstm, tcn" in out
 
@@ -269,6 +270,14 @@ def test_every_entry_point_answers_help_fast_without_jax(command):
     status, jax_loaded, seconds = done.stdout.split()[-3:]
     assert (status, jax_loaded) == ("0", "False"), done.stdout + done.stderr
     assert float(seconds) < 1.0 and "usage: python -m " + module in done.stdout
+
+
+@pytest.mark.parametrize("module", ["rcnjax.train", "rcnjax.eval", "rcnjax.plot"])
+def test_help_read_only_in_part_is_not_an_error(module):
+    """`--help | head -1`: the reader closes the pipe early; no BrokenPipeError traceback."""
+    done = subprocess.run(f"{shlex.quote(sys.executable)} -m {module} --help | head -1", shell=True,
+                          capture_output=True, text=True, timeout=60)
+    assert done.stdout.startswith("usage: ") and done.stderr == "", done.stderr
 
 
 def test_a_resume_of_a_missing_folder_says_so_before_jax_loads():

@@ -7,10 +7,11 @@ its share, gathers everyone's fitness and tells the strategy, replicated. The st
 `opt_state` field, so it is checkpointed and resumed as ES's optimiser state is. evosax minimises: it is told
 the negated returns.
 
-The strategies run at evosax's default hyperparameters, each settable as `es.params.NAME=`, with one change
+The strategies run at evosax's default hyperparameters, each settable as `es.params.NAME=`, with two changes
 sized for a policy's weights: the starting std is `es.sigma`, not evosax's 1.0 (a perturbation of std 1 saturates
-every action of a small policy, and nothing is learnt). ARS and Open_ES keep their std and their optimiser in the
-constructor, so `es.sigma` is their constant std and `es.optimizer` at `es.learning_rate` their optimiser. The
+every action of a small policy, and nothing is learnt), and the gradient strategies (ARS, Open_ES, PGPE) step with
+`es.optimizer` at `es.learning_rate`, as rcnjax's ES does; ARS and Open_ES keep their std in the constructor, so
+`es.sigma` is their constant std. The
 strategy's `Params` are data in the trial's state (`hyper`), so a sweep over them is one program.
 """
 
@@ -24,7 +25,7 @@ from jax.flatten_util import ravel_pytree
 
 from rcnjax.algos.es import ES, Members, TrainState
 from rcnjax.config import ConfigError
-from rcnjax.names import CONSTRUCTOR_STD, EVOSAX_PARAMS, EVOSAX_STRATEGIES
+from rcnjax.names import CONSTRUCTOR_STD, EVOSAX_PARAMS, EVOSAX_STRATEGIES, GRADIENT_STRATEGIES
 from rcnjax.policies import init_params, param_count
 
 FULL_COVARIANCE = {"CMA_ES": "evosax:Sep_CMA_ES or evosax:LM_MA_ES", "xNES": "evosax:SNES"}
@@ -53,10 +54,10 @@ class EvosaxES(ES):
 
         solution = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), solution)
         kwargs = {}
+        if name in GRADIENT_STRATEGIES:
+            kwargs["optimizer"] = {"adam": optax.adam, "sgd": optax.sgd}[config.es.optimizer](config.es.learning_rate)
         if name in CONSTRUCTOR_STD:
-            optimizer = {"adam": optax.adam, "sgd": optax.sgd}[config.es.optimizer]
-            kwargs = {"std_schedule": optax.constant_schedule(config.es.sigma),
-                      "optimizer": optimizer(config.es.learning_rate)}
+            kwargs["std_schedule"] = optax.constant_schedule(config.es.sigma)
         self.strategy = getattr(evosax_algorithms, name)(population_size=config.population, solution=solution,
                                                          **kwargs)
 
