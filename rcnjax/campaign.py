@@ -1,7 +1,7 @@
 """Runs as child processes, for experiment scripts and campaigns: `train` starts a run of `python -m rcnjax.train`
 (pinned to one core where asked), resumes it where its folder holds a checkpoint and skips it where it finished;
 `stopping_runs` stops every run `train` or `start` began on a signal, the first gently, the second at once
-(`rcnjax.signals.two_signal_stop`)."""
+(`rcnjax.signals.two_signal_stop`), and `train` starts no new run after it (a runner's queue ends there)."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import pathlib
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 from rcnjax import procs
@@ -23,8 +24,13 @@ RUNNING: set[subprocess.Popen] = set()
 `train` drops its run when it ends, and `signal_runs` skips those that have ended."""
 
 
+STOPPING = threading.Event()
+"""Set by the first signal inside `stopping_runs`, until it exits: `train` then starts nothing."""
+
+
 def signal_runs(signum: int) -> None:
     """Sends `signum` to every run still running."""
+    STOPPING.set()
     for process in list(RUNNING):
         if process.poll() is None:
             process.send_signal(signum)
@@ -34,7 +40,18 @@ def stopping_runs(message: str = "interrupt: each run finishes its generation an
                                  "again to abort)") -> contextlib.AbstractContextManager[list[int]]:
     """`two_signal_stop` for the runs begun here: the first signal asks each to stop (SIGINT: a checkpoint, exit
     130), the second kills them."""
-    return two_signal_stop(lambda: signal_runs(signal.SIGINT), lambda: signal_runs(signal.SIGKILL), "\n" + message)
+    return _clearing(two_signal_stop(lambda: signal_runs(signal.SIGINT), lambda: signal_runs(signal.SIGKILL),
+                                     "\n" + message))
+
+
+@contextlib.contextmanager
+def _clearing(stopping):
+    STOPPING.clear()
+    try:
+        with stopping as received:
+            yield received
+    finally:
+        STOPPING.clear()
 
 
 def command(words: list[str], run_dir: str | pathlib.Path) -> list[str]:
@@ -84,6 +101,8 @@ def train(words: list[str], run_dir: str | pathlib.Path, core: int | None = None
     folder = RunFolder(run_dir)
     if reuse and folder.finished:
         return Outcome(0, folder, 0.0, "", "", True)
+    if STOPPING.is_set():  # stopped while this run waited its turn
+        return Outcome(130, folder, 0.0, "", "not started: the runner was stopped", False)
     tick = time.perf_counter()
     process = start(words, run_dir, core, env, quiet)
     try:

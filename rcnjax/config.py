@@ -347,11 +347,12 @@ _ALIVE_SHIFT = {
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     **{name: {"es.alive_shift": shift} for name, shift in _ALIVE_SHIFT.items()},
     # Measured at 1M timesteps with every other key at its default (best eval_return of RCN-32): the pendulums'
-    # short early episodes give few generations; at 0.01 RCN reaches 354 / 382 / 381, at 0.03 1000 on all three
-    # (MLP-64 reaches 1000 at either). InvertedDoublePendulum-v5 needs nothing: RCN-32 reaches 9347 at 0.01.
-    "inverted_pendulum": {"es.learning_rate": 0.03},
-    "InvertedPendulum-v4": {"es.learning_rate": 0.03},
-    "InvertedPendulum-v5": {"es.learning_rate": 0.03},
+    # short early episodes give few generations; at 0.01 RCN reaches 354 / 382 / 381, at 0.03 1000 on all three.
+    # At sigma 0.02 MLP-64 stayed near 240 on some seeds (seed=3 alone: best 239.2; seeds 10-19 at lr 0.01: 9 of
+    # 10 reach 1000, at population 128: 9 of 10); at 0.05 every seed tried reaches 1000, MLP-64 and RCN-32
+    # (experiments/defaults/pendulum_seeds.md). InvertedDoublePendulum-v5 needs nothing: RCN-32 reaches 9347.
+    **{name: {"es.learning_rate": 0.03, "es.sigma": 0.05}
+       for name in ("inverted_pendulum", "InvertedPendulum-v4", "InvertedPendulum-v5")},
 }
 """Per-task defaults of OpenAI's ES (es=openai), used where a command (or the default env) names the task and
 leaves the key out; es=paper keeps the paper's settings."""

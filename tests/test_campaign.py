@@ -32,3 +32,12 @@ def test_a_run_trains_then_is_reused_and_a_checkpointed_folder_resumes(tmp_path)
                                                                             "checkpoint_every=1", "procs=1"]
     assert not campaign.RUNNING
     assert done.folder.raw_rows() == rows
+
+
+def test_after_a_stop_a_runner_starts_no_new_run(tmp_path):
+    """Ctrl-C to a runner working through a queue of cells stops the running ones and starts no others."""
+    with campaign.stopping_runs() as received:
+        os.kill(os.getpid(), signal.SIGINT)
+        done = campaign.train(TINY, tmp_path / "queued")
+    assert received == [signal.SIGINT] and done.status == 130 and not (tmp_path / "queued").exists()
+    assert not campaign.STOPPING.is_set()  # a later runner starts afresh

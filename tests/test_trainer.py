@@ -137,6 +137,7 @@ def test_task_defaults_apply_where_the_command_names_the_task_and_leaves_the_key
     from rcnjax.config import from_dict
 
     assert from_words(["env=inverted_pendulum"])[0].es.learning_rate == 0.03
+    assert from_words(["env=inverted_pendulum"])[0].es.sigma == 0.05
     assert from_words(["env=InvertedPendulum-v4"])[0].es.learning_rate == 0.03
     assert from_words(["env=inverted_pendulum", "es.learning_rate=0.01"])[0].es.learning_rate == 0.01
     assert from_words(["env=hopper"])[0].es.learning_rate == 0.01
