@@ -75,3 +75,15 @@ KNOWN_GAPS = {
     for s in EVOSAX_STRATEGIES if s not in ("PGPE", "Sep_CMA_ES")])
 def test_every_other_strategy_is_the_same_on_one_device_and_two(strategy):
     one_and_two_devices(strategy)
+
+
+@pytest.mark.slow  # learning runs, about 3 minutes each on 2 cores; `make test-slow`
+@pytest.mark.parametrize("strategy", ["SNES", "PGPE", "ARS", "Open_ES", "SimpleES"])
+def test_a_strategy_learns_at_its_defaults(strategy):
+    """HalfCheetah-v4, RCN-32, 2 trials x 1M timesteps at the strategy's defaults: each trial's last evaluation
+    passes 500. Measured (experiments/bench/strategies-defaults/, at 1M): 994 to 2730; at evosax's own starting
+    std (1.0) and optimisers these five stayed at -90 to 481 even at 2M (experiments/bench/strategies.md)."""
+    result = train(from_words(["env=HalfCheetah-v4", "arch=rcn", "physics=c", f"es.name=evosax:{strategy}",
+                               "trials=2", "timesteps=1000000"])[0])
+    last = {r["trial"]: r["eval_return"] for r in result.metrics if r["eval_return"] is not None}
+    assert sorted(last) == [0, 1] and min(last.values()) >= 500, last
