@@ -5,10 +5,10 @@ Deterministic returns of a saved policy (no perturbation, no exploration), print
 RUN_DIR/eval-CHECKPOINT-WHERE[-trialN].json (WHERE: the physics, or gymnasium), or OUT: each kind of evaluation
 keeps its own file. `physics` and `solver.*` evaluate the policy on other physics than it trained with (unset:
 the run's own), for example a policy trained with the fast MJX solver on brax's default solver.
-`video=true` also renders one episode offscreen with MuJoCo's renderer to RUN_DIR/episode.mp4 (episode.gif where
-no MP4 encoder is installed) at `fps=30` frames per second of simulated time: a frame every few control steps,
-not one per step, since rendering costs far more than simulating (about 0.2 s a frame without a GPU);
-without a display, `import rcnjax` selects MUJOCO_GL=egl.
+`video=true` also renders the first evaluation episode offscreen with MuJoCo's renderer to RUN_DIR/episode.mp4
+(episode.gif where no MP4 encoder is installed) at `fps=30` frames per second of simulated time: a frame every
+few control steps, not one per step, since rendering costs far more than simulating (about 0.2 s a frame without
+a GPU); without a display, `import rcnjax` selects MUJOCO_GL=egl.
 `backend=gymnasium` runs the policy (its observation statistics and carry included) in gymnasium's own env of
 a Gymnasium task (`pip install rcnjax[gym]`), a check of our returns against the reference implementation.
 """
@@ -45,7 +45,7 @@ class EvalOptions:
     trial: int = 0
     """Which trial of a trials=N run."""
     video: bool = False
-    """Also render one episode (the first seed's) to RUN/episode.mp4."""
+    """Also render the first evaluation episode to RUN/episode.mp4."""
     fps: int = checked(30, "positive")
     """Video frames per second of simulated time (at most one per control step)."""
     seed: int = 0
@@ -277,7 +277,8 @@ def video(model, params, obs_stats, options: EvalOptions, path_stem: pathlib.Pat
 
     config = model.config
     trace = jax.jit(make_trace(model.env, model.policy, config.episode_length, config.input_clip))
-    records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(options.seed)))
+    first = jax.random.split(jax.random.PRNGKey(options.seed), options.episodes)[0]  # the evaluation's first episode
+    records = jax.device_get(trace(params, obs_stats, first))
     dt = float(model.env.dt)
     every = max(1, round(1.0 / (options.fps * dt)))  # control steps per frame
     qpos = np.asarray(records["qpos"])[np.asarray(records["alive"])][::every]

@@ -173,7 +173,9 @@ def hidden_units(carry) -> jax.Array:
 
 
 def make_trace(env, policy, episode_length: int, obs_clip: float | None) -> Callable:
-    """Builds `trace(params, obs_stats, key) -> dict` recording one unbatched episode step by step.
+    """Builds `trace(params, obs_stats, key) -> dict` recording one unbatched episode step by step; `key` is a
+    member's key as the rollout takes it (its reset draws from it the same way), so the trace of the key of an
+    evaluation episode is that episode.
 
     The returned arrays have a leading time axis of `episode_length`: `qpos` (the physics position before each
     step, for rendering), `action`, `hidden` (hidden units after the step, empty for feed-forward archs),
@@ -183,16 +185,18 @@ def make_trace(env, policy, episode_length: int, obs_clip: float | None) -> Call
     step = make_step(env, policy, obs_clip)
 
     def trace(params, obs_stats, key):
+        reset_key, explore_key = jax.random.split(key)
+
         def body(carry, t):
             env_state, policy_carry, alive = carry
-            new_state, policy_carry, action, reward, ended = step(params, obs_stats, key, 0.0, env_state,
+            new_state, policy_carry, action, reward, ended = step(params, obs_stats, explore_key, 0.0, env_state,
                                                                   policy_carry, alive, t)
             record = {"qpos": env_state.pipeline_state.q, "action": action, "hidden": hidden_units(policy_carry),
                       "reward": reward, "alive": alive, "x": x_position(new_state)}
             return (new_state, policy_carry, alive & ~ended), record
 
         alive = jnp.asarray(True)
-        start = (with_alive(env.reset(key), alive), policy.initial_carry(()), alive)
+        start = (with_alive(env.reset(reset_key), alive), policy.initial_carry(()), alive)
         _, records = jax.lax.scan(body, start, jnp.arange(episode_length))
         return records
 

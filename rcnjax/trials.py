@@ -23,11 +23,16 @@ def median_trials_mean(values) -> float:
     return float(np.mean(ordered[low:low + keep]))
 
 
-def bootstrap_interval(values, samples: int = 2000, seed: int = 0) -> tuple[float, float]:
-    """95% percentile interval of `median_trials_mean` over trials resampled with replacement."""
+def bootstrap_statistics(values, samples: int = 2000, seed: int = 0) -> np.ndarray:
+    """`median_trials_mean` of `samples` resamplings of the trials' `values` (drawn with replacement)."""
     values = np.asarray(values, dtype=float)
     rng = np.random.default_rng(seed)
-    stats = [median_trials_mean(rng.choice(values, len(values))) for _ in range(samples)]
+    return np.array([median_trials_mean(rng.choice(values, len(values))) for _ in range(samples)])
+
+
+def bootstrap_interval(values, samples: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """95% percentile interval of `median_trials_mean` over trials resampled with replacement."""
+    stats = bootstrap_statistics(values, samples, seed)
     return float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))
 
 

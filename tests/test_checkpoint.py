@@ -149,7 +149,10 @@ def test_incompatible_or_missing_resume_is_refused(tmp_path, capsys):
         assert main([f"resume={run_dir}", word]) == 2
         assert message in capsys.readouterr().err
     assert main([f"resume={tmp_path / 'nothing'}"]) == 2
-    assert "holds no config.json" in capsys.readouterr().err
+    assert "does not exist" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert main([f"resume={tmp_path / 'empty'}"]) == 2
+    assert "is not a run folder" in capsys.readouterr().err
     # A compatible resume with a larger budget continues from the end.
     assert main([f"resume={run_dir}", "timesteps=900"]) == 0
     rows = rows_of(run_dir)

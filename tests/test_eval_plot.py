@@ -70,6 +70,8 @@ def test_video_has_one_frame_per_step(run_dir):
 
     frames = imageio.mimread(video["path"], memtest=False)
     assert len(frames) == video["frames"] == video["length"] >= 1
+    # The rendered episode is the evaluation's first, not another reset.
+    assert video["length"] == summary["lengths"][0] and video["return"] == pytest.approx(summary["returns"][0], rel=1e-4)
 
 
 def test_eval_on_other_physics_writes_out_and_keeps_the_run_eval(run_dir, tmp_path):

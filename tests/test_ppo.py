@@ -239,8 +239,9 @@ def test_the_progress_line_of_trials_that_evaluate_apart():
     row = _overview(rows)
     assert (row["train_return"], row["eval_return"], row["eval_distance"], row["timesteps"]) == (4.0, 8.0, 3.0, 110)
     assert _overview([{**r, "eval_return": None, "eval_distance": None} for r in rows])["eval_return"] is None
-    line = _progress_line({**row, "steps_per_second": 1000.0}, 60.0)
+    line = _progress_line({**row, "steps_per_second": 1000.0, "wall_seconds": 90.0}, 60.0)
     assert line.startswith("iter     5 | steps         110 | train return       4.0 | eval       8.0 (  3.00 m)"), line
+    assert line.endswith("1m30s elapsed, ETA 1m00s"), line
 
 
 def test_envs_that_cannot_split_over_the_devices_are_refused_by_their_key(tmp_path, capsys):

@@ -192,13 +192,29 @@ def test_report_marks_claims_from_given_numbers(tmp_path):
     text = report.report({"full": cells})
     status = {v["claim"]: v["status"] for v in report.judge({"full": {k: report.final(c, "train")
                                                                       for k, c in cells.items()}})}
-    assert status[report.CLAIMS[0]].startswith("held where run")  # rnn 150 >= mlp 100, scn 120
-    assert status[report.CLAIMS[1]] == "not held"  # rcn 140 < rnn 150
-    assert status[report.CLAIMS[2]].startswith("held")  # scn 120 > mlp 100
-    assert status[report.CLAIMS[3]].startswith("held")  # bias 90 below rcn and both baselines
-    assert status[report.CLAIMS[4]] == "not held"  # gru 160 > rnn 150
+    assert status[report.CLAIMS[0]].startswith("holds where run")  # rnn 150 >= mlp 100, scn 120
+    assert status[report.CLAIMS[1]].startswith("fails")  # rcn 140 < rnn 150
+    assert status[report.CLAIMS[2]].startswith("holds")  # scn 120 > mlp 100
+    assert status[report.CLAIMS[3]].startswith("holds")  # bias 90 below rcn and both baselines
+    assert status[report.CLAIMS[4]].startswith("fails")  # gru 160 > rnn 150
     assert "| Swimmer-v4 | mlp | not yet run |" in text and "| HalfCheetah-v4 | rcn | full (4 trials) | c |" in text
+    assert "  - HalfCheetah-v4: fails, P = 0.00 (rcn 140 [140, 140], rnn 150 [150, 150])" in text
     assert report.judge({})[0]["status"] == "not yet run"
+
+
+def test_a_verdict_is_the_bootstrap_probability_of_its_order():
+    """Overlapping trials leave an order undecided; trials apart decide it; the probability is reproducible."""
+    def result(last):
+        return {"value": report.median_trials_mean(last), "low": min(last), "high": max(last), "last": last}
+
+    apart = {("Swimmer-v4", "scn"): result([300, 301, 302, 303]), ("Swimmer-v4", "mlp"): result([200, 201, 202, 203])}
+    close = {("Swimmer-v4", "scn"): result([100, 200, 300, 400]), ("Swimmer-v4", "mlp"): result([150, 250, 350, 450])}
+    (holds,) = [v for v in report.judge({"full": apart}) if v["claim"] == report.CLAIMS[2]]
+    (undecided,) = [v for v in report.judge({"full": close}) if v["claim"] == report.CLAIMS[2]]
+    assert holds["tasks"][0][:3] == ("Swimmer-v4", "holds", 1.0)
+    task, verdict, probability, _ = undecided["tasks"][0]
+    assert verdict == "undecided" and report.FAILS < probability < 0.5 and undecided["status"].startswith("undecided")
+    assert report.judge({"full": close}) == report.judge({"full": close})
 
 
 def test_the_table_gives_the_range_of_the_trials_last_forward_distances(tmp_path):
@@ -211,7 +227,7 @@ def test_the_table_gives_the_range_of_the_trials_last_forward_distances(tmp_path
 
 def test_claims_compare_cells_at_one_protocol_only():
     def result(value):
-        return {"value": value, "low": value - 5, "high": value + 5}
+        return {"value": value, "low": value - 5, "high": value + 5, "last": [value] * 3}
 
     full = {("Swimmer-v4", "rnn"): result(300), ("Swimmer-v4", "mlp"): result(350),
             ("HalfCheetah-v4", "rnn"): result(10), ("HalfCheetah-v4", "mlp"): result(20),
@@ -220,13 +236,13 @@ def test_claims_compare_cells_at_one_protocol_only():
              ("Walker2d-v4", "rnn"): result(90), ("Walker2d-v4", "mlp"): result(80),
              ("Walker2d-v4", "scn"): result(70),
              ("HalfCheetah-v4", "rnn"): result(90), ("HalfCheetah-v4", "mlp"): result(80),
-             ("HalfCheetah-v4", "scn"): result(70)}  # full where both: HalfCheetah's does not hold
-    (first, *_) = report.judge({"full": full, "quick": quick})
-    assert first["status"] == "not held"
-    assert first["missing"] == ["Swimmer-v4", "Hopper-v4", "Humanoid-v4"]
-    assert first["tasks"] == [
-        ("HalfCheetah-v4", False, "rnn 10 [5, 15], mlp 20 [15, 25], scn 30 [25, 35]; protocol=full"),
-        ("Walker2d-v4", True, "rnn 90 [85, 95], mlp 80 [75, 85], scn 70 [65, 75]; protocol=quick")]
+             ("HalfCheetah-v4", "scn"): result(70)}
+    at_full, at_quick = [v for v in report.judge({"full": full, "quick": quick}) if v["claim"] == report.CLAIMS[0]]
+    assert (at_full["protocol"], at_quick["protocol"]) == ("full", "quick")
+    assert at_full["status"].startswith("fails") and at_quick["status"].startswith("holds")
+    assert at_full["missing"] == ["Swimmer-v4", "Walker2d-v4", "Hopper-v4", "Humanoid-v4"]
+    assert at_full["tasks"] == [("HalfCheetah-v4", "fails", 0.0, "rnn 10 [5, 15], mlp 20 [15, 25], scn 30 [25, 35]")]
+    assert [t[:3] for t in at_quick["tasks"]] == [("HalfCheetah-v4", "holds", 1.0), ("Walker2d-v4", "holds", 1.0)]
 
 
 def test_report_judges_at_quick_a_task_whose_full_cells_are_incomplete(tmp_path):
@@ -236,7 +252,8 @@ def test_report_judges_at_quick_a_task_whose_full_cells_are_incomplete(tmp_path)
     cells = report.load_cells(tmp_path)
     assert cells[("Swimmer-v4", "mlp")]["protocol"] == "full"  # the figures draw the full one
     text = report.report({p: report.load_cells(tmp_path, p) for p in report.PROTOCOLS})
-    assert "  - Swimmer-v4: holds (rnn 40 [40, 40], mlp 30 [30, 30], scn 20 [20, 20]; protocol=quick)" in text
+    assert "- **RNN-32 matches or beats both baselines (MLP-64, SCN-16) on every task** (protocol=quick)" in text
+    assert "  - Swimmer-v4: holds, P = 1.00 (rnn 40 [40, 40], mlp 30 [30, 30], scn 20 [20, 20])" in text
     assert "| Swimmer-v4 | mlp | full (2 trials) |" in text and "| Swimmer-v4 | mlp | quick (2 trials) |" in text
 
 

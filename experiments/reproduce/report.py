@@ -19,6 +19,7 @@ import io
 import pathlib
 import sys
 import tarfile
+import zlib
 
 import numpy as np
 
@@ -26,7 +27,7 @@ HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, FUTURE_WORK, PROTOCOLS, TASKS  # noqa: E402
 
-from rcnjax.trials import bootstrap_interval, median_trials_mean  # noqa: E402  (the paper's "average of 5 median trials from 10")
+from rcnjax.trials import bootstrap_interval, bootstrap_statistics, median_trials_mean  # noqa: E402  (the paper's "average of 5 median trials from 10")
 from rcnjax.run_folder import RunFolder  # noqa: E402
 
 WINDOWS = {"HalfCheetah-v4": 200, "Humanoid-v4": 2000, "Swimmer-v4": 100, "Walker2d-v4": 1500, "Hopper-v4": 1500}
@@ -206,38 +207,62 @@ def _with_interval(result: dict) -> str:
     return f"{result['value']:.0f} [{result['low']:.0f}, {result['high']:.0f}]"
 
 
-def judge(finals: dict[str, dict[tuple[str, str], dict]]) -> list[dict]:
-    """Each claim marked held, not held or not yet run, with the numbers that decide it (and their intervals),
-    from the train quantity's final rewards by protocol {protocol: {(task, config): {"value", "low", "high"}}}.
-    Cells are compared only within a task and at one protocol (never 10M timesteps against 1M): the full one where
-    every cell the claim needs ran at it, else the quick one; a task with neither counts as not yet run."""
+HOLDS, FAILS = 0.95, 0.05
+"""A comparison holds where the bootstrap probability of its order is at least HOLDS, fails at FAILS or below, and
+is undecided between."""
 
-    checks = [
-        (("rnn", "mlp", "scn"), lambda r: r["rnn"] >= max(r["mlp"], r["scn"])),
-        (("rcn", "rnn"), lambda r: r["rcn"] > r["rnn"]),
-        (("scn", "mlp"), lambda r: r["scn"] > r["mlp"]),
-        (("rcn-bias", "rcn", "mlp", "scn"), lambda r: r["rcn-bias"] < r["rcn"] and r["rcn-bias"] < min(r["mlp"], r["scn"])),
-        (("gru", "lstm", "rnn"), lambda r: max(r["gru"], r["lstm"]) < r["rnn"]),
-    ]
+
+def order_probability(results: dict[str, dict], test, task: str) -> float:
+    """The probability that `test` holds of the cells' final rewards: each cell's trials resampled on their own
+    (`bootstrap_statistics`, 2000 draws, its seed the CRC-32 of the cell's name, so the report is the same at every
+    run), `test` applied draw by draw."""
+    draws = {c: bootstrap_statistics(r["last"], seed=zlib.crc32(f"{task}-{c}".encode())) for c, r in results.items()}
+    return float(np.mean(test(draws)))
+
+
+def _verdict(probability: float) -> str:
+    return "holds" if probability >= HOLDS else "fails" if probability <= FAILS else "undecided"
+
+
+CHECKS = (
+    (("rnn", "mlp", "scn"), lambda r: r["rnn"] >= np.maximum(r["mlp"], r["scn"])),
+    (("rcn", "rnn"), lambda r: r["rcn"] > r["rnn"]),
+    (("scn", "mlp"), lambda r: r["scn"] > r["mlp"]),
+    (("rcn-bias", "rcn", "mlp", "scn"),
+     lambda r: (r["rcn-bias"] < r["rcn"]) & (r["rcn-bias"] < np.minimum(r["mlp"], r["scn"]))),
+    (("gru", "lstm", "rnn"), lambda r: np.maximum(r["gru"], r["lstm"]) < r["rnn"]),
+)
+"""The cells each claim of CLAIMS compares, and the order it asserts (of numbers or of arrays of draws)."""
+
+
+def judge(finals: dict[str, dict[tuple[str, str], dict]]) -> list[dict]:
+    """Each claim at each protocol that has cells for it: per task the probability that the claim's order holds
+    (`order_probability`) and its verdict (holds, fails, undecided: HOLDS, FAILS), and the claim's status at the
+    protocol: holds where every task run holds, fails where one fails, else undecided (not yet run where no task
+    has every cell). From the train quantity's final rewards {protocol: {(task, config): `final`}}; cells are
+    compared within a task and one protocol only (never 10M timesteps against 1M)."""
     verdicts = []
-    for claim, (needed, test) in zip(CLAIMS, checks):
-        per_task, missing = [], []
-        for task in TASKS:
-            protocol = next((p for p in PROTOCOLS if all((task, c) in finals.get(p, {}) for c in needed)), None)
-            if protocol is None:
-                missing.append(task)
-                continue
-            results = {c: finals[protocol][(task, c)] for c in needed}
-            numbers = ", ".join(f"{c} {_with_interval(r)}" for c, r in results.items()) + f"; protocol={protocol}"
-            values = {c: r["value"] for c, r in results.items()}
-            per_task.append((task, bool(test(values)), numbers))
-        if not per_task:
-            status = "not yet run"
-        elif all(held for _, held, _ in per_task):
-            status = "held" + (f" where run (not yet run: {', '.join(missing)})" if missing else "")
-        else:
-            status = "not held"
-        verdicts.append({"claim": claim, "status": status, "tasks": per_task, "missing": missing})
+    for claim, (needed, test) in zip(CLAIMS, CHECKS):
+        judged = []
+        for protocol in PROTOCOLS:
+            cells = finals.get(protocol, {})
+            per_task, missing = [], []
+            for task in TASKS:
+                if not all((task, c) in cells for c in needed):
+                    missing.append(task)
+                    continue
+                results = {c: cells[(task, c)] for c in needed}
+                probability = order_probability(results, test, task)
+                numbers = ", ".join(f"{c} {_with_interval(r)}" for c, r in results.items())
+                per_task.append((task, _verdict(probability), probability, numbers))
+            if per_task:
+                found = {v for _, v, _, _ in per_task}
+                status = "fails" if "fails" in found else "holds" if found == {"holds"} else "undecided"
+                status += f" where run (not yet run: {', '.join(missing)})" if missing else ""
+                judged.append({"claim": claim, "protocol": protocol, "status": status, "tasks": per_task,
+                               "missing": missing})
+        verdicts += judged or [{"claim": claim, "protocol": None, "status": "not yet run", "tasks": [],
+                                "missing": list(TASKS)}]
     return verdicts
 
 
@@ -318,13 +343,18 @@ def report(by_protocol: dict[str, dict], parked: dict[str, dict] | None = None) 
                              f"{_with_interval(evaluation)} | {_distances(cell)} | {original_final(cell):.0f} | "
                              f"{paper_text} |")
     lines += ["", "## The paper's claims (on the train quantity, within each task, at one protocol)", "",
-              "A claim is decided on the final rewards; each carries its 95% interval, and where the intervals of "
-              "the numbers compared overlap, the order may not survive other seeds. A claim decided on quick cells "
-              "(1M timesteps) says how the configurations stand early in training, not at the paper's 10M.", ""]
+              "Each comparison carries the probability that its order holds: each cell's trials resampled with "
+              "replacement (2000 draws; the seed of a cell's draws is the CRC-32 of its name, so the report is the "
+              "same at every run), the final reward recomputed per draw and the claim's order tested draw by draw. "
+              f"A comparison **holds** at a probability of {HOLDS} or more, **fails** at {FAILS} or less and is "
+              "**undecided** between; a claim holds at a protocol where every task run holds, fails where one "
+              "fails. The protocols are judged apart: a quick cell (1M timesteps) says how the configurations "
+              "stand early in training, not at the paper's 10M.", ""]
     for verdict in judge(finals):
-        lines.append(f"- **{verdict['claim']}**: {verdict['status']}.")
-        for task, held, numbers in verdict["tasks"]:
-            lines.append(f"  - {task}: {'holds' if held else 'does not hold'} ({numbers})")
+        where = f" (protocol={verdict['protocol']})" if verdict["protocol"] else ""
+        lines.append(f"- **{verdict['claim']}**{where}: {verdict['status']}.")
+        for task, outcome, probability, numbers in verdict["tasks"]:
+            lines.append(f"  - {task}: {outcome}, P = {probability:.2f} ({numbers})")
     lines += ["", "## Where our results and the paper's differ", "",
               "Each cell run at the full protocol against the original code's reading at 10M (train quantity): the "
               f"reading, give or take its reading error ({READING_ERROR:.0%}), meeting our 95% interval counts as "
