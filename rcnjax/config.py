@@ -20,9 +20,8 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from rcnjax import options
-from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, BRAX_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NAMES, ES_NAMES,
-                          EVOSAX_PARAMS, EVOSAX_PREFIX, FITNESS_SHAPINGS, GATES, GYM_NAMES, OPTIMIZERS, PHYSICS,
-                          resolve_physics)
+from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NAMES, ES_NAMES, EVOSAX_PARAMS,
+                          EVOSAX_PREFIX, FITNESS_SHAPINGS, GATES, OPTIMIZERS, PHYSICS, env_choices, resolve_physics)
 from rcnjax.options import checked, choice, mapping
 from rcnjax import procs
 
@@ -478,9 +477,7 @@ def _validate(config: Config) -> None:
     """Raises ConfigError naming the first invalid value and what would be valid."""
     options.check(config)
     if config.env not in ENV_NAMES:
-        raise ConfigError(f"env={config.env!r} is not valid; {options.did_you_mean(config.env, ENV_NAMES)}valid "
-                          f"choices: Gymnasium's exact tasks ({', '.join(GYM_NAMES[:3])}, ...) or brax's ("
-                          f"{', '.join(BRAX_NAMES[:3])}, ...); --help lists all {len(ENV_NAMES)}")
+        raise ConfigError(f"env={config.env!r} is not valid; {env_choices(config.env)}")
     if config.algo == "ppo":
         _validate_ppo(config)
     elif config.population < 2:
@@ -493,15 +490,11 @@ def _validate(config: Config) -> None:
             f"population={config.population} is not valid: antithetic pairs need an even population "
             f"(for example {config.population + 1}), or set es.antithetic=false"
         )
-    members = config.parallel[0] * config.trial_count
-    if members > MAX_MEMBERS:
-        raise ConfigError(f"trials={config.trial_count} x {config.parallel_key}={config.parallel[0]} is {members:,} "
-                          f"simulations per generation; at most {MAX_MEMBERS:,}: choose fewer trials= or a smaller "
-                          f"{config.parallel_key}=")
-    if config.eval_episodes * config.trial_count > MAX_MEMBERS:
-        raise ConfigError(f"trials={config.trial_count} x eval_episodes={config.eval_episodes} is "
-                          f"{config.eval_episodes * config.trial_count:,} evaluation episodes per generation; at most "
-                          f"{MAX_MEMBERS:,}: choose fewer trials= or eval_episodes=")
+    for key, size, what in [(config.parallel_key, config.parallel[0], "simulations"),
+                            ("eval_episodes", config.eval_episodes, "evaluation episodes")]:
+        if size * config.trial_count > MAX_MEMBERS:
+            raise ConfigError(f"trials={config.trial_count} x {key}={size} is {size * config.trial_count:,} {what} per "
+                              f"generation; at most {MAX_MEMBERS:,}: choose fewer trials= or a smaller {key}=")
     strategy = config.es.strategy
     if strategy and importlib.util.find_spec("evosax") is None:
         raise ConfigError(f"es.name={config.es.name} needs evosax, which is not installed: pip install "

@@ -220,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     """Runs the CLI; returns the exit status."""
     args = sys.argv[1:] if argv is None else argv
     if any(a in options_lib.HELP_WORDS for a in args):
-        options_lib.print_help("\n".join([USAGE, *options_lib.help_lines(EvalOptions)]))
+        options_lib.print_help(USAGE, EvalOptions)
         return 0
     try:
         options = options_lib.parse(EvalOptions, args, example="run=runs/<name> episodes=10")

@@ -63,7 +63,16 @@ def resolve_physics(physics: str) -> str:
     return "c" if jax.default_backend() == "cpu" else "mjx"
 
 
+def env_choices(name: str) -> str:
+    """What an error for the unknown task `name` offers: a near miss, then both families, in one short line."""
+    from rcnjax.options import did_you_mean
+
+    return (f"{did_you_mean(name, ENV_NAMES)}valid choices: Gymnasium's exact tasks ({', '.join(GYM_NAMES[:3])}, "
+            f"...) or brax's ({', '.join(BRAX_NAMES[:3])}, ...); --help lists all {len(ENV_NAMES)}")
+
+
 def unknown_env_message(name: str) -> str:
-    """The error for an unknown task name: both families, and how they differ."""
+    """The error for an unknown task name from Python (`make_env`): both families in full, and how they differ
+    (the CLI's one-line form is `env_choices`)."""
     return (f"unknown env {name!r}; valid choices: Gymnasium's v4 and v5 tasks, exact ({', '.join(GYM_NAMES)}), or "
             f"brax's faster approximate tasks ({', '.join(BRAX_NAMES)})")

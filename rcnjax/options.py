@@ -252,10 +252,11 @@ HELP_WORDS = ("-h", "--help", "help")
 """Words that ask an entry point for its help."""
 
 
-def print_help(text: str) -> None:
-    """Prints a command's help; a reader that closes the pipe early (`--help | head`) is not an error."""
+def print_help(text: str, cls=None) -> None:
+    """Prints a command's help (`text`, then `help_lines(cls)` where given); a reader that closes the pipe early
+    (`--help | head`) is not an error."""
     try:
-        print(text, flush=True)
+        print("\n".join([text, *(help_lines(cls) if cls else [])]), flush=True)
     except BrokenPipeError:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # Python's advice: no second error at exit
 

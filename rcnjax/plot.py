@@ -283,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if any(a in options_lib.HELP_WORDS for a in args):
         usage, options = USAGES[args[0] if args[:1] in (["rhythm"], ["sweep"]) else None]
-        options_lib.print_help("\n".join([usage, *options_lib.help_lines(options)]))
+        options_lib.print_help(usage, options)
         return 0
     try:
         if args[:1] == ["rhythm"]:

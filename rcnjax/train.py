@@ -127,7 +127,7 @@ def _overview(rows: list[dict]) -> dict:
 def main(argv: list[str] | None = None) -> int:
     """Runs the CLI; returns the exit status."""
     args = sys.argv[1:] if argv is None else argv
-    if any(a in ("-h", "--help", "help") for a in args):
+    if any(a in options.HELP_WORDS for a in args):
         options.print_help(_help())
         return 0
     try:  # the words and folders are checked before JAX and the physics are imported: a mistake fails at once
