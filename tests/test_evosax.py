@@ -3,6 +3,7 @@
 for its matrix with a clear error."""
 
 import jax
+from jax.flatten_util import ravel_pytree
 import numpy as np
 import pytest
 
@@ -87,3 +88,19 @@ def test_a_strategy_learns_at_its_defaults(strategy):
                                "trials=2", "timesteps=1000000"])[0])
     last = {r["trial"]: r["eval_return"] for r in result.metrics if r["eval_return"] is not None}
     assert sorted(last) == [0, 1] and min(last.values()) >= 500, last
+
+
+@pytest.mark.parametrize("strategy", sorted(set(EVOSAX_STRATEGIES) - {"ARS"}))  # ARS: fixed at 1.0, above
+def test_every_strategy_starts_its_members_at_es_sigma(strategy):
+    """The members' starting perturbation has std es.sigma (xNES's is std_init squared: evosax starts its B at
+    std_init * I and samples mean + std * z @ B, so rcnjax gives it the square root)."""
+    from rcnjax.algos import make_algorithm
+    from rcnjax.model import make_model
+
+    config = from_words([*SMALL, f"es.name=evosax:{strategy}", "es.sigma=0.05", "population=256"])[0]
+    algorithm = make_algorithm(config, make_model(config), shares=1)
+    hyper = algorithm.hyperparameters(config)
+    state = algorithm.init(jax.random.PRNGKey(0), hyper)
+    _, population, _ = algorithm.candidates(state, jax.random.PRNGKey(1), 0, None)
+    mean = ravel_pytree(state.params)[0]
+    assert float(np.std(np.asarray(population) - np.asarray(mean))) == pytest.approx(0.05, rel=0.05)

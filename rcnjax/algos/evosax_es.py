@@ -8,8 +8,9 @@ its share, gathers everyone's fitness and tells the strategy, replicated. The st
 the negated returns.
 
 The strategies run at evosax's default hyperparameters, each settable as `es.params.NAME=`, with two changes
-sized for a policy's weights: the starting std is `es.sigma`, not evosax's 1.0 (a perturbation of std 1 saturates
-every action of a small policy, and nothing is learnt), and the gradient strategies (ARS, Open_ES, PGPE) step with
+sized for a policy's weights: the members' starting std is `es.sigma`, not evosax's 1.0 (a perturbation of std 1
+saturates every action of a small policy, and nothing is learnt; xNES's std_init is its square root, see
+`hyperparameters`), and the gradient strategies (ARS, Open_ES, PGPE) step with
 `es.optimizer` at `es.learning_rate`, as rcnjax's ES does; ARS and Open_ES keep their std in the constructor, so
 `es.sigma` is their constant std. The
 strategy's `Params` are data in the trial's state (`hyper`), so a sweep over them is one program.
@@ -64,9 +65,14 @@ class EvosaxES(ES):
     def hyperparameters(self, config) -> dict:
         """{"alive_shift", "strategy": the strategy's `Params`: evosax's defaults, std_init at es.sigma, with
         config's es.params}."""
-        start = {"std_init": config.es.sigma} if "std_init" in EVOSAX_PARAMS[config.es.strategy] else {}
+        name = config.es.strategy
+        start = {}
+        if "std_init" in EVOSAX_PARAMS[name]:
+            # evosax's xNES starts its matrix B at std_init * I and samples mean + std * z @ B, so its members'
+            # std is std_init squared (std_init=0.02 perturbs by 0.0004, and nothing is learnt).
+            start["std_init"] = np.sqrt(config.es.sigma) if name == "xNES" else config.es.sigma
         params = self.strategy.default_params.replace(**{**start, **dict(config.es.params)})
-        params = jax.tree_util.tree_map(lambda x: np.asarray(x, np.result_type(x, np.float32)), params)
+        params = jax.tree_util.tree_map(lambda x: np.asarray(x, np.result_type(np.asarray(x).dtype, np.float32)), params)
         return {"alive_shift": np.float32(config.es.alive_shift), "strategy": params}
 
     def init(self, key: jax.Array, hyper) -> TrainState:
