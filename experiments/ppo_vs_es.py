@@ -50,11 +50,6 @@ def words(task: str, arch: str, steps: int, algo: str = "ppo") -> list[str]:
     return [*algo, f"env={task}", f"arch={arch}", "physics=c", f"trials={TRIALS}", f"timesteps={steps}"]
 
 
-def read_rows(path: pathlib.Path) -> list[dict]:
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def at_budget(rows: list[dict], budget: int) -> dict | None:
     """Each trial's evaluated row nearest to `budget` timesteps (ES evaluates every generation, PPO every 20
     iterations: about 21k and 45k steps apart); None where a trial's run did not reach the budget."""
@@ -91,7 +86,7 @@ def at_wall(rows: list[dict], wall_per_trial: float) -> dict | None:
 
 def keep_cell(run: RunFolder, kept: pathlib.Path) -> None:
     """Writes a finished run's evaluated rows, each trial's last row and its config into `kept`."""
-    rows = read_rows(run.metrics_file)
+    rows = run.raw_rows()
     last = {int(r["trial"]): i for i, r in enumerate(rows)}
     rows = [r for i, r in enumerate(rows) if r["eval_return"] not in ("", None) or i in last.values()]
     kept.mkdir(parents=True, exist_ok=True)
@@ -106,19 +101,19 @@ def cell_rows(runs: pathlib.Path, out: pathlib.Path, name: str) -> list[dict] | 
     """A finished cell's metric rows: from this machine's run folder, else from the kept copy in OUT/cells."""
     run = RunFolder(runs / name)
     if run.finished:
-        return read_rows(run.metrics_file)
-    kept = out / "cells" / name / "metrics.csv"
-    return read_rows(kept) if kept.exists() else None
+        return run.raw_rows()
+    kept = RunFolder(out / "cells" / name)
+    return kept.raw_rows() if kept.has_metrics() else None
 
 
 def reproduction_source(task: str, arch: str, budget: int) -> tuple[str, list] | None:
     """The reproduction's cell (full, then quick) as (source, rows) where it reaches `budget`."""
     for protocol in ("full", "quick"):
-        path = ES_CELLS / protocol / f"{task}-{arch}" / "metrics.csv"
-        if path.exists():
-            rows = read_rows(path)
+        cell = RunFolder(ES_CELLS / protocol / f"{task}-{arch}")
+        if cell.has_metrics():
+            rows = cell.raw_rows()
             if at_budget(rows, budget):
-                return str(path.parent), rows
+                return str(cell.path), rows
     return None
 
 

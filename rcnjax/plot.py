@@ -309,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
             raise OptionError("give one or more run folders, for example: python -m rcnjax.plot runs/a runs/b")
         for run in runs:
             RunFolder(run).check_is_run("run folder")
-        missing = [str(r) for r in runs if not RunFolder(r).metrics_file.is_file()]
+        missing = [str(r) for r in runs if not RunFolder(r).has_metrics()]
         if missing:
             raise OptionError(f"no metrics.csv yet (the run has not finished a generation): {', '.join(missing)}")
         groups = learning_curves(runs, pathlib.Path(options.out))

@@ -1,6 +1,7 @@
 """A run folder's files, written and read in one place: config.json, metrics.csv (one row per trial and
 generation), summary.csv (statistics across trials, written when the run finishes), compile.json (the newest
-launch's compile time) and, through `rcnjax.checkpoint`, its policies. Every reader of a run (plot, eval, resume,
+launch's compile time) and, through `rcnjax.checkpoint`, its policies. A run's rows kept for the record (the
+reproduction's cells) are metrics.csv.gz (`export`), read the same way. Every reader of a run (plot, eval, resume,
 the reproduction report, the benchmarks and the experiment scripts) goes through `RunFolder`.
 
 Rows are typed by the schema (`rcnjax.columns.Column.kind`); an empty cell (a generation that did not evaluate, or a
@@ -12,7 +13,9 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import gzip
 import io
+import shutil
 import json
 import pathlib
 from typing import Any, Iterable
@@ -43,6 +46,13 @@ class RunFolder:
     @property
     def metrics_file(self) -> pathlib.Path:
         return self.path / "metrics.csv"
+
+    @property
+    def compressed_metrics_file(self) -> pathlib.Path:
+        return self.path / "metrics.csv.gz"
+
+    def has_metrics(self) -> bool:
+        return self.metrics_file.is_file() or self.compressed_metrics_file.is_file()
 
     @property
     def summary_file(self) -> pathlib.Path:
@@ -91,10 +101,15 @@ class RunFolder:
 
     # metrics.csv
     def raw_rows(self) -> list[dict[str, str]]:
-        """metrics.csv's complete rows as written (strings; a row cut short by a kill is left out)."""
-        if not self.metrics_file.exists():
+        """metrics.csv's complete rows as written (strings; a row cut short by a kill is left out), or
+        metrics.csv.gz's where only that is kept."""
+        if self.metrics_file.exists():
+            f = open(self.metrics_file, newline="")
+        elif self.compressed_metrics_file.exists():
+            f = gzip.open(self.compressed_metrics_file, "rt", newline="")
+        else:
             return []
-        with open(self.metrics_file, newline="") as f:
+        with f:
             return [r for r in csv.DictReader(f) if None not in r and None not in r.values()]
 
     def rows(self, columns: Iterable[Column] | None = None) -> list[dict[str, Any]]:
@@ -128,6 +143,21 @@ class RunFolder:
         writer.writerows(kept)
         write_atomic(self.metrics_file, text.getvalue())
         return MetricsWriter(self.metrics_file, columns)
+
+    def export(self, out: pathlib.Path) -> None:
+        """The run's record into `out` (a run folder without policies or checkpoints): config.json and summary.csv
+        as they are, metrics.csv gzip-compressed (its bytes alone: the archive holds no time or name, so the same
+        rows give the same file)."""
+        out.mkdir(parents=True, exist_ok=True)
+        for name in (self.config_file, self.summary_file):
+            shutil.copy2(name, out / name.name)
+        target = RunFolder(out).compressed_metrics_file
+        tmp = target.with_name(target.name + ".tmp")
+        with open(self.metrics_file, "rb") as source, open(tmp, "wb") as raw, \
+                gzip.GzipFile(filename="", mode="wb", fileobj=raw, compresslevel=9, mtime=0) as f:
+            shutil.copyfileobj(source, f)
+        tmp.replace(target)
+        (out / "metrics.csv").unlink(missing_ok=True)
 
     # summary.csv
     def summary(self) -> list[dict[str, str]] | None:

@@ -14,25 +14,28 @@ SUMMARY_COLUMNS = (
 """Columns of summary.csv."""
 
 
-def median_trials_mean(values) -> float:
-    """The mean of the ceil(n / 2) middle values: sorted, with floor((n - k) / 2) dropped from the bottom and the
-    rest of the n - k from the top (for 10 trials: the 3rd to the 7th lowest)."""
+def median_trials_mean(values, upper: bool = False) -> float:
+    """The mean of the k = ceil(n / 2) middle values. Where n - k is odd the middle has no centre: sorted, the
+    lower middle drops floor((n - k) / 2) from the bottom and the rest from the top (for 10 trials: the 3rd to
+    the 7th lowest), the upper middle (`upper`) drops one more from the bottom (the 4th to the 8th)."""
     ordered = np.sort(np.asarray(values, dtype=float))
     keep = math.ceil(len(ordered) / 2)
-    low = (len(ordered) - keep) // 2
+    low = (len(ordered) - keep + upper) // 2
     return float(np.mean(ordered[low:low + keep]))
 
 
-def bootstrap_statistics(values, samples: int = 2000, seed: int = 0) -> np.ndarray:
-    """`median_trials_mean` of `samples` resamplings of the trials' `values` (drawn with replacement)."""
+def bootstrap_statistics(values, samples: int = 2000, seed: int = 0, statistic=median_trials_mean) -> np.ndarray:
+    """`statistic` (default `median_trials_mean`) of `samples` resamplings of the trials' `values` (drawn with
+    replacement)."""
     values = np.asarray(values, dtype=float)
     rng = np.random.default_rng(seed)
-    return np.array([median_trials_mean(rng.choice(values, len(values))) for _ in range(samples)])
+    return np.array([statistic(rng.choice(values, len(values))) for _ in range(samples)])
 
 
-def bootstrap_interval(values, samples: int = 2000, seed: int = 0) -> tuple[float, float]:
-    """95% percentile interval of `median_trials_mean` over trials resampled with replacement."""
-    stats = bootstrap_statistics(values, samples, seed)
+def bootstrap_interval(values, samples: int = 2000, seed: int = 0, statistic=median_trials_mean) -> tuple[float, float]:
+    """95% percentile interval of `statistic` (default `median_trials_mean`) over trials resampled with
+    replacement."""
+    stats = bootstrap_statistics(values, samples, seed, statistic)
     return float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))
 
 

@@ -41,9 +41,9 @@ def test_kept_rows_give_the_run_folders_figures(tmp_path):
     run = fake_run(tmp_path / "HalfCheetah-v4-mlp-20000")
     kept = tmp_path / "out" / "cells" / run.path.name
     ppo_vs_es.keep_cell(run, kept)
-    rows = ppo_vs_es.read_rows(kept / "metrics.csv")
+    rows = RunFolder(kept).raw_rows()
     assert [int(r["generation"]) for r in rows] == [5, 5, 10, 10, 12, 12]  # evaluations and each trial's last row
-    whole = ppo_vs_es.at_budget(ppo_vs_es.read_rows(run.metrics_file), 20_000)
+    whole = ppo_vs_es.at_budget(run.raw_rows(), 20_000)
     assert ppo_vs_es.at_budget(rows, 20_000) == whole
     assert whole["trials"] == [100.0, 101.0]
     # Without the run folder, the kept copy is what the table reads.
@@ -72,7 +72,7 @@ def test_a_finished_es_cell_of_this_machine_is_kept(tmp_path, monkeypatch):
     assert ppo_vs_es.folders("Hopper-v4", "mlp", 3_000_000)[-1] == ("es", "es-Hopper-v4-mlp-3000000")
     assert ppo_vs_es.folders("Hopper-v4", "mlp", 1_000_000) == [("ppo", "Hopper-v4-mlp-1000000")]
     ppo_vs_es.main(["cells=Hopper-v4/mlp/3000000", f"runs={runs}", f"out={out}", "train=false"])
-    assert len(ppo_vs_es.read_rows(out / "cells" / "es-Hopper-v4-mlp-3000000" / "metrics.csv")) == 6
+    assert len(RunFolder(out / "cells" / "es-Hopper-v4-mlp-3000000").raw_rows()) == 6
     es = next(r["es"] for r in json.loads((out / "compare.json").read_text())
               if (r["task"], r["arch"], r["timesteps"]) == ("Hopper-v4", "mlp", 3_000_000))
     assert es["trials"] == [100.0, 101.0]

@@ -16,10 +16,16 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "experiments" / "reproduce"))
+import claims  # noqa: E402
+import figures  # noqa: E402
+import load  # noqa: E402
 import manifest  # noqa: E402
 import report  # noqa: E402
+import selection  # noqa: E402
 
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS  # noqa: E402
+from rcnjax.trials import bootstrap_interval, median_trials_mean  # noqa: E402
+from rcnjax.run_folder import RunFolder  # noqa: E402
 
 
 def test_cells_are_named_and_ordered_by_value():
@@ -31,7 +37,7 @@ def test_cells_are_named_and_ordered_by_value():
     assert manifest.Cell("Walker2d-v4", "mlp", "quick").trials == 5
     cells = manifest.cells()
     ablations = len(manifest.ABLATIONS)
-    extra = ablations + 2  # the ablations and the future work's tcn on HalfCheetah-v4 and Swimmer-v4
+    extra = ablations + 2 + 2  # the ablations, the alive-shift pair and the future work's tcn (two tasks each)
     assert len(cells) == 35 + extra and len({c.name for c in cells}) == 35 + extra
     assert [c.name for c in cells[-2:]] == ["HalfCheetah-v4-tcn", "Swimmer-v4-tcn"]
     assert {c.protocol for c in cells} == {"full"}  # the campaign's plan: everything at the full protocol
@@ -39,7 +45,9 @@ def test_cells_are_named_and_ordered_by_value():
     assert [c.name for c in cells[:ablations]] == [f"HalfCheetah-v4-{a}" for a in manifest.ABLATIONS]
     names = [c.name for c in cells[ablations:]]
     assert names.index("Swimmer-v4-lstm") < names.index("Walker2d-v4-mlp") < names.index("Hopper-v4-mlp")
-    assert names.index("Hopper-v4-lstm") < names.index("Humanoid-v4-mlp")
+    assert (names.index("Hopper-v4-lstm") < names.index("Walker2d-v4-rcn-alive-shift")
+            < names.index("Walker2d-v4-mlp-alive-shift") < names.index("Humanoid-v4-mlp"))
+    assert manifest.Cell("Walker2d-v4", "rcn-alive-shift", "full").overrides()["es.alive_shift"] == "1"
     assert manifest.Cell("HalfCheetah-v4", "rcn-paper-code", "full").overrides() == {
         "env": "HalfCheetah-v4", "es": "paper-code", "physics": "c", "trials": "10", "timesteps": "10000000",
         "arch": "rcn"}
@@ -58,9 +66,8 @@ def _run(repo, runs, *extra, cells="Swimmer-v4-mlp", tiny=TINY):
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
-def _rows(path):
-    with open(path, newline="") as f:
-        return [{k: v for k, v in r.items() if k not in WALL_CLOCK_COLUMNS} for r in csv.DictReader(f)]
+def _rows(cell):
+    return [{k: v for k, v in r.items() if k not in WALL_CLOCK_COLUMNS} for r in RunFolder(cell).raw_rows()]
 
 
 def test_an_interrupted_cell_resumes_and_a_finished_one_is_skipped(tmp_path):
@@ -83,15 +90,16 @@ def test_an_interrupted_cell_resumes_and_a_finished_one_is_skipped(tmp_path):
     assert (done / "summary.csv").is_file() and json.loads((done / "config.json").read_text())["physics"] == "c"
     # Every generation once, in order, to the budget (that a resumed run equals an uninterrupted one row for row
     # is test_checkpoint's check of the same run layer).
-    rows = _rows(done / "metrics.csv")
+    assert not (done / "metrics.csv").exists()  # kept compressed
+    rows = _rows(done)
     for trial in ("0", "1"):
         ours = [r for r in rows if r["trial"] == trial]
         assert [int(r["generation"]) for r in ours] == list(range(1, len(ours) + 1))
         assert int(ours[-1]["timesteps"]) >= 6000
     # A finished cell is skipped.
-    stamp = (done / "metrics.csv").stat().st_mtime
+    stamp = (done / "metrics.csv.gz").stat().st_mtime
     assert _run(tmp_path, tmp_path / "runs").wait(60) == 0
-    assert (done / "metrics.csv").stat().st_mtime == stamp
+    assert (done / "metrics.csv.gz").stat().st_mtime == stamp
 
 
 @pytest.mark.slow  # three cells trained
@@ -103,8 +111,7 @@ def test_two_jobs_train_two_cells_at_once_each_on_its_own_core(tmp_path):
     cells = tmp_path / "two/experiments/reproduce/cells/quick"
     assert (cells / "Swimmer-v4-scn/summary.csv").is_file()
     # Pinned to one core, a cell trains exactly as it does on all of them.
-    assert _rows(cells / "Swimmer-v4-mlp/metrics.csv") == _rows(
-        tmp_path / "one/experiments/reproduce/cells/quick/Swimmer-v4-mlp/metrics.csv")
+    assert _rows(cells / "Swimmer-v4-mlp") == _rows(tmp_path / "one/experiments/reproduce/cells/quick/Swimmer-v4-mlp")
 
 
 def _processes_naming(text: str) -> list[int]:
@@ -133,7 +140,7 @@ def test_a_stopped_campaign_stops_every_running_cell_at_a_checkpoint(tmp_path):
     assert process.wait(120) == 130
     assert _processes_naming(str(runs)) == []  # no cell trains on after the runner has gone
     for folder in folders:  # each stopped at a checkpoint of its last generation: nothing computed is lost
-        last = max(int(row["generation"]) for row in _rows(folder.parent / "metrics.csv"))
+        last = max(int(row["generation"]) for row in _rows(folder.parent))
         assert max(int(step.name) for step in folder.iterdir()) == last
     assert not (tmp_path / "experiments/reproduce/cells/quick/Swimmer-v4-mlp/summary.csv").exists()
 
@@ -145,19 +152,20 @@ def test_more_jobs_than_cores_is_refused():
 
 
 def test_median_trials_mean_and_its_interval():
-    assert report.median_trials_mean(range(1, 11)) == 5.0  # (3 + 4 + 5 + 6 + 7) / 5
-    assert report.median_trials_mean([0, 100, 1, 2, 3]) == 2.0  # 1, 2, 3
-    assert report.bootstrap_interval([7.0] * 10) == (7.0, 7.0)
-    low, high = report.bootstrap_interval(list(range(1, 11)))
+    assert median_trials_mean(range(1, 11)) == 5.0  # (3 + 4 + 5 + 6 + 7) / 5
+    assert median_trials_mean(range(1, 11), upper=True) == 6.0  # (4 + ... + 8) / 5
+    assert median_trials_mean([0, 100, 1, 2, 3]) == median_trials_mean([0, 100, 1, 2, 3], upper=True) == 2.0
+    assert bootstrap_interval([7.0] * 10) == (7.0, 7.0)
+    low, high = bootstrap_interval(list(range(1, 11)))
     assert 1 <= low <= 5.0 <= high <= 10 and low < high
 
 
 def test_moving_average_over_episodes():
     # Two generations, each 2 population episodes at their mean and 1 evaluation episode.
     blocks = [(2, 1.0, 1, 4.0), (2, 2.0, 1, 5.0)]
-    assert report.moving_average(blocks, 3) == [2.0, 3.0]  # (1 + 1 + 4) / 3, then (2 + 2 + 5) / 3
-    assert report.moving_average(blocks, 4) == [2.0, 3.25]  # the second adds gen 1's evaluation: 13 / 4
-    assert report.moving_average([(2, 1.0, 0, 0.0)], 10) == [1.0]  # generations without an evaluation
+    assert load.moving_average(blocks, 3) == [2.0, 3.0]  # (1 + 1 + 4) / 3, then (2 + 2 + 5) / 3
+    assert load.moving_average(blocks, 4) == [2.0, 3.25]  # the second adds gen 1's evaluation: 13 / 4
+    assert load.moving_average([(2, 1.0, 0, 0.0)], 10) == [1.0]  # generations without an evaluation
 
 
 def _fixture_cell(root, task, config, finals, protocol="full", distances=None):
@@ -178,7 +186,7 @@ def _fixture_cell(root, task, config, finals, protocol="full", distances=None):
 def test_curves_reach_the_timestep_every_trial_reached():
     # trial 0 reaches 1000 timesteps in 2 generations, trial 1 in 4: the curve must still end at 1000
     cell = {"train": {0: [(500, 1.0), (1000, 3.0)], 1: [(250, 0.0), (500, 1.0), (750, 2.0), (1000, 5.0)]}}
-    steps, centre, q25, q75 = report.curve(cell, "train", points=5)
+    steps, centre, q25, q75 = figures.curve(cell, "train", points=5)
     np.testing.assert_allclose(steps, [0, 250, 500, 750, 1000])
     np.testing.assert_allclose(centre, [0.0, 0.0, 1.0, 2.0, 3.0])  # of 2 trials the lower is the median one
     assert q25[-1] == 3.5 and q75[-1] == 4.5
@@ -188,39 +196,39 @@ def test_report_marks_claims_from_given_numbers(tmp_path):
     values = {"mlp": 100, "scn": 120, "rnn": 150, "rcn": 140, "rcn-bias": 90, "gru": 160, "lstm": 50}
     for config, value in values.items():
         _fixture_cell(tmp_path, "HalfCheetah-v4", config, [value] * 4)
-    cells = report.load_cells(tmp_path)
+    cells = load.load_cells(tmp_path)
     text = report.report({"full": cells})
-    status = {v["claim"]: v["status"] for v in report.judge({"full": {k: report.final(c, "train")
+    status = {v["claim"]: v["status"] for v in claims.judge({"full": {k: load.final(c, "train")
                                                                       for k, c in cells.items()}})}
-    assert status[report.CLAIMS[0]].startswith("holds where run")  # rnn 150 >= mlp 100, scn 120
-    assert status[report.CLAIMS[1]].startswith("fails")  # rcn 140 < rnn 150
-    assert status[report.CLAIMS[2]].startswith("holds")  # scn 120 > mlp 100
-    assert status[report.CLAIMS[3]].startswith("holds")  # bias 90 below rcn and both baselines
-    assert status[report.CLAIMS[4]].startswith("fails")  # gru 160 > rnn 150
+    assert status[claims.CLAIMS[0]].startswith("holds where run")  # rnn 150 >= mlp 100, scn 120
+    assert status[claims.CLAIMS[1]].startswith("fails")  # rcn 140 < rnn 150
+    assert status[claims.CLAIMS[2]].startswith("holds")  # scn 120 > mlp 100
+    assert status[claims.CLAIMS[3]].startswith("holds")  # bias 90 below rcn and both baselines
+    assert status[claims.CLAIMS[4]].startswith("fails")  # gru 160 > rnn 150
     assert "| Swimmer-v4 | mlp | not yet run |" in text and "| HalfCheetah-v4 | rcn | full (4 trials) | c |" in text
     assert "  - HalfCheetah-v4: fails, P = 0.00 (rcn 140 [140, 140], rnn 150 [150, 150])" in text
-    assert report.judge({})[0]["status"] == "not yet run"
+    assert claims.judge({})[0]["status"] == "not yet run"
 
 
 def test_a_verdict_is_the_bootstrap_probability_of_its_order():
     """Overlapping trials leave an order undecided; trials apart decide it; the probability is reproducible."""
     def result(last):
-        return {"value": report.median_trials_mean(last), "low": min(last), "high": max(last), "last": last}
+        return {"value": median_trials_mean(last), "low": min(last), "high": max(last), "last": last}
 
     apart = {("Swimmer-v4", "scn"): result([300, 301, 302, 303]), ("Swimmer-v4", "mlp"): result([200, 201, 202, 203])}
     close = {("Swimmer-v4", "scn"): result([100, 200, 300, 400]), ("Swimmer-v4", "mlp"): result([150, 250, 350, 450])}
-    (holds,) = [v for v in report.judge({"full": apart}) if v["claim"] == report.CLAIMS[2]]
-    (undecided,) = [v for v in report.judge({"full": close}) if v["claim"] == report.CLAIMS[2]]
+    (holds,) = [v for v in claims.judge({"full": apart}) if v["claim"] == claims.CLAIMS[2]]
+    (undecided,) = [v for v in claims.judge({"full": close}) if v["claim"] == claims.CLAIMS[2]]
     assert holds["tasks"][0][:3] == ("Swimmer-v4", "holds", 1.0)
     task, verdict, probability, _ = undecided["tasks"][0]
-    assert verdict == "undecided" and report.FAILS < probability < 0.5 and undecided["status"].startswith("undecided")
-    assert report.judge({"full": close}) == report.judge({"full": close})
+    assert verdict == "undecided" and claims.FAILS < probability < 0.5 and undecided["status"].startswith("undecided")
+    assert claims.judge({"full": close}) == claims.judge({"full": close})
 
 
 def test_the_table_gives_the_range_of_the_trials_last_forward_distances(tmp_path):
     _fixture_cell(tmp_path, "Walker2d-v4", "mlp", [1000, 990, 1010], distances=[-0.04, 2.43, 0.5])
     _fixture_cell(tmp_path, "Walker2d-v4", "scn", [900, 910])  # written before metrics.csv had eval_distance
-    text = report.report({"full": report.load_cells(tmp_path)})
+    text = report.report({"full": load.load_cells(tmp_path)})
     assert "| 995 [990, 1010] | 995 [990, 1010] | 0.0 to 2.4 | 1000 | 990 |" in text  # -0.04 m written 0.0
     assert "| 900 [900, 910] | 900 [900, 910] | - | 905 | 930 |" in text
 
@@ -237,7 +245,7 @@ def test_claims_compare_cells_at_one_protocol_only():
              ("Walker2d-v4", "scn"): result(70),
              ("HalfCheetah-v4", "rnn"): result(90), ("HalfCheetah-v4", "mlp"): result(80),
              ("HalfCheetah-v4", "scn"): result(70)}
-    at_full, at_quick = [v for v in report.judge({"full": full, "quick": quick}) if v["claim"] == report.CLAIMS[0]]
+    at_full, at_quick = [v for v in claims.judge({"full": full, "quick": quick}) if v["claim"] == claims.CLAIMS[0]]
     assert (at_full["protocol"], at_quick["protocol"]) == ("full", "quick")
     assert at_full["status"].startswith("fails") and at_quick["status"].startswith("holds")
     assert at_full["missing"] == ["Swimmer-v4", "Walker2d-v4", "Hopper-v4", "Humanoid-v4"]
@@ -249,24 +257,34 @@ def test_report_judges_at_quick_a_task_whose_full_cells_are_incomplete(tmp_path)
     _fixture_cell(tmp_path, "Swimmer-v4", "mlp", [350] * 2)
     for config, value in {"mlp": 30, "scn": 20, "rnn": 40}.items():
         _fixture_cell(tmp_path, "Swimmer-v4", config, [value] * 2, protocol="quick")
-    cells = report.load_cells(tmp_path)
+    cells = load.load_cells(tmp_path)
     assert cells[("Swimmer-v4", "mlp")]["protocol"] == "full"  # the figures draw the full one
-    text = report.report({p: report.load_cells(tmp_path, p) for p in report.PROTOCOLS})
+    text = report.report({p: load.load_cells(tmp_path, p) for p in manifest.PROTOCOLS})
     assert "- **RNN-32 matches or beats both baselines (MLP-64, SCN-16) on every task** (protocol=quick)" in text
     assert "  - Swimmer-v4: holds, P = 1.00 (rnn 40 [40, 40], mlp 30 [30, 30], scn 20 [20, 20])" in text
     assert "| Swimmer-v4 | mlp | full (2 trials) |" in text and "| Swimmer-v4 | mlp | quick (2 trials) |" in text
 
 
-def test_remaining_cells_are_estimated_from_measured_rates(tmp_path):
+def test_remaining_cells_are_estimated_from_full_cells_rates(tmp_path):
     _fixture_cell(tmp_path, "HalfCheetah-v4", "rnn", [1.0, 2.0])
-    cells = report.load_cells(tmp_path)
-    cells[("HalfCheetah-v4", "rnn")]["rate"] = 10_000.0  # env steps/s
-    rows = {row["cell"]: row for row in report.remaining(cells)}
+    _fixture_cell(tmp_path, "Swimmer-v4", "rnn", [1.0, 2.0])
+    _fixture_cell(tmp_path, "Swimmer-v4", "rnn", [1.0, 2.0], protocol="quick")
+    _fixture_cell(tmp_path, "Hopper-v4", "mlp", [1.0, 2.0], protocol="quick")
+    by_protocol = {p: load.load_cells(tmp_path, p) for p in manifest.PROTOCOLS}
+    by_protocol["full"][("HalfCheetah-v4", "rnn")]["rate"] = 10_000.0  # env steps/s
+    by_protocol["full"][("Swimmer-v4", "rnn")]["rate"] = 8_000.0
+    by_protocol["quick"][("Swimmer-v4", "rnn")]["rate"] = 10_000.0  # the full cell ran at 0.8x its quick one
+    by_protocol["quick"][("Hopper-v4", "mlp")]["rate"] = 5_000.0
+    rows = {row["cell"]: row for row in report.remaining(by_protocol)}
     assert "HalfCheetah-v4-rnn" not in rows  # finished at the full protocol
-    assert rows["HalfCheetah-v4-gru"]["hours"] == pytest.approx(1e8 / 10_000 / 3600)  # the task's mean rate
+    assert rows["HalfCheetah-v4-gru"]["hours"] == pytest.approx(1e8 / 10_000 / 3600)  # the task's full cells
+    assert rows["Hopper-v4-mlp"]["rate"] == pytest.approx(5_000 * 0.8)  # its quick rate, as fast as full cells run
+    assert rows["Hopper-v4-scn"]["rate"] == pytest.approx(5_000 * 0.8)  # its task's quick cells
     scale = report.C_BOUND["Walker2d-v4"] / report.C_BOUND["HalfCheetah-v4"]
     assert rows["Walker2d-v4-rnn"]["rate"] == pytest.approx(10_000 * scale)  # HalfCheetah-v4's, scaled
-    assert len(rows) == 34 + len(report.ABLATIONS) and "## What remains" in report.report({"full": cells})
+    walk = sum(len(tasks) for _, tasks in manifest.WALK.values())
+    assert len(rows) == 33 + len(manifest.ABLATIONS) + walk and "Walker2d-v4-rcn-alive-shift" in rows
+    assert "## What remains" in report.report(by_protocol)
     assert all(row["hours"] is None for row in report.remaining({}))  # nothing measured: no estimate
 
 
@@ -280,7 +298,7 @@ def test_a_parked_cell_is_estimated_from_its_own_rate_and_what_it_has_left(tmp_p
                           [2, 0, 2_000_000, 5_000.0], [2, 1, 3_000_000, 5_000.0], [3, 0, 3_000_000, 6_000.0]])
     with tarfile.open(tmp_path / "Walker2d-v4-mlp.tar.gz", "w:gz") as archive:
         archive.add(run_dir / "metrics.csv", arcname="metrics.csv")
-    parked = report.parked_progress(tmp_path)
+    parked = load.parked_progress(tmp_path)
     assert parked == {"Walker2d-v4-mlp": {"rate": 5_000.0, "done": 6_000_000}}  # median rate; each trial's newest
     rows = {row["cell"]: row for row in report.remaining({}, parked)}
     assert rows["Walker2d-v4-mlp"]["hours"] == pytest.approx((1e8 - 6e6) / 5_000 / 3600)
@@ -288,24 +306,30 @@ def test_a_parked_cell_is_estimated_from_its_own_rate_and_what_it_has_left(tmp_p
     assert rows["Walker2d-v4-scn"]["hours"] is None  # not parked, nothing else measured
 
 
-def test_differences_from_the_paper_use_our_interval_and_the_reading_error():
-    finals = {("HalfCheetah-v4", "rcn"): {"value": 600, "low": 500, "high": 1200},  # paper 2230: above it
-              ("HalfCheetah-v4", "mlp"): {"value": 1700, "low": 1100, "high": 2400},  # paper 1270: inside
-              ("HalfCheetah-v4", "lstm"): {"value": 900, "low": 400, "high": 1000},  # paper 290: below it
-              ("Humanoid-v4", "mlp"): {"value": 450, "low": 400, "high": 500},
-              ("Swimmer-v4", "rcn"): {"value": 349, "low": 348, "high": 350},  # paper 355, 344-366 read: meets
-              ("Swimmer-v4", "scn"): {"value": 340, "low": 338, "high": 342}}  # paper 360, 349-371 read: below
-    verdicts = {row["cell"]: row["verdict"] for row in report.differences(finals)}
-    assert verdicts == {"HalfCheetah-v4-rcn": "ours lower", "HalfCheetah-v4-mlp": "agrees",
-                        "HalfCheetah-v4-lstm": "ours higher", "Humanoid-v4-mlp": "agrees",
-                        "Swimmer-v4-rcn": "agrees", "Swimmer-v4-scn": "ours lower"}
+def test_ours_against_the_paper_is_a_ratio_whose_interval_decides():
+    def result(value, low, high):
+        return {"value": value, "low": low, "high": high}
+
+    rows = {row["cell"]: row for row in claims.agreements({
+        ("HalfCheetah-v4", "rcn"): result(600, 500, 1200),  # paper 2230: wholly below 0.8
+        ("HalfCheetah-v4", "mlp"): result(1700, 1100, 2400),  # paper 1270: the reading inside a wide interval
+        ("HalfCheetah-v4", "lstm"): result(900, 400, 1000),  # paper 290: wholly above 1.25
+        ("Humanoid-v4", "mlp"): result(450, 420, 480),  # paper 450: inside the band
+        ("Swimmer-v4", "scn"): result(340, 338, 342),  # paper 360: 0.94, inside
+        ("Hopper-v4", "mlp"): result(1, 1, 1)})}  # no reading: not compared
+    assert {c: r["verdict"] for c, r in rows.items()} == {
+        "HalfCheetah-v4-rcn": "ours lower", "HalfCheetah-v4-mlp": "undecided", "HalfCheetah-v4-lstm": "ours higher",
+        "Humanoid-v4-mlp": "agrees", "Swimmer-v4-scn": "agrees"}
+    mlp = rows["HalfCheetah-v4-mlp"]
+    assert mlp["ratio"] == pytest.approx(1700 / 1270)
+    assert (mlp["low"], mlp["high"]) == (pytest.approx(1100 / (1270 * 1.03)), pytest.approx(2400 / (1270 * 0.97)))
 
 
 def test_the_original_train_quantity_averages_every_trial_not_the_median_ones(tmp_path):
     _fixture_cell(tmp_path, "HalfCheetah-v4", "rcn", [100, 100, 100, 1000])
-    cell = report.load_cells(tmp_path)[("HalfCheetah-v4", "rcn")]
-    assert report.final(cell, "train")["value"] == 100  # the paper's statistic: the 2 median of 4 trials
-    assert report.original_final(cell) == pytest.approx(325)  # the original's: the mean of all 4
+    cell = load.load_cells(tmp_path)[("HalfCheetah-v4", "rcn")]
+    assert load.final(cell, "train")["value"] == 100  # the paper's statistic: the 2 median of 4 trials
+    assert load.original_final(cell) == (pytest.approx(325), 1000)  # the original's: the mean of all 4
 
 
 def test_ablations_stand_beside_their_standard_cell_and_the_paper(tmp_path):
@@ -315,13 +339,93 @@ def test_ablations_stand_beside_their_standard_cell_and_the_paper(tmp_path):
     _fixture_cell(tmp_path, "Swimmer-v4", "tcn", [300] * 2, protocol="quick")
     _fixture_cell(tmp_path, "HalfCheetah-v4", "tcn", [100] * 2, protocol="quick")
     _fixture_cell(tmp_path, "Swimmer-v4", "rcn", [280] * 2, protocol="quick")
-    text = report.report({p: report.load_cells(tmp_path, p) for p in report.PROTOCOLS})
+    text = report.report({p: load.load_cells(tmp_path, p) for p in manifest.PROTOCOLS})
     assert ("| HalfCheetah-v4-lstm-original | gates=original (tanh gates, sigmoid candidate) | 290 [290, 290] | "
             "290 [290, 290] | 290 | 2300 [2300, 2300] | 2300 [2300, 2300] | 2300 | 290 |") in text
-    assert "  - rcn-paper-code 3000 [3000, 3000] against rnn-paper-code 2000 [2000, 2000]: holds" in text
-    assert "  - lstm-original 290 [290, 290] against the paper's 290: agrees" in text
+    assert "  - rcn-paper-code 3000 [3000, 3000] > rnn-paper-code 2000 [2000, 2000]: holds, P = 1.00" in text
+    assert "  - lstm-original 290 [290, 290] against the paper's 290: agrees, 1.00 [0.97, 1.03]" in text
     assert "| HalfCheetah-v4-gru-original | gates=original (tanh gates) | not yet run |" in text
     assert "| Swimmer-v4 | quick | tcn | 300 [300, 300] | 300 [300, 300] |" in text
     assert "| Swimmer-v4 | quick | rnn | not yet run | |" in text
     # No quick rcn on HalfCheetah-v4: its full cell stands in, cut at the quick cell's timesteps.
     assert "| HalfCheetah-v4 | full, its first 1,000 timesteps | rcn | 650 [650, 650] | 650 [650, 650] |" in text
+
+
+def test_the_original_train_quantity_reads_every_trial_at_the_same_timesteps():
+    # trial 1's episodes ended early, so it passed 10M later in its generations than trial 0 did
+    cell = {"train": {0: [(9_000_000, 100.0), (10_001_000, 200.0)],
+                      1: [(9_500_000, 300.0), (9_999_000, 500.0), (10_004_000, 700.0)]}}
+    assert load.original_final(cell) == (pytest.approx((200 + 500) / 2), 10_001_000)
+
+
+def test_the_report_opens_with_its_conclusions_from_the_cells(tmp_path):
+    values = {"mlp": [1270] * 4, "scn": [1050] * 4, "rnn": [2110] * 4, "rcn": [600] * 3 + [2300],
+              "gru": [2000] * 4, "lstm": [2500] * 4, "gru-original": [700] * 4, "rcn-persist": [650] * 4}
+    for config, last in values.items():
+        _fixture_cell(tmp_path, "HalfCheetah-v4", config, last)
+    text = report.report({p: load.load_cells(tmp_path, p) for p in manifest.PROTOCOLS})
+    sections = [line for line in text.splitlines() if line.startswith("## ")]
+    assert sections[0] == "## Conclusions" and sections[1] == "## Method"
+    top = text[:text.index("## Method")]
+    assert "- **Reproduced** (3): HalfCheetah-v4-mlp 1.00 [0.97, 1.03]; HalfCheetah-v4-rnn" in top
+    assert "- **Not reproduced, ours lower** (0): none." in top
+    assert "ours higher** (2): HalfCheetah-v4-gru 2.86 [2.77, 2.95]; HalfCheetah-v4-lstm 8.62" in top
+    assert "uncertain to say** (1; the trials spread too widely): HalfCheetah-v4-rcn 0.27 [0.26, 1.06]." in top
+    assert "  - RCN-32 consistently beats RNN-32: fails where run" in top
+    assert ("GRU-32 from 2.86x the paper's 700 with sigmoid gates to 1.00 [0.97, 1.03] with the original's tanh "
+            "gates (agrees; 100% of the gap closed") in top
+    assert "the highest, rcn-persist, reaches 650 [650, 650], 0.29 [0.28, 0.30] of the paper (ours lower)" in top
+    assert "per RCN cell: rcn 1 of 4, rcn-persist 0 of 4. For the rcn cell, the best of 4 runs reaches it" in top
+    assert "- **Open**: 31 cells are not yet run at full" in top and "Walker2d-v4-rcn-alive-shift" in top
+
+
+def test_run_selection_probabilities():
+    last = [450, 460, 526, 625, 625, 645, 809, 1469, 1532, 2453]  # HalfCheetah-v4's RCN-32, one trial above 2230
+    p = selection.reach_probabilities(last, 2230, "HalfCheetah-v4-rcn")
+    assert p["best"] == pytest.approx(1 - 0.9 ** 10, abs=0.01)  # the best of 10 draws is that trial
+    assert p["paper"] == 0 and 0 < p["best half"] < 0.05
+    assert selection.probability_text(p["paper"]) == "< 1e-05"
+    stats = selection.statistics(last)
+    assert stats["best trial"] == 2453 and stats["top 3"] == pytest.approx((1469 + 1532 + 2453) / 3)
+    assert stats["median trials (the paper's)"] == median_trials_mean(last) and stats["mean"] == np.mean(last)
+
+
+def test_the_other_five_of_ten_is_shown_beside_and_where_it_changes_a_verdict(tmp_path, monkeypatch):
+    _fixture_cell(tmp_path, "Swimmer-v4", "scn", [100] * 5 + [400] * 5)
+    _fixture_cell(tmp_path, "Swimmer-v4", "mlp", [250] * 10)
+    by_protocol = {"full": load.load_cells(tmp_path)}
+    finals = {"full": {k: load.final(c, "train") for k, c in by_protocol["full"].items()}}
+    section = "\n".join(report.statistic_lines(by_protocol, finals))
+    assert "| Swimmer-v4-scn | 220 [" in section and "] | 280 [" in section  # 3rd-7th: 100 x 3 + 400 x 2
+    assert "\n- none\n" in section  # both undecided (SCN > MLP), so no verdict changed
+
+    def judged(cells, upper=False):  # as if the order held under the upper middle alone
+        outcome = ("holds", 0.97) if upper else ("undecided", 0.6)
+        return [{"claim": claims.CLAIMS[2], "protocol": "full", "tasks": [("Swimmer-v4", *outcome, "")]}]
+
+    monkeypatch.setattr(report, "judge", judged)
+    section = "\n".join(report.statistic_lines(by_protocol, finals))
+    assert ("- SCN-16 improves on MLP-64 (protocol=full), Swimmer-v4: undecided (P = 0.60) with the lower middle, "
+            "holds (P = 0.97) with the upper") in section
+
+
+def test_figures_keep_the_protocols_apart(tmp_path):
+    _fixture_cell(tmp_path, "Swimmer-v4", "mlp", [350] * 2)
+    _fixture_cell(tmp_path, "Swimmer-v4", "mlp", [200] * 2, protocol="quick")
+    written = figures.draw_all({p: load.load_cells(tmp_path, p) for p in manifest.PROTOCOLS}, claims.PAPER,
+                               tmp_path)
+    names = sorted(path.name for path in written)
+    assert "figure3_train.png" in names and "figure3_train_quick.png" in names and len(names) == 12
+    assert all(path.stat().st_size > 10_000 for path in written)
+
+
+def test_a_kept_cell_is_compressed_and_reads_the_same(tmp_path):
+    _fixture_cell(tmp_path, "Swimmer-v4", "mlp", [350, 340])
+    run = RunFolder(tmp_path / "full" / "Swimmer-v4-mlp")
+    run.export(tmp_path / "kept")
+    kept = RunFolder(tmp_path / "kept")
+    assert not (tmp_path / "kept" / "metrics.csv").exists() and kept.compressed_metrics_file.is_file()
+    assert kept.raw_rows() == run.raw_rows() and kept.has_metrics() and kept.finished
+    again = tmp_path / "again"
+    run.export(again)  # the same rows give the same bytes (no time or name in the archive)
+    assert (again / "metrics.csv.gz").read_bytes() == kept.compressed_metrics_file.read_bytes()

@@ -32,6 +32,12 @@ ABLATIONS = {  # name -> (train.py overrides, the standard config it is compared
 }
 ABLATION_TASKS = ("HalfCheetah-v4",)
 """Where the ablations run: the task whose headline (RCN-32 above RNN-32, GRU/LSTM far below) we do not reproduce."""
+WALK = {  # name -> (train.py overrides, the tasks it runs on): can the paper's ES walk once standing no longer pays?
+    "rcn-alive-shift": ({"arch": "rcn", "es.alive_shift": "1"}, ("Walker2d-v4",)),
+    "mlp-alive-shift": ({"arch": "mlp", "es.alive_shift": "1"}, ("Walker2d-v4",)),
+}
+"""es=paper with its survival bonus subtracted from the fitness (`es.alive_shift=1`, as ARS does): beside the
+protocol, not in the paper; reported apart from the paper's cells."""
 FUTURE_WORK = {  # name -> (train.py overrides, the tasks it runs on): the paper's section 7
     "tcn": ({"arch": "tcn"}, ("HalfCheetah-v4", "Swimmer-v4")),
 }
@@ -66,16 +72,19 @@ class Cell:
 
     def overrides(self) -> dict[str, str]:
         """The train.py key=value settings of this cell (an ablation's `es=` replaces `es=paper`)."""
-        extra = {**CONFIGS, **ABLATIONS, **FUTURE_WORK}[self.config][0]
+        extra = {**CONFIGS, **ABLATIONS, **WALK, **FUTURE_WORK}[self.config][0]
         return {"env": self.task, "es": "paper", "physics": "c", "trials": str(self.trials),
                 "timesteps": str(self.timesteps), **extra}
 
 
 def cells(protocol: str | None = None) -> list[Cell]:
     """Every cell in the campaign's order, at `protocol` (default: full): the ablations first (the most
-    explanatory first), then the standard cells task by task (HalfCheetah-v4, Swimmer-v4, Walker2d-v4, Hopper-v4,
-    Humanoid-v4), then the future work's."""
+    explanatory first), then the standard cells task by task (HalfCheetah-v4, Swimmer-v4, Walker2d-v4, Hopper-v4),
+    then the `WALK` pair, then Humanoid-v4's standard cells (the slowest), then the future work's."""
     protocol = protocol or "full"
     ablations = [Cell(t, a, protocol) for t in ABLATION_TASKS for a in ABLATIONS]
+    standard = [Cell(t, c, protocol) for t in TASKS for c in CONFIGS]
+    last = [cell for cell in standard if cell.task == "Humanoid-v4"]
+    walk = [Cell(t, name, protocol) for name, (_, tasks) in WALK.items() for t in tasks]
     future = [Cell(t, name, protocol) for name, (_, tasks) in FUTURE_WORK.items() for t in tasks]
-    return ablations + [Cell(t, c, protocol) for t in TASKS for c in CONFIGS] + future
+    return ablations + [cell for cell in standard if cell not in last] + walk + last + future

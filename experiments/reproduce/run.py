@@ -9,7 +9,7 @@ give 1.5x the throughput).
 Ctrl-C or SIGTERM stops the runner and every cell it is training (each finishes its generation and saves a
 checkpoint; a second one kills them); run it again to resume them.
 
-Each finished cell's config.json, metrics.csv and summary.csv are copied to experiments/reproduce/cells/PROTOCOL/
+Each finished cell's config.json, summary.csv and metrics.csv (gzip-compressed, `RunFolder.export`) are copied to experiments/reproduce/cells/PROTOCOL/
 CELL/ of `repo` (this checkout unless given; committed there with commit=true, so nothing computed is lost if the machine stops); run folders stay in
 runs/reproduce/ (not committed).
 
@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
-import shutil
 import subprocess
 import sys
 import tarfile
@@ -33,13 +32,12 @@ import time
 from typing import Optional
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, FUTURE_WORK, PROTOCOLS, TASKS, cells  # noqa: E402
+from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, FUTURE_WORK, PROTOCOLS, TASKS, WALK, cells  # noqa: E402
 
 from rcnjax import campaign, options as options_lib, procs  # noqa: E402
 from rcnjax.run_folder import RunFolder  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
-KEPT = ("config.json", "metrics.csv", "summary.csv")
 
 
 def result_dir(cell, repo: pathlib.Path) -> pathlib.Path:
@@ -89,10 +87,7 @@ def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = ()
           flush=True)
     status = campaign.train(words, run_dir, core, quiet=False, reuse=False).status
     if status == 0:
-        out = result_dir(cell, repo)
-        out.mkdir(parents=True, exist_ok=True)
-        for name in KEPT:
-            shutil.copy2(run_dir / name, out / name)
+        RunFolder(run_dir).export(result_dir(cell, repo))
     return status
 
 
@@ -149,7 +144,8 @@ def main(argv: list[str]) -> int:
             print(f"run.py: error: unknown cell(s) {', '.join(unknown)}; cells are TASK-CONFIG with TASK one of "
                   f"{', '.join(TASKS)} and CONFIG one of {', '.join(CONFIGS)}, or {'/'.join(ABLATION_TASKS)}-"
                   f"ABLATION with ABLATION one of {', '.join(ABLATIONS)}, or "
-                  f"{', '.join(f'{t}-{n}' for n, (_, ts) in FUTURE_WORK.items() for t in ts)}", file=sys.stderr)
+                  f"{', '.join(f'{t}-{n}' for n, (_, ts) in {**WALK, **FUTURE_WORK}.items() for t in ts)}",
+                  file=sys.stderr)
             return 2
         chosen = [c for c in chosen if c.name in wanted]
     cores = procs.cores()

@@ -1,0 +1,136 @@
+"""The reproduction's cells as the report reads them (through `RunFolder`): per trial the eval and train
+quantities against timesteps, and a cell's final reward.
+
+Two quantities per trial, both against timesteps:
+- eval: the unperturbed policy's evaluation return (metrics.csv's eval_return);
+- train: what the original code plotted, a moving average of training-episode returns over a window of episodes
+  (`WINDOWS`). metrics.csv keeps each generation's mean perturbed return (fitness_mean; es=paper has no alive
+  shift, so these are raw returns) and its evaluation return, so each generation contributes its population
+  episodes at fitness_mean and its evaluation episodes at eval_return; a window boundary inside a generation
+  takes that generation's share at its mean (exact when the window is a whole number of generations).
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import io
+import pathlib
+import tarfile
+
+import numpy as np
+
+from manifest import TASKS
+from rcnjax.run_folder import RunFolder
+from rcnjax.trials import bootstrap_interval, median_trials_mean
+
+WINDOWS = {"HalfCheetah-v4": 200, "Humanoid-v4": 2000, "Swimmer-v4": 100, "Walker2d-v4": 1500, "Hopper-v4": 1500}
+"""Moving-average windows in episodes, as the original plots used (Hopper, not plotted there: Walker2d's)."""
+
+def moving_average(generations: list[tuple[int, float, int, float]], window: int) -> list[float]:
+    """After each generation, the mean return of the last `window` training episodes.
+
+    Args:
+      generations: per generation (episodes at its first mean, that mean, episodes at its second mean, that mean):
+        its population episodes at fitness_mean and its evaluation episodes at eval_return.
+      window: episodes averaged.
+    """
+    episodes, out = [], []  # (count, mean) blocks, newest last
+    for count_a, mean_a, count_b, mean_b in generations:
+        episodes.extend(block for block in ((count_a, mean_a), (count_b, mean_b)) if block[0] > 0)
+        total, weight = 0.0, 0
+        for count, mean in reversed(episodes):
+            take = min(count, window - weight)
+            if take <= 0:
+                break
+            total, weight = total + take * mean, weight + take
+        out.append(total / weight)
+    return out
+
+
+def read_cell(folder: pathlib.Path) -> dict:
+    """A finished cell: its config and, per trial, (timesteps, eval_return), (timesteps, moving average) and the
+    forward distance of its last evaluation (where metrics.csv has eval_distance)."""
+    run = RunFolder(folder)
+    config, rows = run.config_dict(), run.raw_rows()
+    population, evals = int(config["population"]), int(config["eval_episodes"])
+    window = WINDOWS[config["env"]]
+    per_trial: dict[int, list[dict]] = {}
+    for row in rows:
+        per_trial.setdefault(int(row["trial"]), []).append(row)
+    evals_by_trial, train_by_trial, distance_by_trial = {}, {}, {}
+    for trial, trial_rows in sorted(per_trial.items()):
+        trial_rows.sort(key=lambda r: int(r["generation"]))
+        evaluated = [r for r in trial_rows if r["eval_return"] not in ("", None)]
+        evals_by_trial[trial] = [(int(r["timesteps"]), float(r["eval_return"])) for r in evaluated]
+        distances = [float(r["eval_distance"]) for r in evaluated if r.get("eval_distance")]
+        if distances:
+            distance_by_trial[trial] = distances[-1]
+        blocks = [(population, float(r["fitness_mean"]), evals if r["eval_return"] not in ("", None) else 0,
+                   float(r["eval_return"] or 0.0)) for r in trial_rows]
+        averaged = moving_average(blocks, window)
+        train_by_trial[trial] = [(int(r["timesteps"]), m) for r, m in zip(trial_rows, averaged)]
+    return {"config": config, "eval": evals_by_trial, "train": train_by_trial,
+            "window": window, "distance": distance_by_trial,
+            "protocol": folder.parent.name, "name": folder.name, "rate": median_rate(rows)}
+
+
+def median_rate(rows: list[dict]) -> float | None:
+    """The median generation's env steps/s in metrics.csv rows (None where none was measured)."""
+    rates = {int(r["generation"]): float(r["steps_per_second"]) for r in rows if r.get("steps_per_second")}
+    return float(np.median(list(rates.values()))) if rates else None
+
+
+def parked_progress(folder: pathlib.Path) -> dict[str, dict]:
+    """Each parked full cell (run.py's `park=true`: folder/CELL.tar.gz) read from its archived metrics.csv: the
+    median generation's env steps/s and the env steps its trials have run so far."""
+    out = {}
+    for archive in sorted(folder.glob("*.tar.gz")):
+        with tarfile.open(archive) as tar:
+            rows = list(csv.DictReader(io.TextIOWrapper(tar.extractfile("metrics.csv"), encoding="utf-8")))
+        done: dict[str, int] = {}
+        for row in rows:
+            done[row["trial"]] = max(done.get(row["trial"], 0), int(row["timesteps"]))
+        out[archive.name.removesuffix(".tar.gz")] = {"rate": median_rate(rows), "done": sum(done.values())}
+    return out
+
+
+def final(cell: dict, quantity: str, upper: bool = False) -> dict:
+    """The cell's final reward for one quantity: the paper's statistic ("average of 5 median trials from 10":
+    `median_trials_mean`, its lower middle unless `upper`), its bootstrap 95% interval over trials and the trials'
+    last values."""
+    last = [series[-1][1] for series in cell[quantity].values() if series]
+    statistic = functools.partial(median_trials_mean, upper=upper)
+    low, high = bootstrap_interval(last, statistic=statistic)
+    return {"value": statistic(last), "low": low, "high": high, "trials": len(last), "last": sorted(last),
+            "timesteps": int(np.mean([series[-1][0] for series in cell[quantity].values() if series]))}
+
+
+def original_final(cell: dict) -> tuple[float, int]:
+    """The train quantity's last value as the original code computed it (vliu15/rcn, `plot.py`: `average` then
+    `moving_average`): every trial's episode returns averaged (all trials, not the median ones) at equal
+    timesteps, the curve ending at the mean of the last window. The window's average is linear in the episodes,
+    so that is the mean over trials of each trial's train quantity, each read at the same timesteps: the last
+    generation at or before the timesteps every trial reached (within a generation of them). Returns (value,
+    those timesteps)."""
+    series = [s for s in cell["train"].values() if s]
+    common = min(s[-1][0] for s in series)
+    return float(np.mean([[x for t, x in s if t <= common][-1] for s in series])), common
+
+
+def load_cells(root: pathlib.Path, protocol: str | None = None) -> dict[tuple[str, str], dict]:
+    """(task, config) -> cell at `protocol`; without one, at the full protocol where both were run."""
+    cells = {}
+    for protocol in (protocol,) if protocol else ("quick", "full"):  # full overwrites quick
+        for folder in sorted((root / protocol).glob("*")) if (root / protocol).is_dir() else []:
+            if (folder / "summary.csv").is_file():
+                task, config = next((t, folder.name[len(t) + 1:]) for t in TASKS if folder.name.startswith(t + "-"))
+                cells[(task, config)] = read_cell(folder)
+    return cells
+
+
+def truncated(cell: dict, timesteps: int) -> dict:
+    """The cell as it stood when each trial had taken `timesteps` (its generations up to there): a long cell
+    compared with a shorter one at equal timesteps (the train quantity's window looks back, so it is unchanged)."""
+    cut = lambda series: {trial: [p for p in points if p[0] <= timesteps] for trial, points in series.items()}
+    return {**cell, "train": cut(cell["train"]), "eval": cut(cell["eval"])}
