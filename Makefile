@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,all]'
+	$(PY) -m pip install --quiet -c constraints.txt --build-constraint constraints.txt -e '.[dev,all]'
 
 test:  ## the default test run, on 2 worker processes (the tests marked slow are left out)
 	$(PY) -m pytest -q -n 2

@@ -17,7 +17,7 @@ STATIONARY_NAMES = ("InvertedPendulum-v4", "InvertedPendulum-v5", "InvertedDoubl
                     "inverted_double_pendulum", "reacher")
 """Tasks that are not about going forward (balancing, reaching): no forward distance is reported for them."""
 PHYSICS = ("auto", "mjx", "c")
-"""Physics backends: MJX (JAX, any accelerator), MuJoCo's C engine through a callback (CPU), or auto: C where JAX
+"""Physics backends: MJX (JAX, any accelerator), MuJoCo's C engine inside the program (CPU), or auto: C where JAX
 runs on a CPU (faster there, and accurate: it keeps the model's own solver settings) and MJX on accelerators."""
 
 DEFAULT_HIDDEN_SIZE = {"mlp": 64, "scn": 16, "rnn": 32, "rcn": 32, "gru": 32, "lstm": 32, "tcn": 16}

@@ -14,7 +14,10 @@ import pytest  # noqa: E402
 
 _CACHE = pathlib.Path(__file__).resolve().parent.parent / ".pytest_cache" / "xla"
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+# Every program, however quick to compile or small (physics=c's compile in about a second): a test's programs
+# come from the cache in the next run of the suite.
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(_CACHE))  # for CLI subprocesses
 
 

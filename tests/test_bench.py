@@ -55,10 +55,9 @@ def test_c_split_times_a_generation_against_the_bound_on_its_own_trajectories(tm
                            "repeats=1", f"out={out}"], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     median = json.loads(out.with_suffix(".json").read_text())["results"]["Swimmer-v4"]["median"]
-    assert set(median) == {"generation_ms", "c_steps_in_generation_ms", "c_steps_replayed_ms",
-                           "rollout_same_actions_ms", "jax_side_ms", "rollout_random_controls_ms"}
+    assert set(median) == {"generation_ms", "rollout_same_actions_ms", "jax_side_ms", "rollout_random_controls_ms"}
     assert all(value > 0 for value in median.values())
-    assert median["c_steps_in_generation_ms"] < median["generation_ms"]  # the C steps are part of the generation
+    assert median["jax_side_ms"] < median["generation_ms"]  # the C steps are part of the generation
     assert "| Swimmer-v4 |" in out.with_suffix(".md").read_text()
 
 

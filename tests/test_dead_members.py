@@ -7,14 +7,16 @@ import numpy as np
 import pytest
 
 from rcnjax.tasks.physics_c import CEngine
-from rcnjax.tasks.registry import make_env
+from rcnjax.tasks.registry import c_engine, make_env
 from rcnjax.normalize import init_stats
 from rcnjax.policies import init_params, make_policy
 from rcnjax.rollout import make_rollout
 
 
 def _rollout(name, members):
+    """The rollout's outputs and how many single-member control steps the C engine took for it."""
     env = make_env(name, physics="c")
+    engine = c_engine(env)
     policy = make_policy("mlp", env.action_size)
     params = init_params(policy, jax.random.PRNGKey(0), env.observation_size)
     keys = jax.random.split(jax.random.PRNGKey(1), members)
@@ -23,28 +25,23 @@ def _rollout(name, members):
         lambda x: 0.5 + 0.3 * jax.random.normal(k, x.shape), params))(keys)
     rollout = jax.jit(make_rollout(env, policy, 200, 20, 5.0))
     alive = jnp.arange(members) < members - 2  # two members start dead, as unused evaluation slots do
-    return jax.device_get(rollout(batch, init_stats(env.observation_size), keys, jnp.zeros(members), alive))
+    before = engine.member_steps()
+    out = jax.device_get(rollout(batch, init_stats(env.observation_size), keys, jnp.zeros(members), alive))
+    return out, engine.member_steps() - before
 
 
 @pytest.mark.parametrize("name", ["hopper", "Hopper-v4"])
 def test_alive_only_stepping_matches_stepping_everyone(name, monkeypatch):
-    stepped = []
+    alive_only, alive_steps = _rollout(name, 8)
     step = CEngine.step
-    patched = lambda everyone: lambda self, rows, ctrl, skip: (
-        stepped.append(np.size(skip) if everyone else int(np.sum(~skip))),
-        step(self, rows, ctrl, np.zeros_like(skip) if everyone else skip))[1]
-    monkeypatch.setattr(CEngine, "step", patched(False))
-    alive_only = _rollout(name, 8)
-    skipped_count = sum(stepped)
-    stepped.clear()
-    monkeypatch.setattr(CEngine, "step", patched(True))
-    everyone = _rollout(name, 8)
+    monkeypatch.setattr(CEngine, "step", lambda self, rows, ctrl, skip: step(self, rows, ctrl, jnp.zeros_like(skip)))
+    everyone, every_steps = _rollout(name, 8)
     assert np.array_equal(alive_only.returns, everyone.returns)
     assert np.array_equal(alive_only.lengths, everyone.lengths)
     assert np.array_equal(alive_only.moments.sum, everyone.moments.sum)
     assert np.array_equal(alive_only.moments.sumsq, everyone.moments.sumsq)
-    # Only alive members were stepped: their steps, and no more.
-    assert skipped_count < sum(stepped) and int(alive_only.lengths.sum()) == skipped_count
+    # Only alive members were stepped (counted by the C library): their steps, and no more.
+    assert alive_steps == int(alive_only.lengths.sum()) < every_steps
 
 
 def test_a_trial_that_has_used_its_budget_steps_no_member():

@@ -115,7 +115,7 @@ def test_the_layout_page_names_only_files_that_exist_and_every_module():
     text = (REPO / "docs" / "layout.md").read_text()
     named = set(re.findall(r"[\w/]+\.py\b", text))
     files = [p.relative_to(REPO).as_posix() for d in ("rcnjax", "benchmarks", "tests", "experiments")
-             for p in (REPO / d).rglob("*.py")]
+             for p in (REPO / d).rglob("*.py")] + [p.name for p in REPO.glob("*.py")]
     missing = [n for n in named if not any(f == n or f.endswith("/" + n) for f in files)]
     assert not missing, missing
     modules = [p.name for p in (REPO / "rcnjax").rglob("*.py") if p.name != "__init__.py"]

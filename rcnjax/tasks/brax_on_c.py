@@ -23,12 +23,11 @@ import pathlib
 import jax
 import jax.numpy as jnp
 import mujoco
-import numpy as np
 from brax.base import Motion, Transform
 from brax.io import mjcf
 from flax import struct
 
-from rcnjax.tasks.physics_c import CEngine, from_bits, host_call, to_bits
+from rcnjax.tasks.physics_c import CEngine, float64, from_bits, to_bits
 from rcnjax.tasks.placement import on_this_process
 from rcnjax.tasks.protocol import SKIP
 
@@ -81,44 +80,26 @@ class CPhysics:
         self.engine = CEngine(model, n_frames, ("xpos", "xquat", "sensordata"), nthread)
         self._bodies = model.nbody - 1
 
-    def _out(self, batch_shape, rows, fields):
+    def _state(self, rows, fields, skip) -> CPipelineState:
         qpos, qvel = self.engine.qpos_qvel(rows)
-        velocities = fields["sensordata"][:, self._sensor_start:].reshape(len(rows), self._bodies, 6)
-        parts = [qpos, qvel, fields["xpos"][:, 1:], fields["xquat"][:, 1:], velocities[..., :3], velocities[..., 3:]]
-        return (to_bits(rows).reshape(*batch_shape, -1),
-                *(x.astype(np.float32).reshape(*batch_shape, *x.shape[1:]) for x in parts))
-
-    def host_init(self, q, qd):
-        batch_shape = q.shape[:-1]
-        m = self.model
-        rows, fields = self.engine.reset(q.reshape(-1, m.nq).astype(np.float64), qd.reshape(-1, m.nv).astype(np.float64))
-        return self._out(batch_shape, rows, fields)
-
-    def host_step(self, bits, ctrl, skip):
-        batch_shape = bits.shape[:-1]
-        rows = from_bits(bits.reshape(-1, bits.shape[-1]))
-        rows, fields = self.engine.step(rows, ctrl.reshape(-1, self.model.nu).astype(np.float64),
-                                        skip.reshape(-1).astype(bool))
-        return self._out(batch_shape, rows, fields)
-
-    def _shapes(self):
-        m, bodies = self.model, self._bodies
-        f32 = lambda *shape: jax.ShapeDtypeStruct(shape, jnp.float32)
-        return (jax.ShapeDtypeStruct((2 * self.engine.nstate,), jnp.uint32), f32(m.nq), f32(m.nv), f32(bodies, 3),
-                f32(bodies, 4), f32(bodies, 3), f32(bodies, 3))
-
-    def _state(self, bits, q, qd, pos, quat, vel, ang, skip):
-        return CPipelineState(q=q, qd=qd, x=Transform(pos=pos, rot=quat), xd=Motion(vel=vel, ang=ang), physics=bits,
-                              skip=skip)
+        f32 = lambda x: x.astype(jnp.float32)
+        velocities = fields["sensordata"][..., self._sensor_start:].reshape(*rows.shape[:-1], self._bodies, 6)
+        return CPipelineState(q=f32(qpos), qd=f32(qvel),
+                              x=Transform(pos=f32(fields["xpos"][..., 1:, :]), rot=f32(fields["xquat"][..., 1:, :])),
+                              xd=Motion(vel=f32(velocities[..., :3]), ang=f32(velocities[..., 3:])),
+                              physics=to_bits(rows), skip=skip)
 
     def init(self, q, qd) -> CPipelineState:
         """The state at positions q and velocities qd (the model's defaults for the rest), after `mj_forward`."""
-        return self._state(*host_call(self.host_init, self._shapes(), q, qd), jnp.zeros((), bool))
+        with float64():
+            rows, fields = self.engine.reset(q, qd)
+            return self._state(rows, fields, jnp.zeros((), bool))
 
     def step(self, state: CPipelineState, action) -> CPipelineState:
         """One control step (n_frames physics steps) of one member; none where `state.skip` is set."""
-        outs = host_call(self.host_step, self._shapes(), state.physics, action, state.skip)
-        return self._state(*outs, state.skip)
+        with float64():
+            rows, fields = self.engine.step(from_bits(state.physics), action, state.skip)
+            return self._state(rows, fields, state.skip)
 
 
 class OnC:

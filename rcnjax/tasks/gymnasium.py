@@ -5,12 +5,13 @@ Each task is written once, as functions of MuJoCo's own data fields (`qpos`, `qv
 module `xp`: numpy in float64 on the C side (`physics=c`), jax.numpy on MJX. The model files are Gymnasium's
 (copied, with its licence, into `rcnjax/assets/gymnasium/`).
 
-On `physics=c` a member's full MuJoCo state stays float64: it crosses into JAX as the raw bits of its float64
-values (uint32 pairs) and back, so nothing is rounded between control steps, and each control step is what
-Gymnasium's `step` does: `ctrl = action`, `mj_step` frame_skip times, `mj_rnePostConstraint`, then the
-observation and reward read from the data as MuJoCo left it (with RK4, the kinematic fields of the last step's
-final stage, as Gymnasium reads them). Observations and rewards are computed in float64 and handed to the policy
-as float32.
+On `physics=c` a member's full MuJoCo state stays float64: the program carries it as the raw bits of its float64
+values (uint32 pairs), so nothing is rounded between control steps, and each control step is what Gymnasium's
+`step` does: `ctrl = action`, `mj_step` frame_skip times, `mj_rnePostConstraint`, then the observation and reward
+read from the data as MuJoCo left it (with RK4, the kinematic fields of the last step's final stage, as Gymnasium
+reads them), on MuJoCo's C engine inside the program (`rcnjax.tasks.physics_c`). The same task functions run there
+in float64 (under `jax.enable_x64`, as Gymnasium computes them: the forward reward differences x positions that
+float32 would round by 1e-4) and hand the policy float32.
 
 On MJX the same functions run on `mjx.Data`, in float32, with these differences MJX imposes: Humanoid-v4's PGS
 solver does not exist in MJX, so it runs Newton with the model's iteration count; MJX's collision and constraint
@@ -30,7 +31,7 @@ import numpy as np
 from brax.envs.base import State
 from flax import struct
 
-from rcnjax.tasks.physics_c import CEngine, from_bits, host_call, to_bits
+from rcnjax.tasks.physics_c import CEngine, float64, from_bits, to_bits
 from rcnjax.tasks.placement import this_process_device
 from rcnjax.tasks.protocol import SKIP
 
@@ -316,62 +317,43 @@ class GymEnv:
 
 
 class CStepper:
-    """MuJoCo's C engine for a `GymEnv` (`rcnjax.tasks.physics_c`): a member's float64 state row and forward-reward x
-    position cross into JAX as their raw bits, and each control step is Gymnasium's `step` exactly."""
+    """MuJoCo's C engine for a `GymEnv` (`rcnjax.tasks.physics_c`), inside the program: a member's float64 state row
+    and forward-reward x position are carried as their raw bits, and each control step is Gymnasium's `step`
+    exactly, the task's observation, reward and health computed in float64 from float64 fields, as Gymnasium's."""
 
     def __init__(self, env: GymEnv, nthread: int | None = None):
         self.env = env
         self.engine = CEngine(env.model, env.task.frame_skip,
                               tuple(f for f in env.task.fields if f not in ("qpos", "qvel")), nthread)
 
-    # Host side: numpy arrays with a leading batch axis.
-    def _outcome_fields(self, rows, fields):
+    def _fields(self, rows, fields):
         qpos, qvel = self.engine.qpos_qvel(rows)
         return {**fields, "qpos": qpos, "qvel": qvel}
 
-    def host_reset(self, noise_q, noise_v):
-        batch_shape = noise_q.shape[:-1]
-        model = self.env.model
-        qpos = model.qpos0 + noise_q.reshape(-1, model.nq).astype(np.float64)
-        rows, fields = self.engine.reset(qpos, noise_v.reshape(-1, model.nv).astype(np.float64))
-        fields = self._outcome_fields(rows, fields)
-        x = self.env.x_position(np, fields)
-        return self._out(batch_shape, rows, x, fields, self.env.task.observation(np, fields))
-
-    def host_step(self, bits, action, skip):
-        batch_shape = bits.shape[:-1]
-        packed = from_bits(bits.reshape(-1, bits.shape[-1]))
-        action = action.reshape(-1, self.env.model.nu).astype(np.float64)
-        skip = skip.reshape(-1).astype(bool)
-        x_before = packed[:, -1]
-        rows, fields = self.engine.step(packed[:, :-1], action, skip)
-        fields = self._outcome_fields(rows, fields)
-        obs, reward, done, x_after = self.env.outcome(np, fields, action, x_before)
-        # Skipped members keep their state; their outputs are discarded by `GymEnv.step`.
-        x_after = np.where(skip, x_before, x_after)
-        return (*self._out(batch_shape, rows, x_after, fields, obs), reward.reshape(batch_shape).astype(np.float32),
-                done.reshape(batch_shape).astype(np.float32))
-
-    def _out(self, batch_shape, rows, x, fields, obs):
-        packed = to_bits(np.concatenate([rows, x[:, None]], axis=1))
-        return (packed.reshape(*batch_shape, -1), fields["qpos"].astype(np.float32).reshape(*batch_shape, -1),
-                x.astype(np.float32).reshape(batch_shape), obs.astype(np.float32).reshape(*batch_shape, -1))
-
-    # Device side: one member, vmapped by the callback's broadcasting.
-    def _shapes_out(self):
-        return (jax.ShapeDtypeStruct((2 * (self.engine.nstate + 1),), jnp.uint32),
-                jax.ShapeDtypeStruct((self.env.model.nq,), jnp.float32), jax.ShapeDtypeStruct((), jnp.float32),
-                jax.ShapeDtypeStruct((self.env.observation_size,), jnp.float32))
+    def _state(self, rows, x):
+        qpos, _ = self.engine.qpos_qvel(rows)
+        return PhysicsState(q=qpos.astype(jnp.float32), x=x.astype(jnp.float32),
+                            physics=to_bits(jnp.concatenate([rows, x[..., None]], axis=-1)))
 
     def reset(self, noise_q, noise_v):
-        bits, q, x, obs = host_call(self.host_reset, self._shapes_out(), noise_q, noise_v)
-        return PhysicsState(q=q, x=x, physics=bits), obs
+        with float64():
+            qpos = jnp.asarray(self.env.model.qpos0) + noise_q.astype(jnp.float64)
+            rows, fields = self.engine.reset(qpos, noise_v)
+            fields = self._fields(rows, fields)
+            x = self.env.x_position(jnp, fields)
+            return self._state(rows, x), self.env.task.observation(jnp, fields).astype(jnp.float32)
 
     def step(self, pipeline_state: PhysicsState, action, skip):
-        scalar = jax.ShapeDtypeStruct((), jnp.float32)
-        bits, q, x, obs, reward, done = host_call(self.host_step, (*self._shapes_out(), scalar, scalar),
-                                                  pipeline_state.physics, action, skip)
-        return PhysicsState(q=q, x=x, physics=bits), obs, reward, done
+        with float64():
+            packed = from_bits(pipeline_state.physics)
+            x_before = packed[..., -1]
+            rows, fields = self.engine.step(packed[..., :-1], action, skip)
+            fields = self._fields(rows, fields)
+            obs, reward, done, x_after = self.env.outcome(jnp, fields, action.astype(jnp.float64), x_before)
+            # Skipped members keep their state; their outputs are discarded by `GymEnv.step`.
+            x_after = jnp.where(skip, x_before, x_after)
+            return (self._state(rows, x_after), obs.astype(jnp.float32), reward.astype(jnp.float32),
+                    done.astype(jnp.float32))
 
 
 class MJXStepper:

@@ -1,114 +1,169 @@
-"""`physics=c`'s one engine: MuJoCo's C physics on `mujoco.batch.Batch`, called from inside the jitted generation.
+"""`physics=c`'s one engine: MuJoCo's C physics inside the XLA program, as XLA FFI targets over MuJoCo's C batch API.
 
-A member's physics state is the batch's `mjSTATE_INTEGRATION` row (positions, velocities, the solver's warm start,
-controls, ...) in float64. It lives in the JAX program as the raw bits of those values (uint32 pairs), so nothing
-is rounded or restarted between control steps; each control step loads the members' rows into the batch, writes
-their controls, steps the alive ones (`ids`) `frame_skip` times on MuJoCo's own C threads, and hands back the rows
-and the derived fields the task reads (bound by name, copied out by the batch after its call). The batch's results
-are bit-identical to one `mj_step` loop per member, so this is exactly what a Gymnasium env's own `MjData` does.
+The targets (`rcnjax/csrc/cphysics.cc`, built into `rcnjax/_cphysics*.so` when rcnjax is installed) step a
+persistent `mjBatch` per model and batch size: a control step writes the controls of the members not skipped,
+steps only those (`mjb_step` with ids, `frame_skip` `mj_step`s on MuJoCo's own threads), runs
+`mj_rnePostConstraint` where a task reads `cfrc_ext` (`mjb_apply`), and hands back the members' state rows and the
+MjData fields the task reads, as MuJoCo left them. No Python runs inside a generation.
 
-Gymnasium's tasks that read `cfrc_ext` (Ant-v5, Humanoid-v4 and -v5) call `mj_rnePostConstraint` after each step;
-the batch has no such call, so those tasks run a persistent batch (one `MjData` per member, as the step left it)
-and run it on a copy of each stepped member's data (`get_data`), which is exact.
+A member's physics state is its `mjSTATE_INTEGRATION` row (positions, velocities, the solver's warm start, controls,
+...) in float64; the program carries it as the raw bits of those values (uint32 pairs), and the engine's functions
+take and return float64 arrays, so they run under `jax.enable_x64(True)` (`float64`): the task's observation,
+reward and health are computed there too, in float64 as Gymnasium computes them, and handed on in float32.
 
-Every callback into the host goes through `host_call`, the one `jax.pure_callback` site of rcnjax.
+A model is registered with the library under a key, a stable hash of its bytes, frame skip and fields, which the
+program carries as an attribute: a program from the persistent compilation cache finds its model in the process
+that loads it (the env registers it when it is built), never a pointer from another process.
 """
 
 from __future__ import annotations
 
-import threading
+import ctypes
+import functools
+import hashlib
+import pathlib
+import sys
 
 import jax
+import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import batch as mj_batch
 
+from rcnjax import cbuild
+from rcnjax.cbuild import BuildError  # noqa: F401  (raised by `library`)
 from rcnjax.mesh import cpu_count
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 """What a member's row holds: MuJoCo's whole integration state, the warm start included."""
-
-POST_CONSTRAINT = "cfrc_ext"
-"""The one field the batch does not compute: `mj_rnePostConstraint`'s output, as Gymnasium reads it."""
-
-
-def host_call(fn, shapes, *args):
-    """`fn(*numpy arrays)` on the host from inside jit, every argument batched along a leading axis (the callback
-    is vectorised by broadcasting: one host call for a whole vmapped batch). `shapes` are the outputs' shapes and
-    dtypes for one member."""
-    return jax.pure_callback(lambda *xs: fn(*(np.asarray(x) for x in xs)), shapes, *args, vmap_method="broadcast_all")
+TARGETS = ("rcnjax_cphysics_reset_v1", "rcnjax_cphysics_step_v1")
+"""The FFI targets, versioned: a change of their arguments is a new name."""
 
 
-def to_bits(x: np.ndarray) -> np.ndarray:
-    """float64 values as uint32 pairs (exact), along the last axis."""
-    return np.ascontiguousarray(x, np.float64).view(np.uint32)
+def _library_path() -> pathlib.Path | None:
+    """The library installed with rcnjax (setup.py builds it), if any."""
+    found = sorted(pathlib.Path(__file__).parents[1].glob("_cphysics*.so"))
+    return found[0] if found else None
 
 
-def from_bits(bits: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(bits, np.uint32).view(np.float64)
+def _load(path: pathlib.Path) -> tuple[ctypes.CDLL, int]:
+    """The library at `path` and the MuJoCo version it was built against."""
+    lib = ctypes.CDLL(str(path))
+    return lib, lib.rcnjax_cphysics_mujoco_version()
+
+
+@functools.cache
+def library() -> ctypes.CDLL:
+    """The C physics library, loaded once, its targets registered with XLA: the installed one where it was built
+    for the running MuJoCo, else one built for it now (once, into the user's cache; `rcnjax.cbuild`). BuildError
+    (one line saying what to do) where it cannot be built."""
+    # The library leaves MuJoCo's functions to the process: the mujoco package's libmujoco, made global first.
+    for libmujoco in pathlib.Path(mujoco.__file__).parent.glob("libmujoco.so*"):
+        ctypes.CDLL(str(libmujoco), mode=ctypes.RTLD_GLOBAL)
+    running = mujoco.mj_version()
+    installed = _library_path()
+    lib, built = _load(installed) if installed is not None else (None, None)
+    if built != running:
+        target = cbuild.cached_target(_version(running))
+        if not target.is_file():
+            reason = "not installed" if installed is None else f"built for MuJoCo {_version(built)}"
+            print(f"rcnjax: building physics=c's engine for MuJoCo {_version(running)} (the installed one is "
+                  f"{reason}) into {target.parent}", file=sys.stderr, flush=True)
+            cbuild.compile_library(target)
+        lib, built = _load(target)
+    lib.rcnjax_cphysics_register.restype = ctypes.c_int
+    lib.rcnjax_cphysics_register.argtypes = [ctypes.c_int64, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p,
+                                             ctypes.c_int, ctypes.c_char_p, ctypes.c_int]
+    lib.rcnjax_cphysics_member_steps.restype = ctypes.c_int64
+    lib.rcnjax_cphysics_member_steps.argtypes = [ctypes.c_int64]
+    for name in TARGETS:
+        if name not in _REGISTERED:  # XLA takes one handler per name for the process's life
+            jax.ffi.register_ffi_target(name, jax.ffi.pycapsule(getattr(lib, name)), platform="cpu")
+            _REGISTERED.add(name)
+    return lib
+
+
+_REGISTERED: set[str] = set()
+
+
+def _version(number: int) -> str:
+    return f"{number // 1_000_000}.{number // 1000 % 1000}.{number % 1000}"
+
+
+def float64():
+    """The context the engine's functions run in: float64 arrays traced as float64."""
+    return jax.enable_x64(True)
+
+
+def to_bits(x: jax.Array) -> jax.Array:
+    """float64 values as uint32 pairs (exact), along the last axis (under `float64`)."""
+    return jax.lax.bitcast_convert_type(x, jnp.uint32).reshape(*x.shape[:-1], -1)
+
+
+def from_bits(bits: jax.Array) -> jax.Array:
+    """The float64 values of `to_bits` (under `float64`)."""
+    return jax.lax.bitcast_convert_type(bits.reshape(*bits.shape[:-1], -1, 2), jnp.float64)
+
+
+def model_key(model: mujoco.MjModel, frame_skip: int, fields: tuple[str, ...]) -> int:
+    """A stable 63-bit key of a model's bytes, its frame skip and fields: the same in every process."""
+    buffer = np.zeros(mujoco.mj_sizeModel(model), np.uint8)
+    mujoco.mj_saveModel(model, None, buffer)
+    digest = hashlib.sha256(buffer.tobytes() + f"|{frame_skip}|{','.join(fields)}".encode()).digest()
+    return int.from_bytes(digest[:8], "little") >> 1
 
 
 class CEngine:
-    """Batches of one model's simulations: `reset` and `step` take and return members' state rows (numpy, float64,
-    a leading batch axis) and the derived `fields` (MjData names) as MuJoCo left them after the call."""
+    """One model's simulations in the program: `reset` and `step` take and return members' state rows (float64, any
+    leading batch axes; call them under `float64`) and the derived `fields` (MjData names) as MuJoCo left them."""
 
     def __init__(self, model: mujoco.MjModel, frame_skip: int, fields: tuple[str, ...], nthread: int | None = None):
         self.model = model
         self.frame_skip = int(frame_skip)
-        self.nthread = nthread or cpu_count()
-        self.post_constraint = POST_CONSTRAINT in fields
         self.fields = tuple(fields)
         self.nstate = mujoco.mj_stateSize(model, STATE_SPEC)
-        self._batches: dict[int, mj_batch.Batch] = {}
-        self._scratch = mujoco.MjData(model)
-        self._lock = threading.Lock()  # a Batch takes one caller at a time; devices' callbacks may overlap
+        data = mujoco.MjData(model)
+        self.shapes = {name: np.shape(getattr(data, name)) for name in self.fields}
+        self.key = model_key(model, self.frame_skip, self.fields)
+        error = ctypes.create_string_buffer(512)
+        width = library().rcnjax_cphysics_register(self.key, model._address, self.frame_skip,
+                                                   ",".join(self.fields).encode(), nthread or cpu_count(), error, 512)
+        if width < 0:
+            raise RuntimeError(f"rcnjax C physics: {error.value.decode()}")
+        assert width == sum(int(np.prod(s)) for s in self.shapes.values()), (width, self.shapes)
+        self.width = width
 
-    def _batch(self, nsim: int) -> mj_batch.Batch:
-        """The batch of `nsim` simulations (one per callback's batch size, made on first use)."""
-        if nsim not in self._batches:
-            batch = mj_batch.Batch(self.model, nsim=nsim, nthread=self.nthread, persistent=self.post_constraint)
-            for name in self.fields:  # a field is copied out from the first call after it is bound
-                if name != POST_CONSTRAINT:
-                    batch.bind(name)
-            self._batches[nsim] = batch
-        return self._batches[nsim]
+    def _call(self, target: str, batch: tuple[int, ...], *args):
+        out = (jax.ShapeDtypeStruct((*batch, self.nstate), jnp.float64),
+               jax.ShapeDtypeStruct((*batch, self.width), jnp.float64))
+        rows, flat = jax.ffi.ffi_call(target, out, vmap_method="broadcast_all")(*args, key=np.int64(self.key))
+        fields, start = {}, 0
+        for name, shape in self.shapes.items():
+            size = int(np.prod(shape))
+            fields[name] = flat[..., start:start + size].reshape(*batch, *shape)
+            start += size
+        return rows, fields
 
-    def _read(self, batch: mj_batch.Batch, stepped: np.ndarray | None) -> tuple[np.ndarray, dict]:
-        fields = {name: np.array(batch.bind(name)) for name in self.fields if name != POST_CONSTRAINT}
-        if self.post_constraint:
-            out = np.zeros((batch.nsim, *self._scratch.cfrc_ext.shape))
-            data = self._scratch
-            for i in [] if stepped is None else stepped.tolist():
-                batch.get_data(i, data)
-                mujoco.mj_rnePostConstraint(self.model, data)
-                out[i] = data.cfrc_ext
-            fields[POST_CONSTRAINT] = out
-        return np.array(batch.state), fields
-
-    def reset(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, dict]:
+    def reset(self, qpos: jax.Array, qvel: jax.Array):
         """Gymnasium's reset: the model's defaults (`mj_resetData`), these positions and velocities, `mj_forward`.
         `cfrc_ext` is zero, as after `mj_resetData` (`mj_forward` does not compute it)."""
-        with self._lock:
-            batch = self._batch(len(qpos))
-            batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-            batch.bind("qpos")[:] = qpos
-            batch.bind("qvel")[:] = qvel
-            batch.forward()
-            return self._read(batch, None)
+        return self._call(TARGETS[0], qpos.shape[:-1], qpos.astype(jnp.float64), qvel.astype(jnp.float64))
 
-    def step(self, rows: np.ndarray, ctrl: np.ndarray, skip: np.ndarray) -> tuple[np.ndarray, dict]:
+    def step(self, rows: jax.Array, ctrl: jax.Array, skip: jax.Array):
         """One control step: `ctrl`, then `frame_skip` `mj_step`s of the members where `skip` is not set (the others'
         rows come back as given, their fields meaningless)."""
-        with self._lock:
-            batch = self._batch(len(rows))
-            batch.state[:] = rows
-            todo = np.flatnonzero(~skip)
-            if len(todo):
-                batch.bind("ctrl")[todo] = ctrl[todo]
-                batch.step(ids=todo, nstep=self.frame_skip)
-            return self._read(batch, todo)
+        return self._call(TARGETS[1], rows.shape[:-1], rows, ctrl.astype(jnp.float32), skip.astype(bool))
 
-    def qpos_qvel(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def qpos_qvel(self, rows: jax.Array) -> tuple[jax.Array, jax.Array]:
         """Positions and velocities in state rows (layout: time, qpos, qvel, ...)."""
         nq, nv = self.model.nq, self.model.nv
         return rows[..., 1:1 + nq], rows[..., 1 + nq:1 + nq + nv]
+
+    def member_steps(self) -> int:
+        """Control steps of single members this process has taken on this engine's model (for tests)."""
+        return int(library().rcnjax_cphysics_member_steps(self.key))
+
+
+def run(fn, *args):
+    """`fn(*args)` jitted under `float64`, numpy in and out (for tests and benchmarks outside the program)."""
+    with float64():
+        return jax.device_get(jax.jit(fn)(*args))
