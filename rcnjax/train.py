@@ -28,7 +28,7 @@ USAGE = """usage: python -m rcnjax.train [key=value ...]
   algo=ppo                   train by PPO instead of ES (its settings: ppo.KEY=VALUE)
   config=FILE                load a saved config (JSON or YAML) first; later key=value words adjust it
   resume=RUN_DIR             continue RUN_DIR from its newest checkpoint (for example with a larger timesteps=)
-  procs=N                    train as N processes, one per core (on physics=c faster than one process)
+  procs=N                    train as N processes, one per core
 
 Writes RUN_DIR/config.json, metrics.csv, TensorBoard events (tb/), checkpoints/ and best/
 (RUN_DIR: run_dir=, or runs/<env>-<arch>-s<seed>-<time>). Ctrl-C saves a checkpoint and exits with status 130.
@@ -152,11 +152,18 @@ def main(argv: list[str] | None = None) -> int:
     expose_cpu_cores()
     import jax
 
+    from rcnjax.cbuild import BuildError
+
     try:
         return _train(config, launch, resuming=resume is not None)
     except (MeshError, RunError, config_lib.ConfigError) as error:
         return _fail(str(error))
+    except BuildError as error:
+        return _fail(str(error))
     except jax.errors.JaxRuntimeError as error:
+        if "rcnjax C physics: " in str(error):  # MuJoCo failed a simulation: its message, on one line
+            detail = " ".join(str(error).split("rcnjax C physics: ", 1)[-1].split())
+            return _fail(f"MuJoCo: {detail} (the run folder keeps its last checkpoint)")
         if "RESOURCE_EXHAUSTED" not in str(error):
             raise
         detail = str(error).split("RESOURCE_EXHAUSTED: ", 1)[-1].splitlines()[0]

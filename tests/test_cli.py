@@ -298,3 +298,18 @@ def test_a_finished_run_resumed_says_it_is_at_its_budget(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "finished at its budget of timesteps=1,000; nothing to train" in out
     assert f"{sys.executable} -m rcnjax.train resume={run_dir} timesteps=2000" in out
+
+
+def test_a_failed_simulation_is_one_line_and_exit_2(monkeypatch, capsys, tmp_path):
+    import jax
+
+    from rcnjax import train
+
+    def failing(*args, **kwargs):
+        raise jax.errors.JaxRuntimeError("INTERNAL: rcnjax C physics: 1 simulation(s) failed; member 3: "
+                                         "mj_stackAlloc: out of memory\n  max = 2280 (increase <size memory=\"...\"/>)")
+
+    monkeypatch.setattr(train, "_train", failing)
+    assert train.main(["env=Hopper-v4", f"run_dir={tmp_path / 'run'}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rcnjax.train: error: MuJoCo: 1 simulation(s) failed; member 3: ")
