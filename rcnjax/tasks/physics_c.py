@@ -1,10 +1,10 @@
 """`physics=c`'s one engine: MuJoCo's C physics inside the XLA program, as XLA FFI targets over MuJoCo's C batch API.
 
-The targets (`rcnjax/csrc/cphysics.cc`, built into `rcnjax/_cphysics*.so` when rcnjax is installed) step a
-persistent `mjBatch` per model and batch size: a control step writes the controls of the members not skipped,
-steps only those (`mjb_step` with ids, `frame_skip` `mj_step`s on MuJoCo's own threads), runs
-`mj_rnePostConstraint` where a task reads `cfrc_ext` (`mjb_apply`), and hands back the members' state rows and the
-MjData fields the task reads, as MuJoCo left them. No Python runs inside a generation.
+The targets (`rcnjax/csrc/cphysics.cc`, built into `rcnjax/_cphysics*.so` when rcnjax is installed, or at first use
+for the running MuJoCo: `library`) step a persistent `mjBatch` per model and batch size: a control step writes the
+controls of the members not skipped, steps only those (`mjb_step` with ids, `frame_skip` `mj_step`s on MuJoCo's own
+threads), runs `mj_rnePostConstraint` where a task reads `cfrc_ext` (`mjb_apply`), and hands back the members'
+state rows and the MjData fields the task reads, as MuJoCo left them. No Python runs inside a generation.
 
 A member's physics state is its `mjSTATE_INTEGRATION` row (positions, velocities, the solver's warm start, controls,
 ...) in float64; the program carries it as the raw bits of those values (uint32 pairs), and the engine's functions
