@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 from rcnjax import options as options_lib
+from rcnjax.cbuild import BuildError
 from rcnjax.config import SolverConfig
 from rcnjax.names import GYM_NAMES, PHYSICS, STATIONARY_NAMES
 from rcnjax.files import write_atomic
@@ -239,8 +240,15 @@ def main(argv: list[str] | None = None) -> int:
         if options.backend == "gymnasium":
             summary = {**{k: v for k, v in summary.items() if k not in ("physics", "solver")},
                        **evaluate_in_gymnasium(model, params, obs_stats, options.episodes, options.seed)}
-    except (FileNotFoundError, ValueError) as error:
+    except (FileNotFoundError, ValueError, BuildError) as error:
         print(f"rcnjax.eval: error: {error}", file=sys.stderr)
+        return 2
+    except RuntimeError as error:  # jax's runtime errors are RuntimeErrors
+        from rcnjax.tasks.physics_c import engine_failure
+
+        if not engine_failure(error):
+            raise
+        print(f"rcnjax.eval: error: {engine_failure(error)}", file=sys.stderr)
         return 2
     where = ("gymnasium's own env" if options.backend == "gymnasium" else
              f"{summary['physics']} physics, solver {summary['solver']['iterations']}/"

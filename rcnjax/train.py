@@ -161,9 +161,10 @@ def main(argv: list[str] | None = None) -> int:
     except BuildError as error:
         return _fail(str(error))
     except jax.errors.JaxRuntimeError as error:
-        if "rcnjax C physics: " in str(error):  # MuJoCo failed a simulation: its message, on one line
-            detail = " ".join(str(error).split("rcnjax C physics: ", 1)[-1].split())
-            return _fail(f"MuJoCo: {detail} (the run folder keeps its last checkpoint)")
+        from rcnjax.tasks.physics_c import engine_failure
+
+        if engine_failure(error):  # MuJoCo failed a simulation: its message, on one line
+            return _fail(f"{engine_failure(error)} (the run folder keeps its last checkpoint)")
         if "RESOURCE_EXHAUSTED" not in str(error):
             raise
         detail = str(error).split("RESOURCE_EXHAUSTED: ", 1)[-1].splitlines()[0]

@@ -313,3 +313,17 @@ def test_a_failed_simulation_is_one_line_and_exit_2(monkeypatch, capsys, tmp_pat
     assert train.main(["env=Hopper-v4", f"run_dir={tmp_path / 'run'}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("rcnjax.train: error: MuJoCo: 1 simulation(s) failed; member 3: ")
+
+
+def test_eval_says_a_failed_simulation_in_one_line(monkeypatch, capsys, tmp_path):
+    import jax
+
+    from rcnjax import eval as eval_cli
+
+    def failing(*args, **kwargs):
+        raise jax.errors.JaxRuntimeError("INTERNAL: rcnjax C physics: 1 simulation(s) failed; member 0: boom\n  more")
+
+    (tmp_path / "config.json").write_text("{}")
+    monkeypatch.setattr(eval_cli, "evaluate", failing)
+    assert eval_cli.main([f"run={tmp_path}"]) == 2
+    assert capsys.readouterr().err.strip() == "rcnjax.eval: error: MuJoCo: 1 simulation(s) failed; member 0: boom more"

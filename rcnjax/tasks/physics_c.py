@@ -163,6 +163,15 @@ class CEngine:
         return int(library().rcnjax_cphysics_member_steps(self.key))
 
 
+def engine_failure(error: Exception) -> str | None:
+    """The one-line message of an error the engine raised inside a program (a simulation MuJoCo failed, a model
+    not registered), or None for any other error."""
+    text = str(error)
+    if "rcnjax C physics: " not in text:
+        return None
+    return "MuJoCo: " + " ".join(text.split("rcnjax C physics: ", 1)[-1].split())
+
+
 def run(fn, *args):
     """`fn(*args)` jitted under `float64`, numpy in and out (for tests and benchmarks outside the program)."""
     with float64():
