@@ -246,9 +246,10 @@ def main(argv: list[str] | None = None) -> int:
     except RuntimeError as error:  # jax's runtime errors are RuntimeErrors
         from rcnjax.tasks.physics_c import engine_failure
 
-        if not engine_failure(error):
+        failure = engine_failure(error)
+        if not failure:
             raise
-        print(f"rcnjax.eval: error: {engine_failure(error)}", file=sys.stderr)
+        print(f"rcnjax.eval: error: {failure}", file=sys.stderr)
         return 2
     where = ("gymnasium's own env" if options.backend == "gymnasium" else
              f"{summary['physics']} physics, solver {summary['solver']['iterations']}/"

@@ -163,8 +163,9 @@ def main(argv: list[str] | None = None) -> int:
     except jax.errors.JaxRuntimeError as error:
         from rcnjax.tasks.physics_c import engine_failure
 
-        if engine_failure(error):  # MuJoCo failed a simulation: its message, on one line
-            return _fail(f"{engine_failure(error)} (the run folder keeps its last checkpoint)")
+        failure = engine_failure(error)
+        if failure:  # MuJoCo failed a simulation: its message, on one line
+            return _fail(f"{failure} (the run folder keeps its last checkpoint)")
         if "RESOURCE_EXHAUSTED" not in str(error):
             raise
         detail = str(error).split("RESOURCE_EXHAUSTED: ", 1)[-1].splitlines()[0]

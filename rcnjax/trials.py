@@ -19,9 +19,14 @@ def median_trials_mean(values, upper: bool = False) -> float:
     lower middle drops floor((n - k) / 2) from the bottom and the rest from the top (for 10 trials: the 3rd to
     the 7th lowest), the upper middle (`upper`) drops one more from the bottom (the 4th to the 8th)."""
     ordered = np.sort(np.asarray(values, dtype=float))
-    keep = math.ceil(len(ordered) / 2)
-    low = (len(ordered) - keep + upper) // 2
-    return float(np.mean(ordered[low:low + keep]))
+    return float(np.mean(ordered[middle(len(ordered), upper)]))
+
+
+def middle(n: int, upper: bool = False) -> slice:
+    """Which of n sorted values `median_trials_mean` averages (along the last axis of sorted draws too)."""
+    keep = math.ceil(n / 2)
+    low = (n - keep + upper) // 2
+    return slice(low, low + keep)
 
 
 def bootstrap_statistics(values, samples: int = 2000, seed: int = 0, statistic=median_trials_mean) -> np.ndarray:

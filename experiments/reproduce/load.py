@@ -99,11 +99,18 @@ def final(cell: dict, quantity: str, upper: bool = False) -> dict:
     """The cell's final reward for one quantity: the paper's statistic ("average of 5 median trials from 10":
     `median_trials_mean`, its lower middle unless `upper`), its bootstrap 95% interval over trials and the trials'
     last values."""
-    last = [series[-1][1] for series in cell[quantity].values() if series]
+    series = [s for s in cell[quantity].values() if s]
+    out = dict(_final(tuple(s[-1][1] for s in series), upper))
+    return {**out, "last": list(out["last"]), "timesteps": int(np.mean([s[-1][0] for s in series]))}
+
+
+@functools.cache
+def _final(last: tuple[float, ...], upper: bool) -> dict:
+    """`final` of the trials' last values, computed once per set of values (the report asks for each cell's
+    several times, and each costs a 2000-draw bootstrap)."""
     statistic = functools.partial(median_trials_mean, upper=upper)
     low, high = bootstrap_interval(last, statistic=statistic)
-    return {"value": statistic(last), "low": low, "high": high, "trials": len(last), "last": sorted(last),
-            "timesteps": int(np.mean([series[-1][0] for series in cell[quantity].values() if series]))}
+    return {"value": statistic(last), "low": low, "high": high, "trials": len(last), "last": tuple(sorted(last))}
 
 
 def original_final(cell: dict) -> tuple[float, int]:

@@ -15,6 +15,8 @@ import zlib
 
 import numpy as np
 
+from rcnjax.trials import median_trials_mean, middle
+
 DRAWS = 100_000
 STATISTICS = ("best trial", "top 3", "median trials (the paper's)", "mean")
 
@@ -22,10 +24,8 @@ STATISTICS = ("best trial", "top 3", "median trials (the paper's)", "mean")
 def statistics(last) -> dict[str, float]:
     """Each of `STATISTICS` of the trials' last values."""
     ordered = np.sort(np.asarray(last, dtype=float))
-    keep = math.ceil(len(ordered) / 2)
-    low = (len(ordered) - keep) // 2
-    return dict(zip(STATISTICS, (float(ordered[-1]), float(ordered[-3:].mean()),
-                                 float(ordered[low:low + keep].mean()), float(ordered.mean()))))
+    return dict(zip(STATISTICS, (float(ordered[-1]), float(ordered[-3:].mean()), median_trials_mean(ordered),
+                                 float(ordered.mean()))))
 
 
 def reach_probabilities(last, reading: float, name: str) -> dict[str, float]:
@@ -34,11 +34,9 @@ def reach_probabilities(last, reading: float, name: str) -> dict[str, float]:
     values = np.asarray(last, dtype=float)
     rng = np.random.default_rng(zlib.crc32(name.encode()))
     draws = np.sort(rng.choice(values, (DRAWS, len(values))), axis=1)
-    keep = math.ceil(len(values) / 2)
-    low = (len(values) - keep) // 2
     return {"best": float(np.mean(draws[:, -1] >= reading)),
-            "best half": float(np.mean(draws[:, -keep:].mean(axis=1) >= reading)),
-            "paper": float(np.mean(draws[:, low:low + keep].mean(axis=1) >= reading))}
+            "best half": float(np.mean(draws[:, -math.ceil(len(values) / 2):].mean(axis=1) >= reading)),
+            "paper": float(np.mean(draws[:, middle(len(values))].mean(axis=1) >= reading))}
 
 
 def probability_text(p: float) -> str:

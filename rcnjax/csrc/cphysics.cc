@@ -109,7 +109,7 @@ Sized* batch_of(Entry* entry, int64_t nsim, std::string* message) {
   return slot.get();
 }
 
-int nfield(const Entry* entry, const Sized* sized) {
+int nfield(const Sized* sized) {
   int total = 0;
   for (const auto& out : sized->outputs) total += out.size;
   return total;
@@ -182,7 +182,7 @@ ffi::Error Reset(int64_t key, ffi::Buffer<ffi::F64> qpos, ffi::Buffer<ffi::F64> 
   }
   std::fill(sized->post.begin(), sized->post.end(), 0.0);
   std::memcpy(rows->typed_data(), mjb_state(batch), sizeof(mjtNum) * nsim * nstate);
-  write_fields(sized, nsim, nfield(entry, sized), fields->typed_data());
+  write_fields(sized, nsim, nfield(sized), fields->typed_data());
   return ffi::Error::Success();
 }
 
@@ -227,7 +227,7 @@ ffi::Error Step(int64_t key, ffi::Buffer<ffi::F64> rows_in, ffi::Buffer<ffi::F32
     }
   }
   std::memcpy(rows->typed_data(), state, sizeof(mjtNum) * nsim * nstate);
-  write_fields(sized, nsim, nfield(entry, sized), fields->typed_data());
+  write_fields(sized, nsim, nfield(sized), fields->typed_data());
   return ffi::Error::Success();
 }
 
@@ -288,7 +288,7 @@ int rcnjax_cphysics_register(int64_t key, const mjModel* model, int frame_skip, 
     std::snprintf(err, err_size, "%s", message.c_str());
     return -1;
   }
-  return nfield(slot.get(), sized);
+  return nfield(sized);
 }
 
 // Control steps of single members taken on the model under `key` in this process (-1: no such model).
