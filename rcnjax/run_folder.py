@@ -1,7 +1,7 @@
 """A run folder's files, written and read in one place: config.json, metrics.csv (one row per trial and
 generation), summary.csv (statistics across trials, written when the run finishes), compile.json (the newest
 launch's compile time) and, through `rcnjax.checkpoint`, its policies. A run's rows kept for the record (the
-reproduction's cells) are metrics.csv.gz (`export`), read the same way. Every reader of a run (plot, eval, resume,
+reproduction's cells) are metrics.csv.gz with the policies (`export`), read the same way. Every reader of a run (plot, eval, resume,
 the reproduction report, the benchmarks and the experiment scripts) goes through `RunFolder`.
 
 Rows are typed by the schema (`rcnjax.columns.Column.kind`); an empty cell (a generation that did not evaluate, or a
@@ -145,9 +145,10 @@ class RunFolder:
         return MetricsWriter(self.metrics_file, columns)
 
     def export(self, out: pathlib.Path) -> None:
-        """The run's record into `out` (a run folder without policies or checkpoints): config.json and summary.csv
-        as they are, metrics.csv gzip-compressed (its bytes alone: the archive holds no time or name, so the same
-        rows give the same file)."""
+        """The run's record into `out`: config.json and summary.csv as they are, metrics.csv gzip-compressed (its
+        bytes alone: the archive holds no time or name, so the same rows give the same file), and its policies:
+        best/ (each trial's best policy) and the newest checkpoint (each trial's last state), so that
+        `rcnjax.eval run=OUT trial=N` and `rcnjax.plot rhythm run=OUT` work on the record."""
         out.mkdir(parents=True, exist_ok=True)
         for name in (self.config_file, self.summary_file):
             shutil.copy2(name, out / name.name)
@@ -158,6 +159,15 @@ class RunFolder:
             shutil.copyfileobj(source, f)
         tmp.replace(target)
         (out / "metrics.csv").unlink(missing_ok=True)
+        for folder in ("best", "checkpoints"):
+            newest = _newest_step(self.path / folder)
+            if newest is not None:
+                shutil.rmtree(out / folder, ignore_errors=True)
+                shutil.copytree(newest, out / folder / newest.name)
+
+    def has_policies(self) -> bool:
+        """Whether the folder holds a policy to evaluate (a best policy or a checkpoint)."""
+        return any(_newest_step(self.path / folder) is not None for folder in ("best", "checkpoints"))
 
     # summary.csv
     def summary(self) -> list[dict[str, str]] | None:
@@ -200,6 +210,13 @@ class RunFolder:
         finally:
             checkpoints.close()
         return model, params, obs_stats, {"checkpoint": which, "trial": trial, **meta}
+
+
+def _newest_step(folder: pathlib.Path) -> pathlib.Path | None:
+    """The newest complete orbax step folder under `folder` (orbax names each by its step and writes it whole
+    before naming it so), or None."""
+    steps = [p for p in folder.glob("*") if p.name.isdigit() and p.is_dir()] if folder.is_dir() else []
+    return max(steps, key=lambda p: int(p.name), default=None)
 
 
 def _typed(value: str, kind: type | None):

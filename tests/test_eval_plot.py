@@ -165,3 +165,19 @@ def test_trials_run_writes_per_trial_rows_summary_and_best(tmp_path, capsys):
     assert "trial=3 is not valid: the run has trials 0 to 2" in capsys.readouterr().err
     assert plot.main([str(run_dir), f"out={tmp_path / 'curves.png'}"]) == 0
     assert "x3" in capsys.readouterr().out
+
+
+def test_an_exported_record_evaluates_and_plots_as_its_run(run_dir, tmp_path):
+    from rcnjax.run_folder import RunFolder
+
+    kept = tmp_path / "kept"
+    RunFolder(run_dir).export(kept)
+    assert RunFolder(kept).has_policies() and not (kept / "metrics.csv").exists()
+    for checkpoint in ("best", "last"):
+        out = {name: tmp_path / f"{name}-{checkpoint}.json" for name in ("run", "kept")}
+        for name, folder in (("run", run_dir), ("kept", kept)):
+            assert eval_cli.main([f"run={folder}", "episodes=2", f"checkpoint={checkpoint}", f"out={out[name]}"]) == 0
+        returns = [json.loads(path.read_text())["returns"] for path in out.values()]
+        assert returns[0] == returns[1]
+    assert plot.main(["rhythm", f"run={kept}", f"out={tmp_path / 'rhythm.png'}"]) == 0
+    assert (tmp_path / "rhythm.png").stat().st_size > 0

@@ -429,3 +429,11 @@ def test_a_kept_cell_is_compressed_and_reads_the_same(tmp_path):
     again = tmp_path / "again"
     run.export(again)  # the same rows give the same bytes (no time or name in the archive)
     assert (again / "metrics.csv.gz").read_bytes() == kept.compressed_metrics_file.read_bytes()
+
+
+def test_the_report_names_the_cells_that_keep_policies(tmp_path):
+    _fixture_cell(tmp_path, "Swimmer-v4", "mlp", [350, 340])
+    _fixture_cell(tmp_path, "Swimmer-v4", "rcn", [360, 330])
+    (tmp_path / "full" / "Swimmer-v4-rcn" / "best" / "7").mkdir(parents=True)
+    text = report.policies_text({"full": load.load_cells(tmp_path, "full")})
+    assert "Swimmer-v4-rcn (full)" in text and "Swimmer-v4-mlp" not in text

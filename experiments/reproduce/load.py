@@ -72,7 +72,8 @@ def read_cell(folder: pathlib.Path) -> dict:
         train_by_trial[trial] = [(int(r["timesteps"]), m) for r, m in zip(trial_rows, averaged)]
     return {"config": config, "eval": evals_by_trial, "train": train_by_trial,
             "window": window, "distance": distance_by_trial,
-            "protocol": folder.parent.name, "name": folder.name, "rate": median_rate(rows)}
+            "protocol": folder.parent.name, "name": folder.name, "rate": median_rate(rows),
+            "policies": run.has_policies()}
 
 
 def median_rate(rows: list[dict]) -> float | None:

@@ -179,7 +179,16 @@ def method_lines(by_protocol: dict[str, dict]) -> list[str]:
             "highest of the trials: it tells a gait from a stand, since Walker2d-v4, Hopper-v4 and Humanoid-v4 pay "
             "a bonus for every step the body stays up (a 1000-step Walker2d-v4 or Hopper-v4 episode that goes "
             "nowhere earns about 1000). A quick cell (1M timesteps) is not comparable with the paper's 10M "
-            "readings: it has no ratio.", ""]
+            "readings: it has no ratio.", "", policies_text(by_protocol), ""]
+
+
+def policies_text(by_protocol: dict[str, dict]) -> str:
+    """Which cells keep their trials' policies (best/ and the last checkpoint, copied when a cell finishes)."""
+    kept = [f"{c['name']} ({p})" for p, cells in by_protocol.items() for c in cells.values() if c["policies"]]
+    return ("**Policies**: the cells that keep each trial's best and last policy, to evaluate, plot or perturb "
+            "(`python -m rcnjax.eval run=experiments/reproduce/cells/PROTOCOL/CELL trial=N`, `python -m rcnjax.plot "
+            f"rhythm run=...`): {', '.join(kept) or 'none yet'}. The cells finished before policies were kept "
+            "(2026-12-23) have none: their run folders were on machines that are gone.")
 
 
 def table_lines(by_protocol: dict[str, dict], finals: dict[str, dict]) -> list[str]:

@@ -9,8 +9,8 @@ give 1.5x the throughput).
 Ctrl-C or SIGTERM stops the runner and every cell it is training (each finishes its generation and saves a
 checkpoint; a second one kills them); run it again to resume them.
 
-Each finished cell's config.json, summary.csv and metrics.csv (gzip-compressed, `RunFolder.export`) are copied to experiments/reproduce/cells/PROTOCOL/
-CELL/ of `repo` (this checkout unless given; committed there with commit=true, so nothing computed is lost if the machine stops); run folders stay in
+Each finished cell's config.json, summary.csv, metrics.csv (gzip-compressed) and its trials' policies (best/ and the
+newest checkpoint: `RunFolder.export`) are copied to experiments/reproduce/cells/PROTOCOL/CELL/ of `repo` (this checkout unless given; committed there with commit=true, so nothing computed is lost if the machine stops); run folders stay in
 runs/reproduce/ (not committed).
 
 A full cell takes hours of a core, longer than a session on a machine that is not kept. `park=true` (after the
