@@ -13,7 +13,7 @@ stream per trial (numpy reseeded with the trial number + 1, so that none is the 
 `gym` adapter `gym_shim.py`), `jobs` at once; a finished trial is kept in `work` and skipped when the runner runs
 again, an interrupted one starts over.
 
-Every episode the code logs (its members' and, every 10 iterations, its printed mean policy's; their
+Every episode the code logs (its 20 members' and, after each iteration, the one of its printed mean policy; their
 `--collect_data` rows: timesteps, return) goes into experiments/reproduce/original/trials.csv.gz (stream, trial,
 timesteps, episode_return), rewritten as each trial finishes; the report reads it.
 """

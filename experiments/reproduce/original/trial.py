@@ -34,8 +34,7 @@ def main(checkout: str, workdir: str, env: str, model: str, timesteps: str, seed
     random.seed(int(seed))
     if stream == "own":
         np.random.seed(int(seed) + 1)  # seed 0 would be the shared stream
-    args = arg_parser().parse_args(["--env", env, "--model", model, "--num_timesteps", timesteps, "--collect_data",
-                                    "--print_steps", "10"])
+    args = arg_parser().parse_args(["--env", env, "--model", model, "--num_timesteps", timesteps, "--collect_data"])
     agent = EvolutionaryStrategyWrapper(args)
     try:
         agent.train(args.num_iters)
