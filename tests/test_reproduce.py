@@ -437,3 +437,36 @@ def test_the_report_names_the_cells_that_keep_policies(tmp_path):
     (tmp_path / "full" / "Swimmer-v4-rcn" / "best" / "7").mkdir(parents=True)
     text = report.policies_text({"full": load.load_cells(tmp_path, "full")})
     assert "Swimmer-v4-rcn (full)" in text and "Swimmer-v4-mlp" not in text
+
+
+def test_the_authors_code_is_read_at_each_mark_over_its_last_episodes(tmp_path):
+    import gzip
+
+    rows = tmp_path / "trials.csv.gz"
+    with gzip.open(rows, "wt", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["stream", "trial", "timesteps", "episode_return"])
+        for trial in range(2):
+            for episode in range(1, 2101):  # 1000-step episodes to 2.1M; trial 1 earns 1 more per episode
+                writer.writerow(["shared", trial, episode * 1000, episode + trial])
+    original = load.original_trials(rows)
+    assert sorted(original) == ["shared"] and len(original["shared"][1]) == 2100
+    # at 1M: the episodes ending at 801k to 1M, returns 801..1000 (trial 0), mean 900.5
+    assert load.episodes_at(original["shared"], 1_000_000) == [900.5, 901.5]
+    assert load.episodes_at(original["shared"], 3_000_000) == []  # no trial reached it
+    cell = {"config": {"population": 20}, "fitness": {0: [(t * 20_000, float(t)) for t in range(1, 101)]}}
+    assert load.members_at(cell, 1_000_000) == [45.5]  # generations 41..50: the last 10 before 1M (200 episodes)
+    lines = report.original_lines({("HalfCheetah-v4", "rcn"): cell}, original)
+    table = [line for line in lines if line.startswith("| authors' code, shared noise | 1M | 2 |")]
+    assert len(table) == 1 and "| 901 |" in table[0]  # best trial
+    assert any(line.startswith("| rcnjax HalfCheetah-v4-rcn | 1M | 1 |") for line in lines)
+    assert report.original_lines({}, {})[-2].startswith("Not run yet")
+
+
+def test_the_original_runner_skips_without_a_checkout_and_names_a_wrong_one(tmp_path):
+    runner = ROOT / "experiments" / "reproduce" / "original" / "run.py"
+    done = subprocess.run([sys.executable, str(runner)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stderr.count("\n") == 1 and "no checkout given" in done.stderr
+    done = subprocess.run([sys.executable, str(runner), f"checkout={tmp_path}"], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "not a clone of github.com/vliu15/rcn" in done.stderr

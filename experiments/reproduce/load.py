@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import gzip
 import io
 import pathlib
 import tarfile
@@ -23,6 +24,12 @@ import numpy as np
 from manifest import TASKS
 from rcnjax.run_folder import RunFolder
 from rcnjax.trials import bootstrap_interval, median_trials_mean
+
+ORIGINAL_ROWS = pathlib.Path(__file__).resolve().parent / "original" / "trials.csv.gz"
+"""The authors' code's trials (`original/run.py`): every episode it logged, per noise stream and trial."""
+SELECTION_EPISODES = 200
+"""The window of the run-selection marks: the last 200 training episodes before a mark (HalfCheetah-v4's
+moving-average window in the original's plots; a cell's last 200 / population generations' members)."""
 
 WINDOWS = {"HalfCheetah-v4": 200, "Humanoid-v4": 2000, "Swimmer-v4": 100, "Walker2d-v4": 1500, "Hopper-v4": 1500}
 """Moving-average windows in episodes, as the original plots used (Hopper, not plotted there: Walker2d's)."""
@@ -58,7 +65,7 @@ def read_cell(folder: pathlib.Path) -> dict:
     per_trial: dict[int, list[dict]] = {}
     for row in rows:
         per_trial.setdefault(int(row["trial"]), []).append(row)
-    evals_by_trial, train_by_trial, distance_by_trial = {}, {}, {}
+    evals_by_trial, train_by_trial, distance_by_trial, fitness_by_trial = {}, {}, {}, {}
     for trial, trial_rows in sorted(per_trial.items()):
         trial_rows.sort(key=lambda r: int(r["generation"]))
         evaluated = [r for r in trial_rows if r["eval_return"] not in ("", None)]
@@ -68,9 +75,10 @@ def read_cell(folder: pathlib.Path) -> dict:
             distance_by_trial[trial] = distances[-1]
         blocks = [(population, float(r["fitness_mean"]), evals if r["eval_return"] not in ("", None) else 0,
                    float(r["eval_return"] or 0.0)) for r in trial_rows]
+        fitness_by_trial[trial] = [(int(r["timesteps"]), float(r["fitness_mean"])) for r in trial_rows]
         averaged = moving_average(blocks, window)
         train_by_trial[trial] = [(int(r["timesteps"]), m) for r, m in zip(trial_rows, averaged)]
-    return {"config": config, "eval": evals_by_trial, "train": train_by_trial,
+    return {"config": config, "eval": evals_by_trial, "train": train_by_trial, "fitness": fitness_by_trial,
             "window": window, "distance": distance_by_trial,
             "protocol": folder.parent.name, "name": folder.name, "rate": median_rate(rows),
             "policies": run.has_policies()}
@@ -142,3 +150,31 @@ def truncated(cell: dict, timesteps: int) -> dict:
     compared with a shorter one at equal timesteps (the train quantity's window looks back, so it is unchanged)."""
     cut = lambda series: {trial: [p for p in points if p[0] <= timesteps] for trial, points in series.items()}
     return {**cell, "train": cut(cell["train"]), "eval": cut(cell["eval"])}
+
+
+def members_at(cell: dict, mark: int, episodes: int = SELECTION_EPISODES) -> list[float]:
+    """Per trial that reached `mark` timesteps, the mean return of its members over its last `episodes`
+    population episodes at or before it (the mean of its last episodes / population generations' fitness_mean)."""
+    generations = max(1, episodes // int(cell["config"]["population"]))
+    return [float(np.mean([x for t, x in series if t <= mark][-generations:]))
+            for series in cell["fitness"].values() if series and series[-1][0] >= mark]
+
+
+def original_trials(path: pathlib.Path = ORIGINAL_ROWS) -> dict[str, dict[int, list[tuple[int, float]]]]:
+    """{stream: {trial: [(timesteps, episode return), ...] in the order logged}} of the authors' code, or {}."""
+    if not path.is_file():
+        return {}
+    trials: dict[str, dict[int, list[tuple[int, float]]]] = {}
+    with gzip.open(path, "rt", newline="") as f:
+        for r in csv.DictReader(f):
+            trials.setdefault(r["stream"], {}).setdefault(int(r["trial"]), []).append(
+                (int(r["timesteps"]), float(r["episode_return"])))
+    return trials
+
+
+def episodes_at(trials: dict[int, list[tuple[int, float]]], mark: int,
+                episodes: int = SELECTION_EPISODES) -> list[float]:
+    """Per trial that reached `mark` timesteps, the mean return of its last `episodes` logged episodes at or before
+    it."""
+    return [float(np.mean([x for t, x in logged if t <= mark][-episodes:]))
+            for logged in trials.values() if logged and logged[-1][0] >= mark]

@@ -3,7 +3,7 @@
 report.md leads with its conclusions (`conclusions`), written from the data so they cannot go stale; then the
 method and every cell's final reward (`load`), the paper's claims decided with their bootstrap probabilities and
 each cell against the paper's reading as a ratio (`claims`), which five of ten trials the statistic averages,
-run selection (`selection`), the ablations, the alive-shift pair, the future work and what remains.
+run selection (`selection`) with the authors' own code beside the cells, the ablations, the alive-shift pair, the future work and what remains.
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ sys.path.insert(0, str(HERE))
 from claims import (CLAIMS, CHECKS, FAILS, HOLDS, PAPER, READING_ERROR, TOLERANCE, agreement, agreements,  # noqa: E402
                     judge, order_probability, ratio_text, verdict, with_interval)
 from figures import FIGURES, draw_all  # noqa: E402
-from load import final, load_cells, original_final, parked_progress, truncated  # noqa: E402
+from load import (SELECTION_EPISODES, episodes_at, final, load_cells, members_at, original_final,  # noqa: E402
+                  original_trials, parked_progress, truncated)
 from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, FUTURE_WORK, PROTOCOLS, TASKS, WALK  # noqa: E402
 from selection import STATISTICS, probability_text, reach_probabilities, statistics  # noqa: E402
 
@@ -76,7 +77,7 @@ def conclusions(by_protocol: dict[str, dict], finals: dict[str, dict]) -> list[s
         per_task = ", ".join(f"{task} {outcome} (P = {p:.2f})" for task, outcome, p, _ in v["tasks"])
         lines.append(f"  - {v['claim']}: {v['status']}; {per_task}.")
     lines += _ablation_conclusions(full)
-    lines += _selection_conclusions(full)
+    lines += _selection_conclusions(full) + _original_conclusion(full, original_trials())
     lines += [f"- **Open**: {_open_text(by_protocol, verdicts)}", ""]
     return lines
 
@@ -306,6 +307,64 @@ def selection_lines(full: dict) -> list[str]:
     return lines + [""]
 
 
+MARKS = (1_000_000, 1_500_000, 2_000_000)
+"""Where the authors' code (2M timesteps, as their README runs it) and the cells are compared."""
+ORIGINAL_COMMAND = ("python experiments/reproduce/original/run.py checkout=PATH trials=10 timesteps=2000000 jobs=2 "
+                    "(PATH: git clone https://github.com/vliu15/rcn && git -C rcn checkout 933a7db)")
+
+
+def original_sources(full: dict, original: dict) -> list[tuple[str, object]]:
+    """(label, mark -> per-trial values) of the authors' code's streams and the HalfCheetah-v4 RCN-32 cells."""
+    task = ABLATION_TASKS[0]
+    sources = [(f"authors' code, {stream} noise", lambda mark, t=original[stream]: episodes_at(t, mark))
+               for stream in ("shared", "own") if stream in original]
+    return sources + [(f"rcnjax {task}-{name}", lambda mark, c=full[(task, name)]: members_at(c, mark))
+                      for t, name in sorted(full) if t == task and name.startswith("rcn") and name != "rcn-bias"]
+
+
+def original_lines(full: dict, original: dict) -> list[str]:
+    """The authors' own program beside the cells: the same statistics and probabilities at MARKS."""
+    task, paper = ABLATION_TASKS[0], PAPER[ABLATION_TASKS[0]]["rcn"]
+    lines = ["### The authors' code beside the cells", "",
+             f"The authors' program (github.com/vliu15/rcn at 933a7db, unchanged; `original/run.py` maps its old "
+             f"`gym` calls onto Gymnasium's {task}) trains RCN-32 without biases (their Figure 3 configuration) "
+             "to 2M timesteps, as their README runs it: each trial as the code runs them (`shared`: its "
+             "`np.random.seed(0)` at import gives every trial one noise stream) and with a stream per trial "
+             "(`own`); the env's first reset and their exploration are seeded by the trial. Per trial, the mean "
+             f"return of the last {SELECTION_EPISODES} training episodes before each mark (theirs: every episode "
+             "their `--collect_data` logs, the printed mean policy's included; the cells': their members' over "
+             f"the last {SELECTION_EPISODES} / population generations), the same statistics as above and the "
+             f"probability of reaching the paper's reading for RCN-32 ({paper}, read at 10M: at these marks it "
+             f"asks whether a run is already there). Command: `{ORIGINAL_COMMAND}`.", ""]
+    if not original:
+        return lines + ["Not run yet (no `original/trials.csv.gz`).", ""]
+    lines += ["| source | timesteps | trials | " + " | ".join(STATISTICS) + " | P(best of n) | P(best half) | "
+              "P(paper's statistic) |", "|---" * (len(STATISTICS) + 6) + "|"]
+    for mark in MARKS:
+        for label, values_at in original_sources(full, original):
+            values = values_at(mark)
+            if not values:
+                continue
+            stats, p = statistics(values), reach_probabilities(values, paper, f"{label}-{mark}")
+            lines.append(f"| {label} | {mark / 1e6:g}M | {len(values)} | "
+                         + " | ".join(f"{stats[s]:.0f}" for s in STATISTICS)
+                         + f" | {probability_text(p['best'])} | {probability_text(p['best half'])} | "
+                         f"{probability_text(p['paper'])} |")
+    return lines + [""]
+
+
+def _original_conclusion(full: dict, original: dict) -> list[str]:
+    if not original:
+        return []
+    mark, statistic = MARKS[-1], STATISTICS[2]
+    parts = [f"{label} {statistics(v)[statistic]:.0f} (best trial {max(v):.0f}, {len(v)} trials)"
+             for label, values_at in original_sources(full, original) if (v := values_at(mark))]
+    return [f"- **The authors' own code** on {ABLATION_TASKS[0]} (RCN-32 without biases, unchanged, through a gym "
+            f"adapter), at {mark / 1e6:g}M timesteps, the paper's statistic of the trials' last "
+            f"{SELECTION_EPISODES} training episodes: " + "; ".join(parts)
+            + f" (section \"The authors' code beside the cells\")."]
+
+
 def ablation_lines(cells: dict) -> list[str]:
     """report.md's section on the ablations: each beside its standard cell and the paper's reading, then what
     they show, from the cells at the full protocol {(task, config): cell}."""
@@ -506,6 +565,7 @@ def report(by_protocol: dict[str, dict], parked: dict[str, dict] | None = None) 
     lines += method_lines(by_protocol) + table_lines(by_protocol, finals)
     lines += claims_lines(finals) + agreement_lines(finals.get("full", {}))
     lines += statistic_lines(by_protocol, finals) + selection_lines(by_protocol.get("full", {}))
+    lines += original_lines(by_protocol.get("full", {}), original_trials())
     names = [f"`figure{n}_{q}{s}.png`" for s in ("", "_quick") for n in FIGURES for q in ("train", "eval")]
     lines += ["## Figures", "", "Full protocol (the paper's readings drawn as diamonds at 10M on the train "
               "figures): " + ", ".join(names[:6]) + "; quick protocol (1M, apart): " + ", ".join(names[6:]) + ". "

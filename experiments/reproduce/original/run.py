@@ -15,7 +15,7 @@ again, an interrupted one starts over.
 
 Every episode the code logs (its 20 members' and, after each iteration, the one of its printed mean policy; their
 `--collect_data` rows: timesteps, return) goes into experiments/reproduce/original/trials.csv.gz (stream, trial,
-timesteps, episode_return), rewritten as each trial finishes; the report reads it.
+timesteps, episode_return), rewritten as each trial finishes; the report reads it (`load.original_trials`).
 """
 
 from __future__ import annotations
@@ -106,18 +106,6 @@ def write_rows(work: pathlib.Path, out: pathlib.Path) -> int:
     tmp.write_bytes(raw.getvalue())
     os.replace(tmp, out)  # a kill mid-write leaves the previous file
     return count
-
-
-def read_rows(path: pathlib.Path = ROWS) -> dict[tuple[str, int], list[tuple[int, float]]]:
-    """{(stream, trial): [(timesteps, episode_return), ...] in the order logged} from trials.csv.gz, or {}."""
-    if not path.is_file():
-        return {}
-    trials: dict[tuple[str, int], list[tuple[int, float]]] = {}
-    with gzip.open(path, "rt", newline="") as f:
-        for r in csv.DictReader(f):
-            trials.setdefault((r["stream"], int(r["trial"])), []).append((int(r["timesteps"]),
-                                                                         float(r["episode_return"])))
-    return trials
 
 
 def main(argv: list[str]) -> int:
