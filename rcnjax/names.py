@@ -1,8 +1,10 @@
-"""The names a config chooses from, as plain data (this module imports nothing of rcnjax, JAX, MuJoCo or brax,
+"""The names a config chooses from, as plain data (this module imports nothing of JAX, MuJoCo or brax,
 so a config is checked and `--help` answers without loading them). The modules that define each thing check
 their tables against these (tests/test_envs.py, tests/test_policies.py)."""
 
 from __future__ import annotations
+
+from rcnjax.tasks.physics import BACKENDS  # a table of names too (it imports nothing heavy)
 
 GYM_NAMES = ("Hopper-v4", "Walker2d-v4", "HalfCheetah-v4", "Swimmer-v4", "Ant-v4", "Humanoid-v4",
              "InvertedPendulum-v4", "Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Swimmer-v5", "Ant-v5",
@@ -16,9 +18,10 @@ ENV_NAMES = GYM_NAMES + BRAX_NAMES
 STATIONARY_NAMES = ("InvertedPendulum-v4", "InvertedPendulum-v5", "InvertedDoublePendulum-v5", "inverted_pendulum",
                     "inverted_double_pendulum", "reacher")
 """Tasks that are not about going forward (balancing, reaching): no forward distance is reported for them."""
-PHYSICS = ("auto", "mjx", "c")
-"""Physics backends: MJX (JAX, any accelerator), MuJoCo's C engine inside the program (CPU), or auto: C where JAX
-runs on a CPU (faster there, and accurate: it keeps the model's own solver settings) and MJX on accelerators."""
+PHYSICS = ("auto", *BACKENDS)
+"""Physics backends (`rcnjax.tasks.physics.BACKENDS`): MuJoCo's C engine inside the program (CPU), MJX (JAX, any
+accelerator), or auto: C where JAX runs on a CPU (faster there, and accurate: it keeps the model's own solver
+settings) and MJX on accelerators."""
 
 DEFAULT_HIDDEN_SIZE = {"mlp": 64, "scn": 16, "rnn": 32, "rcn": 32, "gru": 32, "lstm": 32, "tcn": 16}
 ARCH_NAMES = tuple(DEFAULT_HIDDEN_SIZE)

@@ -64,7 +64,7 @@ def test_brax_humanoid_runs_on_c_from_the_model_brax_loads():
     results, models = {}, {}
     for physics in ("mjx", "c"):
         env = make_env("humanoid", physics=physics, iterations=100, ls_iterations=50)
-        models[physics] = env.unwrapped.c_physics.model if physics == "c" else env.unwrapped.sys.mj_model
+        models[physics] = env.unwrapped.physics.model if physics == "c" else env.unwrapped.sys.mj_model
         first = jax.vmap(env.reset)(jax.random.split(key, BATCH)).obs
         results[physics] = (jax.device_get(first), *jax.device_get(jax.jit(rollout, static_argnums=0)(env, key)))
     assert models["c"].nbody == models["mjx"].nbody == 12

@@ -85,7 +85,7 @@ def _applied_controls(env, name, action):
     policy outputs `action`."""
     seen = []
     if name in GYM_NAMES:
-        owner, inner = env._backend, env._backend.step
+        owner, inner = env.physics, env.physics.step
         owner.step = lambda ps, a, skip: (seen.append(a), inner(ps, a, skip))[1]
         state = env.reset(jax.random.PRNGKey(0))
     else:
@@ -110,3 +110,48 @@ def test_applied_controls_reach_both_ends_of_ctrlrange(name):
     for bound, end in ((high, 1), (low, 0)):
         applied, ctrlrange = _applied_controls(env, name, jnp.asarray(bound, jnp.float32))
         assert np.allclose(applied, ctrlrange[:, end], atol=1e-6), (name, applied, ctrlrange[:, end])
+
+
+class _CopyOfC:
+    """A physics backend written against `rcnjax.tasks.physics.Physics` alone: C's, by delegation."""
+
+    def __init__(self, model, frame_skip, fields):
+        from rcnjax.tasks.physics_c import CPhysics
+
+        self.inner = CPhysics(model, frame_skip, fields)
+        self.model, self.fields = model, fields
+
+    def __getattr__(self, name):  # precision, reset, step, pack, unpack
+        return getattr(self.inner, name)
+
+
+@pytest.mark.parametrize("name", ["HalfCheetah-v4", "halfcheetah"])
+def test_a_backend_is_one_class_and_one_registry_entry(name, monkeypatch):
+    from rcnjax import names
+    from rcnjax.tasks import physics
+
+    monkeypatch.setitem(physics.BACKENDS, "copy", f"{__name__}:_CopyOfC")
+    monkeypatch.setattr(names, "PHYSICS", (*names.PHYSICS, "copy"))
+    returns = {}
+    for backend in ("c", "copy"):
+        env = make_env(name, physics=backend)
+        assert type(env.unwrapped.physics).__name__ == {"c": "CPhysics", "copy": "_CopyOfC"}[backend]
+        state = jax.jit(env.reset)(jax.random.PRNGKey(1))
+        step = jax.jit(env.step)
+        rewards = []
+        for t in range(5):
+            state = step(state, jnp.full((env.action_size,), 0.3 * (-1) ** t))
+            rewards.append(float(state.reward))
+        returns[backend] = rewards
+    assert returns["copy"] == returns["c"]
+
+
+def test_the_physics_names_are_the_registered_backends():
+    from rcnjax import names
+    from rcnjax.tasks.physics import BACKENDS
+
+    assert names.PHYSICS == ("auto", *BACKENDS)
+    with pytest.raises(ValueError, match="physics='nope' is not a backend; choose one of c, mjx"):
+        from rcnjax.tasks.physics import make_physics
+
+        make_physics("nope", None, 1, ())

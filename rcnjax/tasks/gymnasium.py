@@ -31,8 +31,7 @@ import numpy as np
 from brax.envs.base import State
 from flax import struct
 
-from rcnjax.tasks.physics_c import CEngine, float64, from_bits, to_bits
-from rcnjax.tasks.placement import this_process_device
+from rcnjax.tasks.physics import Physics, make_physics
 from rcnjax.tasks.protocol import SKIP
 
 ASSETS = pathlib.Path(__file__).parents[1] / "assets" / "gymnasium"
@@ -216,7 +215,8 @@ class PhysicsState:
 
     q: jax.Array  # (nq,) float32 positions, for rendering and the forward distance
     x: jax.Array  # () float32, the forward reward's x position (Gymnasium's info["x_position"])
-    physics: Any  # physics=c: the float64 state and x position as uint32 bit pairs; mjx: mjx.Data
+    physics: Any  # the backend's state with x at its precision (`Physics.pack`): on C the float64 row and x as
+    # uint32 bit pairs, on MJX its mjx.Data
 
 
 @dataclasses.dataclass(frozen=True)
@@ -255,33 +255,28 @@ def load_model(task: GymTask, iterations: int | None = None, ls_iterations: int 
 
 
 class GymEnv:
-    """A Gymnasium v4 task with brax's env interface (`reset(key)`, `step(state, action)`), on C or MJX physics.
+    """A Gymnasium task with brax's env interface (`reset(key)`, `step(state, action)`) on a physics backend
+    (`rcnjax.tasks.physics.Physics`), which it takes at construction (`make_gym_env` builds both).
 
     `step` leaves a member whose incoming `state.info[SKIP]` is set untouched (no physics, zero reward).
     """
 
     rescales_actions = False  # actions are the actuators' own controls, as in Gymnasium
 
-    def __init__(self, name: str, physics: str = "c", terminate: bool = True, iterations: int | None = None,
-                 ls_iterations: int | None = None):
-        self.task = TASKS[name]
-        self.terminate = terminate
-        self.physics = physics
-        self.model = load_model(self.task, iterations, ls_iterations)
+    def __init__(self, task: GymTask, physics: Physics, terminate: bool = True):
+        self.task, self.physics, self.terminate = task, physics, terminate
+        self.model = physics.model
         self.sys = _Sys(self.model)
         self.dt = float(self.model.opt.timestep * self.task.frame_skip)
         self.action_size = int(self.model.nu)
         self._body_mass = np.asarray(self.model.body_mass)
-        self.observation_size = int(np.shape(self.task.observation(np, self._fields(mujoco.MjData(self.model))))[-1])
-        self._backend = CStepper(self) if physics == "c" else MJXStepper(self)
-        self.engine = self._backend.engine if physics == "c" else None  # the C engine (`rcnjax.tasks.physics_c`)
+        data = mujoco.MjData(self.model)
+        self.observation_size = int(np.shape(self.task.observation(np, {n: getattr(data, n) for n in
+                                                                         self.task.fields}))[-1])
 
     @property
     def unwrapped(self):
         return self
-
-    def _fields(self, data) -> dict:
-        return {name: getattr(data, name) for name in self.task.fields}
 
     def x_position(self, xp, fields):
         return self.task.x_position(xp, fields, self._body_mass if xp is np else jnp.asarray(self._body_mass))
@@ -293,6 +288,10 @@ class GymEnv:
         done = ~healthy if self.terminate else xp.zeros(reward.shape, bool)
         return self.task.observation(xp, fields), reward, done, x_after
 
+    def _physics_state(self, physics, fields, x) -> PhysicsState:
+        return PhysicsState(q=fields["qpos"].astype(jnp.float32), x=x.astype(jnp.float32),
+                            physics=self.physics.pack(physics, x[..., None]))
+
     def reset(self, key: jax.Array) -> State:
         """Gymnasium's `reset_model`: the model's initial pose plus the task's noise, then `mj_forward`."""
         key_q, key_v = jax.random.split(key)
@@ -302,94 +301,38 @@ class GymEnv:
             noise_v = s * jax.random.normal(key_v, (self.model.nv,))
         else:
             noise_v = jax.random.uniform(key_v, (self.model.nv,), minval=-s, maxval=s)
-        pipeline_state, obs = self._backend.reset(noise_q, noise_v)
+        with self.physics.precision():  # the positions, fields and x as the backend computes them (C: float64)
+            qpos = jnp.asarray(self.model.qpos0) + noise_q.astype(jnp.asarray(self.model.qpos0).dtype)
+            physics, fields = self.physics.reset(qpos, noise_v)
+            x = self.x_position(jnp, fields)
+            pipeline_state = self._physics_state(physics, fields, x)
+            obs = self.task.observation(jnp, fields).astype(jnp.float32)
         zero = jnp.zeros(())
         return State(pipeline_state, obs, zero, zero, {"x_position": pipeline_state.x})
 
     def step(self, state: State, action: jax.Array) -> State:
-        """One control step: `ctrl = action`, frame_skip physics steps, then observation, reward and health."""
+        """One control step: `ctrl = action`, frame_skip physics steps, then observation, reward and health, as
+        Gymnasium's `step` computes them, at the backend's precision (C: float64, as Gymnasium's)."""
         skip = jnp.asarray(state.info.get(SKIP, False))
-        pipeline_state, obs, reward, done = self._backend.step(state.pipeline_state, action, skip)
+        with self.physics.precision():
+            physics, x_before = self.physics.unpack(state.pipeline_state.physics, state.pipeline_state.x[..., None])
+            x_before = x_before[..., 0]
+            physics, fields = self.physics.step(physics, action, skip)
+            wide = action.astype(jnp.asarray(x_before).dtype)
+            obs, reward, done, x_after = self.outcome(jnp, fields, wide, x_before)
+            # Skipped members keep their state; their outputs are replaced below.
+            pipeline_state = self._physics_state(physics, fields, jnp.where(skip, x_before, x_after))
+            obs, reward, done = obs.astype(jnp.float32), reward.astype(jnp.float32), done.astype(jnp.float32)
         # float32, not weak-typed (a constant reward is a Python float on MJX), as reset's: one compile of a step
-        return State(pipeline_state, jnp.where(skip, state.obs, obs), jnp.where(skip, 0.0, reward).astype(jnp.float32),
-                     jnp.where(skip, state.done, done),
-                     {**state.metrics, "x_position": pipeline_state.x}, state.info)
+        return State(pipeline_state, jnp.where(skip, state.obs, obs), jnp.where(skip, 0.0, reward),
+                     jnp.where(skip, state.done, done), {**state.metrics, "x_position": pipeline_state.x}, state.info)
 
 
-class CStepper:
-    """MuJoCo's C engine for a `GymEnv` (`rcnjax.tasks.physics_c`), inside the program: a member's float64 state row
-    and forward-reward x position are carried as their raw bits, and each control step is Gymnasium's `step`
-    exactly, the task's observation, reward and health computed in float64 from float64 fields, as Gymnasium's."""
-
-    def __init__(self, env: GymEnv, nthread: int | None = None):
-        self.env = env
-        self.engine = CEngine(env.model, env.task.frame_skip,
-                              tuple(f for f in env.task.fields if f not in ("qpos", "qvel")), nthread)
-
-    def _fields(self, rows, fields):
-        qpos, qvel = self.engine.qpos_qvel(rows)
-        return {**fields, "qpos": qpos, "qvel": qvel}
-
-    def _state(self, rows, x):
-        qpos, _ = self.engine.qpos_qvel(rows)
-        return PhysicsState(q=qpos.astype(jnp.float32), x=x.astype(jnp.float32),
-                            physics=to_bits(jnp.concatenate([rows, x[..., None]], axis=-1)))
-
-    def reset(self, noise_q, noise_v):
-        with float64():
-            qpos = jnp.asarray(self.env.model.qpos0) + noise_q.astype(jnp.float64)
-            rows, fields = self.engine.reset(qpos, noise_v)
-            fields = self._fields(rows, fields)
-            x = self.env.x_position(jnp, fields)
-            return self._state(rows, x), self.env.task.observation(jnp, fields).astype(jnp.float32)
-
-    def step(self, pipeline_state: PhysicsState, action, skip):
-        with float64():
-            packed = from_bits(pipeline_state.physics)
-            x_before = packed[..., -1]
-            rows, fields = self.engine.step(packed[..., :-1], action, skip)
-            fields = self._fields(rows, fields)
-            obs, reward, done, x_after = self.env.outcome(jnp, fields, action.astype(jnp.float64), x_before)
-            # Skipped members keep their state; their outputs are discarded by `GymEnv.step`.
-            x_after = jnp.where(skip, x_before, x_after)
-            return (self._state(rows, x_after), obs.astype(jnp.float32), reward.astype(jnp.float32),
-                    done.astype(jnp.float32))
-
-
-class MJXStepper:
-    """MJX physics for a `GymEnv` (float32, JAX): the same task functions on `mjx.Data`."""
-
-    def __init__(self, env: GymEnv):
-        from mujoco import mjx
-
-        self.mjx = mjx
-        self.env = env
-        model = env.model
-        if model.opt.solver == mujoco.mjtSolver.mjSOL_PGS:
-            model = compile_asset(env.task.xml)
-            model.opt.solver = mujoco.mjtSolver.mjSOL_NEWTON  # MJX has no PGS (Humanoid-v4)
-            model.opt.iterations, model.opt.ls_iterations = env.model.opt.iterations, env.model.opt.ls_iterations
-        self.model = mjx.put_model(model, device=this_process_device())
-        self._post_constraint = "cfrc_ext" in env.task.fields
-
-    def _fields(self, data):
-        return {name: getattr(data, name) for name in self.env.task.fields}
-
-    def reset(self, noise_q, noise_v):
-        mjx = self.mjx
-        data = mjx.make_data(self.model)
-        data = mjx.forward(self.model, data.replace(qpos=data.qpos + noise_q, qvel=data.qvel + noise_v))
-        fields = self._fields(data)
-        x = self.env.x_position(jnp, fields)
-        return PhysicsState(q=data.qpos, x=x, physics=data), self.env.task.observation(jnp, fields)
-
-    def step(self, pipeline_state: PhysicsState, action, skip):
-        mjx = self.mjx
-        data = pipeline_state.physics.replace(ctrl=action)
-        data = jax.lax.fori_loop(0, self.env.task.frame_skip, lambda _, d: mjx.step(self.model, d), data)
-        if self._post_constraint:
-            data = mjx.rne_postconstraint(self.model, data)
-        obs, reward, done, x = self.env.outcome(jnp, self._fields(data), action, pipeline_state.x)
-        new = PhysicsState(q=data.qpos, x=x, physics=data)
-        new = jax.tree_util.tree_map(lambda old, fresh: jnp.where(skip, old, fresh), pipeline_state, new)
-        return new, obs, reward, done.astype(jnp.float32)
+def make_gym_env(name: str, physics: str = "c", terminate: bool = True, iterations: int | None = None,
+                 ls_iterations: int | None = None, nthread: int | None = None) -> GymEnv:
+    """Gymnasium's task `name` on the `physics` backend (`rcnjax.tasks.physics.BACKENDS`), with solver iterations
+    overridden where given."""
+    task = TASKS[name]
+    options = {} if nthread is None else {"nthread": nthread}
+    return GymEnv(task, make_physics(physics, load_model(task, iterations, ls_iterations), task.frame_skip,
+                                     task.fields, **options), terminate)

@@ -176,3 +176,32 @@ def run(fn, *args):
     """`fn(*args)` jitted under `float64`, numpy in and out (for tests and benchmarks outside the program)."""
     with float64():
         return jax.device_get(jax.jit(fn)(*args))
+
+
+class CPhysics:
+    """`physics=c` as a `rcnjax.tasks.physics.Physics`: a member's state is its float64 row carried as bits
+    (`to_bits`), so nothing is rounded between control steps, and the fields come in float64 (`precision`)."""
+
+    def __init__(self, model: mujoco.MjModel, frame_skip: int, fields: tuple[str, ...], nthread: int | None = None):
+        self.model, self.fields = model, fields
+        self.engine = CEngine(model, frame_skip, tuple(f for f in fields if f not in ("qpos", "qvel")), nthread)
+
+    def precision(self):
+        return float64()
+
+    def _out(self, rows, fields):
+        qpos, qvel = self.engine.qpos_qvel(rows)
+        return to_bits(rows), {**fields, "qpos": qpos, "qvel": qvel}
+
+    def reset(self, qpos, qvel):
+        return self._out(*self.engine.reset(qpos, qvel))
+
+    def step(self, state, action, skip):
+        return self._out(*self.engine.step(from_bits(state), action, skip))
+
+    def pack(self, state, x):
+        return jnp.concatenate([state, to_bits(x.astype(jnp.float64))], axis=-1)  # the row's bits, then x's
+
+    def unpack(self, packed, x32):
+        width = 2 * x32.shape[-1]
+        return packed[..., :-width], from_bits(packed[..., -width:])

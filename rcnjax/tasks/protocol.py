@@ -1,7 +1,7 @@
 """What a task is to the rest of rcnjax: the interface the rollout, the policies and the algorithms use, and the
 flag a rollout sets on members that are not alive. It imports neither MuJoCo nor brax (`rcnjax.tasks.registry`
-builds the tasks: Gymnasium's in `rcnjax.tasks.gymnasium`, brax's through brax, both on MJX or on MuJoCo's C
-engine, `rcnjax.tasks.physics_c`)."""
+builds the tasks: Gymnasium's in `rcnjax.tasks.gymnasium`, brax's through brax, each on a physics backend of
+`rcnjax.tasks.physics`)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,10 @@ class Task(Protocol):
     observation_size: int
     action_size: int
     dt: Any  # seconds per control step
-    unwrapped: Any  # the task under any wrappers (its `sys` holds the MuJoCo model: `sys.mj_model`)
+    sys: Any  # the task's system: `sys.mj_model` is its MuJoCo model (actuator ranges, rendering), `sys.opt` its options
+    rescales_actions: bool  # the task maps actions in [-1, 1] onto the actuators' ctrlrange itself
+    unwrapped: Any  # the task under any wrappers; on physics=c (and any backend but brax's own MJX pipeline) its
+    # `physics` is the `rcnjax.tasks.physics.Physics` it steps on
 
     def reset(self, key) -> Any:
         """A new episode's state (brax's `State`: obs, reward, done, metrics, info, pipeline_state)."""

@@ -30,8 +30,8 @@ with contextlib.redirect_stdout(io.StringIO()):
     from brax.io import mjcf
 from etils import epath
 
-from rcnjax.tasks.brax_on_c import make_on_c
-from rcnjax.tasks.gymnasium import GymEnv
+from rcnjax.tasks.brax_pipeline import make_on_physics
+from rcnjax.tasks.gymnasium import make_gym_env
 from rcnjax.tasks.placement import on_this_process
 # Names re-exported from here too (BRAX_NAMES, PHYSICS: the tests and benchmarks import them from the registry).
 from rcnjax.names import BRAX_NAMES, ENV_NAMES, GYM_NAMES, PHYSICS, resolve_physics
@@ -144,7 +144,7 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
       name: one of `ENV_NAMES`: a Gymnasium v4 or v5 task (exact) or a brax task (fast, approximate).
       iterations: MJX constraint-solver iterations; None takes this registry's default for the task.
       ls_iterations: MJX line-search iterations; None takes this registry's default for the task.
-      physics: "mjx", "c" for MuJoCo's C engine called from inside jit (`rcnjax.tasks.brax_on_c`, `rcnjax.tasks.gymnasium`)
+      physics: "mjx", "c" for MuJoCo's C engine called from inside jit (`rcnjax.tasks.brax_pipeline`, `rcnjax.tasks.gymnasium`)
         with the same model, observations, rewards, termination and resets, or "auto" (`resolve_physics`).
       terminate: False turns off the health-check termination of the tasks that have one (hopper, walker2d,
         ant, humanoid), so that every episode runs its full length (benchmarks).
@@ -158,8 +158,8 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
         raise ValueError(unknown_env_message(name))
     physics = resolve_physics(physics)
     if name in GYM_NAMES:
-        return GymEnv(name, physics=physics, terminate=terminate, iterations=iterations, ls_iterations=ls_iterations,
-                      **options)
+        return make_gym_env(name, physics=physics, terminate=terminate, iterations=iterations,
+                            ls_iterations=ls_iterations, **options)
     task = BRAX_TASKS[name]
     if not terminate and task.health_check:
         options = {**options, "terminate_when_unhealthy": False}
@@ -172,20 +172,19 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     if ls_iterations is not None:
         solver["opt.ls_iterations"] = int(ls_iterations)
     options = {"backend": "mjx", **options}
-    if physics == "c":
-        env = make_on_c(task.cls, asset_path(name), solver, **options)
-    else:
+    if physics == "mjx":  # brax's own pipeline is MJX's
         env = task.cls(**options)
         env.sys = on_this_process(env.sys)
         if solver:
             env.sys = env.sys.tree_replace(solver)
+    else:
+        env = make_on_physics(task.cls, asset_path(name), solver, physics, **options)
     return _SizedEnv(env, task.rescales_actions)
 
 
 def c_engine(env):
     """The `rcnjax.tasks.physics_c.CEngine` a task built with physics=c steps on."""
-    env = env.unwrapped
-    return env.c_physics.engine if hasattr(env, "c_physics") else env.engine
+    return env.unwrapped.physics.engine
 
 
 def action_bounds(env) -> tuple[tuple[float, ...], tuple[float, ...]]:

@@ -1,4 +1,5 @@
-"""`physics=c` for brax's tasks: their own observations, rewards, termination and resets, on `rcnjax.tasks.physics_c`.
+"""`physics=c` for brax's tasks: their own observations, rewards, termination and resets, on a
+`rcnjax.tasks.physics.Physics` (C's; on MJX brax's tasks run brax's own MJX pipeline).
 
 A brax task reads positions, velocities and body frames (brax's `x` and `xd`) of its pipeline state; here that
 state is a `CPipelineState`, which also carries the member's C state row (float64, the solver's warm start
@@ -7,9 +8,9 @@ included) as bits, so the physics runs in float64 and continues from one control
 all as MuJoCo leaves them after `mj_step`: computed at the start of the last physics step, as MJX's own step
 leaves them. No MJX code runs, so the generation program compiles in seconds.
 
-`OnC` is the mixin that puts a brax `PipelineEnv` class on this physics (`on_c(cls)` makes the subclass):
-`pipeline_init` and `pipeline_step` are its methods, and a member whose incoming env state has `info[SKIP]` set
-is not stepped (its state passes through unchanged).
+`OnPhysics` is the mixin that puts a brax `PipelineEnv` class on such a physics, taken at construction
+(`make_on_physics`): `pipeline_init` and `pipeline_step` are its methods, and a member whose incoming env state has
+`info[SKIP]` set is not stepped (its state passes through unchanged).
 
 Differences from MJX, by design: MuJoCo C runs in float64 and with the task's own solver iterations (the registry's
 MJX defaults do not apply; brax's ant and humanoid set 1 and 4 themselves, and those apply).
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import functools
 import pathlib
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -27,7 +29,7 @@ from brax.base import Motion, Transform
 from brax.io import mjcf
 from flax import struct
 
-from rcnjax.tasks.physics_c import CEngine, float64, from_bits, to_bits
+from rcnjax.tasks.physics import make_physics
 from rcnjax.tasks.placement import on_this_process
 from rcnjax.tasks.protocol import SKIP
 
@@ -58,60 +60,73 @@ def with_velocity_sensors(xml_path: str, source: mujoco.MjModel) -> tuple[mujoco
 
 @struct.dataclass
 class CPipelineState:
-    """What brax's tasks read of a pipeline state, and the member's C state row as uint32 bit pairs."""
+    """What brax's tasks read of a pipeline state, and the member's physics state (on C its float64 row as bits)."""
 
     q: jax.Array
     qd: jax.Array
     x: Transform  # body frames (world excluded), at the start of the last physics step
     xd: Motion
-    physics: jax.Array
-    skip: jax.Array  # () bool, set by `OnC.step` for the length of one step: leave this member as it is
+    physics: Any
+    skip: jax.Array  # () bool, set by `OnPhysics.step` for the length of one step: leave this member as it is
 
 
-class CPhysics:
-    """The C physics of one brax task: `init(q, qd)` and `step(state, action)` as brax's pipeline has them."""
+FIELDS = ("xpos", "xquat", "sensordata")
+"""The MjData fields a brax task's pipeline state is made of (besides qpos and qvel)."""
 
-    def __init__(self, sys, xml_path: str, n_frames: int, nthread: int | None = None):
+
+class BraxPipeline:
+    """brax's pipeline (`init(q, qd)`, `step(state, action)`) of one task on a `rcnjax.tasks.physics.Physics`."""
+
+    def __init__(self, sys, xml_path: str, n_frames: int, physics: str = "c", **options):
         model, self._sensor_start = with_velocity_sensors(xml_path, sys.mj_model)
         # The same solver settings as the MJX system (the registry may have lowered them).
         model.opt.iterations = int(sys.opt.iterations)
         model.opt.ls_iterations = int(sys.opt.ls_iterations)
+        self.physics = make_physics(physics, model, n_frames, FIELDS, **options)
         self.model = model
-        self.engine = CEngine(model, n_frames, ("xpos", "xquat", "sensordata"), nthread)
         self._bodies = model.nbody - 1
 
-    def _state(self, rows, fields, skip) -> CPipelineState:
-        qpos, qvel = self.engine.qpos_qvel(rows)
+    def _state(self, physics, fields, skip) -> CPipelineState:
         f32 = lambda x: x.astype(jnp.float32)
-        velocities = fields["sensordata"][..., self._sensor_start:].reshape(*rows.shape[:-1], self._bodies, 6)
-        return CPipelineState(q=f32(qpos), qd=f32(qvel),
+        velocities = fields["sensordata"][..., self._sensor_start:].reshape(*fields["qpos"].shape[:-1],
+                                                                            self._bodies, 6)
+        return CPipelineState(q=f32(fields["qpos"]), qd=f32(fields["qvel"]),
                               x=Transform(pos=f32(fields["xpos"][..., 1:, :]), rot=f32(fields["xquat"][..., 1:, :])),
                               xd=Motion(vel=f32(velocities[..., :3]), ang=f32(velocities[..., 3:])),
-                              physics=to_bits(rows), skip=skip)
+                              physics=physics, skip=skip)
 
     def init(self, q, qd) -> CPipelineState:
         """The state at positions q and velocities qd (the model's defaults for the rest), after `mj_forward`."""
-        with float64():
-            rows, fields = self.engine.reset(q, qd)
-            return self._state(rows, fields, jnp.zeros((), bool))
+        with self.physics.precision():
+            physics, fields = self.physics.reset(q, qd)
+            return self._state(physics, fields, jnp.zeros((), bool))
 
     def step(self, state: CPipelineState, action) -> CPipelineState:
         """One control step (n_frames physics steps) of one member; none where `state.skip` is set."""
-        with float64():
-            rows, fields = self.engine.step(from_bits(state.physics), action, state.skip)
-            return self._state(rows, fields, state.skip)
+        with self.physics.precision():
+            physics, fields = self.physics.step(state.physics, action, state.skip)
+            return self._state(physics, fields, state.skip)
 
 
-class OnC:
-    """Mixin for a brax `PipelineEnv` class: its physics is `self.c_physics` (set by `on_c`'s constructor)."""
+class OnPhysics:
+    """Mixin for a brax `PipelineEnv` class: its pipeline is a `BraxPipeline`, built at construction from the task's
+    system (`pipeline=`: a function of the system and frame count, after `solver` replaced its solver fields)."""
 
-    c_physics: CPhysics
+    physics_pipeline: BraxPipeline
+
+    def __init__(self, *, pipeline, solver: dict | None = None, **options):
+        super().__init__(**options)
+        self.sys = on_this_process(self.sys)
+        if solver:
+            self.sys = self.sys.tree_replace(solver)
+        self.physics_pipeline = pipeline(self.sys, self._n_frames)
+        self.physics = self.physics_pipeline.physics
 
     def pipeline_init(self, q, qd, act=None, ctrl=None):
-        return self.c_physics.init(q, qd)
+        return self.physics_pipeline.init(q, qd)
 
     def pipeline_step(self, pipeline_state, action):
-        return self.c_physics.step(pipeline_state, action)
+        return self.physics_pipeline.step(pipeline_state, action)
 
     def step(self, state, action):
         """brax's step, the member's `info[SKIP]` handed to the physics; a skipped member's whole state is kept."""
@@ -123,17 +138,15 @@ class OnC:
 
 
 @functools.cache
-def on_c(cls: type) -> type:
-    """The subclass of brax env class `cls` whose physics is MuJoCo C (`OnC`)."""
-    return type(f"{cls.__name__}OnC", (OnC, cls), {})
+def on_physics(cls: type) -> type:
+    """The subclass of brax env class `cls` whose pipeline is a `BraxPipeline` (`OnPhysics`)."""
+    return type(f"{cls.__name__}OnPhysics", (OnPhysics, cls), {})
 
 
-def make_on_c(cls: type, xml_path: str, solver: dict, nthread: int | None = None, **options):
-    """An instance of `on_c(cls)`: the brax task built with `options`, its system's solver fields replaced by
-    `solver` (as `sys.tree_replace` takes them), and its C physics from `xml_path`."""
-    env = on_c(cls)(**options)
-    env.sys = on_this_process(env.sys)
-    if solver:
-        env.sys = env.sys.tree_replace(solver)
-    env.c_physics = CPhysics(env.sys, xml_path, env._n_frames, nthread)
-    return env
+def make_on_physics(cls: type, xml_path: str, solver: dict, physics: str = "c", nthread: int | None = None,
+                    **options):
+    """An instance of `on_physics(cls)`: the brax task built with `options`, its system's solver fields replaced by
+    `solver` (as `sys.tree_replace` takes them), on the `physics` backend of the model in `xml_path`."""
+    extra = {} if nthread is None else {"nthread": nthread}
+    pipeline = lambda sys, n_frames: BraxPipeline(sys, xml_path, n_frames, physics, **extra)
+    return on_physics(cls)(pipeline=pipeline, solver=solver, **options)
