@@ -92,8 +92,8 @@ def test_a_strategy_learns_at_its_defaults(strategy):
 
 @pytest.mark.parametrize("strategy", sorted(set(EVOSAX_STRATEGIES) - {"ARS"}))  # ARS: fixed at 1.0, above
 def test_every_strategy_starts_its_members_at_es_sigma(strategy):
-    """The members' starting perturbation has std es.sigma (xNES's is std_init squared: evosax starts its B at
-    std_init * I and samples mean + std * z @ B, so rcnjax gives it the square root)."""
+    """The members' starting perturbation has std es.sigma, SimpleES's 2.5 times it (xNES's is std_init squared:
+    evosax starts its B at std_init * I and samples mean + std * z @ B, so rcnjax gives it the square root)."""
     from rcnjax.algos import make_algorithm
     from rcnjax.model import make_model
 
@@ -103,4 +103,5 @@ def test_every_strategy_starts_its_members_at_es_sigma(strategy):
     state = algorithm.init(jax.random.PRNGKey(0), hyper)
     _, population, _ = algorithm.candidates(state, jax.random.PRNGKey(1), 0, None)
     mean = ravel_pytree(state.params)[0]
-    assert float(np.std(np.asarray(population) - np.asarray(mean))) == pytest.approx(0.05, rel=0.05)
+    expected = 0.05 * (2.5 if strategy == "SimpleES" else 1.0)
+    assert float(np.std(np.asarray(population) - np.asarray(mean))) == pytest.approx(expected, rel=0.05)

@@ -8,9 +8,9 @@ its share, gathers everyone's fitness and tells the strategy, replicated. The st
 the negated returns.
 
 The strategies run at evosax's default hyperparameters, each settable as `es.params.NAME=`, with two changes
-sized for a policy's weights: the members' starting std is `es.sigma`, not evosax's 1.0 (a perturbation of std 1
-saturates every action of a small policy, and nothing is learnt; xNES's std_init is its square root, see
-`hyperparameters`), and the gradient strategies (ARS, Open_ES, PGPE) step with
+sized for a policy's weights: the members' starting std is `es.sigma` (SimpleES's 2.5 times it, `START_STD`), not
+evosax's 1.0 (a perturbation of std 1 saturates every action of a small policy, and nothing is learnt; xNES's
+std_init is its square root, see `hyperparameters`), and the gradient strategies (ARS, Open_ES, PGPE) step with
 `es.optimizer` at `es.learning_rate`, as rcnjax's ES does; ARS and Open_ES keep their std in the constructor, so
 `es.sigma` is their constant std. The
 strategy's `Params` are data in the trial's state (`hyper`), so a sweep over them is one program.
@@ -33,6 +33,13 @@ FULL_COVARIANCE = {"CMA_ES": "evosax:Sep_CMA_ES or evosax:LM_MA_ES", "xNES": "ev
 """Strategies that keep a parameters x parameters matrix, and what to use instead on a large policy."""
 MATRIX_LIMIT = 4096
 """The most parameters a full-covariance strategy is given (a 4096 x 4096 float32 matrix is 64 MiB)."""
+
+
+START_STD = {"SimpleES": 2.5}
+"""Strategies whose members start at a multiple of es.sigma. SimpleES's std follows its elites' spread, so it stays
+near where it starts: from es.sigma (0.02) 5 trials on Swimmer-v4 (RCN-32, 2M) ended at 32, 198, 205, 234, 255
+(the median trials' mean 212) and from 0.05 at 312 (HalfCheetah-v4, 2 trials: 1646, 2840; from 0.1: 341 and 1340;
+experiments/bench/strategies-defaults)."""
 
 
 class EvosaxES(ES):
@@ -70,7 +77,8 @@ class EvosaxES(ES):
         if "std_init" in EVOSAX_PARAMS[name]:
             # evosax's xNES starts its matrix B at std_init * I and samples mean + std * z @ B, so its members'
             # std is std_init squared (std_init=0.02 perturbs by 0.0004, and nothing is learnt).
-            start["std_init"] = np.sqrt(config.es.sigma) if name == "xNES" else config.es.sigma
+            std = config.es.sigma * START_STD.get(name, 1.0)
+            start["std_init"] = np.sqrt(std) if name == "xNES" else std
         params = self.strategy.default_params.replace(**{**start, **dict(config.es.params)})
         params = jax.tree_util.tree_map(lambda x: np.asarray(x, np.result_type(np.asarray(x).dtype, np.float32)), params)
         return {"alive_shift": np.float32(config.es.alive_shift), "strategy": params}
