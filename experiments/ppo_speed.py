@@ -4,8 +4,10 @@ minibatches), physics=c, one process on one device.
 `python experiments/ppo_speed.py [cells=TASK/ARCH,...] [repeats=N] [out=DIR]` times, side by side in one process,
 each cell's whole iteration (the loop's program: rollout, GAE, update, the evaluation check), its rollout alone
 (`PPO.collect`: policy, critic and MuJoCo steps) and its update alone (`PPO.update`: the epochs of minibatch
-gradient steps, on the rollout's data), each the median of `repeats` calls after a warm-up call, and writes
-OUT/speed.{json,md}: env steps/s of the iteration and the update's share of it.
+gradient steps, on the rollout's data), each the median of `repeats` calls after a warm-up call, and MuJoCo's own
+stepping of as many env steps (`rcnjax.timing.c_bound`: `mujoco.rollout` of num_envs simulations x num_steps
+control steps under random controls, one thread per core, the same model and frame skip); writes
+OUT/speed.{json,md}: env steps/s of the iteration, the update's share of it, and the rollout's time over MuJoCo's.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import jax.numpy as jnp
 from rcnjax import from_words, make_setup
 from rcnjax.config import Launch
 from rcnjax.loop import compile_generation
+from rcnjax.timing import c_bound
 
 CELLS = ("HalfCheetah-v4/mlp", "HalfCheetah-v4/rcn", "HalfCheetah-v4/gru", "Hopper-v4/mlp", "Hopper-v4/rcn",
          "Hopper-v4/gru")
@@ -66,7 +69,9 @@ def measure(cell: str, repeats: int) -> dict:
     training = timed(lambda: jax.block_until_ready(update(state, data, jax.random.PRNGKey(4))), repeats)
     iteration = timed(one_generation, repeats)
     steps = config.ppo.num_envs * config.ppo.num_steps
-    return {"task": task, "arch": arch, "steps_per_iteration": steps, "iteration_s": iteration,
+    mujoco_s = statistics.median(c_bound(task, config.ppo.num_envs, config.ppo.num_steps)["generation_seconds"]
+                                 for _ in range(repeats))
+    return {"mujoco_s": mujoco_s, "rollout_over_mujoco": rollout / mujoco_s, "task": task, "arch": arch, "steps_per_iteration": steps, "iteration_s": iteration,
             "rollout_s": rollout, "update_s": training, "env_steps_per_s": steps / iteration,
             "update_share": training / iteration, "rollout_share": rollout / iteration}
 
@@ -85,11 +90,15 @@ def main(argv: list[str]) -> None:
     lines = [f"# A PPO iteration's time (defaults: 64 envs x 32 steps, 10 epochs x 32 minibatches; physics=c, one "
              f"process, one device; median of {repeats})", "",
              f"Command: `{' '.join(['python experiments/ppo_speed.py', *argv])}`", "",
-             "| task | arch | iteration (s) | rollout (s) | update (s) | env steps/s | update share | rollout share |",
-             "|---|---|---|---|---|---|---|---|"]
+             "MuJoCo alone: `mujoco.rollout` of the same number of env steps (num_envs x num_steps, random controls, "
+             "one thread per core); rollout / MuJoCo is the rollout's time over it (the issue's target: at most "
+             "1.15).", "",
+             "| task | arch | iteration (s) | rollout (s) | MuJoCo alone (s) | rollout / MuJoCo | update (s) | "
+             "env steps/s | update share | rollout share |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         lines.append(f"| {r['task']} | {r['arch']} | {r['iteration_s']:.3f} | {r['rollout_s']:.3f} | "
-                     f"{r['update_s']:.3f} | {r['env_steps_per_s']:,.0f} | {r['update_share']:.2f} | "
+                     f"{r['mujoco_s']:.3f} | {r['rollout_over_mujoco']:.2f} | {r['update_s']:.3f} | {r['env_steps_per_s']:,.0f} | {r['update_share']:.2f} | "
                      f"{r['rollout_share']:.2f} |")
     (out / "speed.md").write_text("\n".join(lines) + "\n")
 
