@@ -2,7 +2,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-calls bench-procs bench-train bench-strategies ppo-vs-es ppo-speed solver-compare sweep-demo trials-demo two-process two-process-c reproduce reproduce-report
+.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-procs bench-train bench-strategies ppo-vs-es ppo-speed solver-compare sweep-demo trials-demo two-process two-process-c reproduce reproduce-report
 
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
@@ -57,9 +57,6 @@ bench-gym:  ## Gymnasium's tasks on C and MJX beside the C bound, gymnasium's ve
 
 bench-procs:  ## physics=c as one process and as procs=N (one pinned process per core) beside the C bound and gym Sync
 	$(PY) benchmarks/procs.py
-
-bench-calls:  ## generations per host call (generations_per_call=1, 4, 16) side by side on MJX and C
-	$(PY) benchmarks/calls.py out=experiments/bench/calls.md
 
 bench-strategies:  ## every evosax strategy beside es=openai and es=paper, Swimmer-v4 and HalfCheetah-v4, RCN-32, 5 trials x 2M (resumable; JOBS=2, TRIALS=N, OUT=DIR)
 	$(PY) benchmarks/strategies.py $(if $(JOBS),jobs=$(JOBS)) $(if $(TRIALS),trials=$(TRIALS)) $(if $(OUT),out=$(OUT))

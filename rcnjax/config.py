@@ -289,9 +289,6 @@ class Launch:
     """Number of newest checkpoints kept (the best policy is kept apart)."""
     compile_cache: Optional[str] = None
     """Folder of JAX's persistent compilation cache; none: the user's cache folder (~/.cache/rcnjax/jax); off."""
-    generations_per_call: int = checked(1, "generations_per_call")
-    """Generations run as one program between host calls (a lax.scan; checkpoints land on its calls). 1: on a
-    CPU, 4 and 16 gave no steady gain (0.74-1.38x the time of 1, experiments/bench/calls.md)."""
     procs: int = checked(1, "positive")
     """Processes the command line starts on this machine, one per core (physics=c: past Python's lock)."""
     dist: DistConfig = field(default_factory=DistConfig)

@@ -193,29 +193,11 @@ def metrics_rows(columns: tuple[Column, ...], metrics: dict[str, Any], rate: flo
 def compile_generation(setup: Setup, state):
     """The generation program, compiled ahead of time for `state`'s shapes; it takes and returns the state
     replicated over the mesh and donates the old state's buffers."""
-    replicated = mesh_lib.replicated(setup.mesh)
-    step = jax.jit(setup.generation, donate_argnums=0, in_shardings=replicated, out_shardings=replicated)
-    return step.lower(state).compile()
+    def generation(state):  # named, so that JAX's compile log says jit(generation)
+        return setup.generation(state)
 
-
-def compile_call(setup: Setup, state, generations: int):
-    """`generations` generations as one program (a `lax.scan` of the generation), compiled ahead of time for
-    `state`'s shapes: state -> (state, metrics, policies), metrics and each generation's policy
-    ({"params", "obs_stats"}) on a leading generation axis. A trial past its budget is left as it is, so a call
-    that runs past the end of the run changes nothing."""
-    if generations == 1:  # the generation itself, with a unit axis on what it returns
-        def call(states):
-            states, metrics = setup.generation(states)
-            return states, *jax.tree_util.tree_map(lambda x: x[None], (metrics, _policy(states)))
-    else:
-        def call(states):
-            def body(states, _):
-                states, metrics = setup.generation(states)
-                return states, (metrics, _policy(states))
-            states, (metrics, policies) = jax.lax.scan(body, states, None, length=generations)
-            return states, metrics, policies
     replicated = mesh_lib.replicated(setup.mesh)
-    step = jax.jit(call, donate_argnums=0, in_shardings=replicated, out_shardings=replicated)
+    step = jax.jit(generation, donate_argnums=0, in_shardings=replicated, out_shardings=replicated)
     return step.lower(state).compile()
 
 
@@ -244,28 +226,26 @@ def train(
         came from the persistent compilation cache, before the first generation.
       on_generation: called after each generation with its metrics rows (see `metrics_rows`; one per trial
         still training), a function giving that generation's policies ({"params", "obs_stats"}, leading trial
-        axis) and the state after it: None where the generation ended inside a call of several
-        (`Launch.generations_per_call`), whose state only the call's last generation sees.
-      should_stop: polled after every call; True ends the loop early (the CLI's Ctrl-C).
+        axis) and the state after it.
+      should_stop: polled after every generation; True ends the loop early (the CLI's Ctrl-C).
       wall_offset: seconds already spent by the run before `state` (continues the wall_seconds column).
       setup: `make_setup(config, launch)`, when the caller has built it already (or with another algorithm).
-      launch: the devices, compilation cache and generations per call to run with; None: the defaults.
+      launch: the devices and compilation cache to run with; None: the defaults.
 
     Returns:
       The final states and the metrics of the generations run here.
 
     This loop is not pure: it times generations and calls the callbacks; each call is one jitted program over the
-    mesh (one generation, or `generations_per_call` of them as a scan), compiled once, ahead of the loop. An
+    mesh (one generation), compiled once, ahead of the loop. An
     algorithm that draws generation g's randomness from fold_in(key, g) (ES does) makes a run continued from a
     checkpoint take exactly the steps it would have taken uninterrupted.
     """
     setup = setup or make_setup(config, launch)
-    launch = launch or Launch()
     start = time.perf_counter()
     if state is None:
         state = setup.initial_state()
     with compile_cache.count_hits() as hits:
-        step = compile_call(setup, state, launch.generations_per_call)
+        step = compile_generation(setup, state)
     compile_seconds = time.perf_counter() - start
     if on_start:
         on_start(setup, compile_seconds, hits[0] > 0)
@@ -274,21 +254,17 @@ def train(
     timesteps = mesh_lib.to_host(state.timesteps)
     while np.any(timesteps < config.timesteps) and not (should_stop and should_stop()):
         tick = time.perf_counter()
-        state, metrics, policies = step(state)
+        state, metrics = step(state)
         metrics = mesh_lib.to_host(metrics)
         now = time.perf_counter()
-        timesteps = metrics["timesteps"][-1]
-        # Every generation of a call gets the call's rate (all trials' alive env steps over its time) and its end.
+        timesteps = metrics["timesteps"]
+        # The generation's rate: all trials' alive env steps over its time.
         active = np.asarray(metrics["active"], bool)
         rate = float(np.sum(metrics["generation_timesteps"][active])) / max(now - tick, 1e-9)
-        last = int(np.flatnonzero(active.any(axis=1))[-1]) if active.any() else -1
-        for g in range(last + 1):
-            new_rows = metrics_rows(setup.columns, jax.tree_util.tree_map(lambda x: x[g], metrics),
-                                    rate, now - loop_start, config)
-            rows.extend(new_rows)
-            if on_generation:
-                policy = lambda g=g: jax.tree_util.tree_map(lambda x: x[g], policies)
-                on_generation(new_rows, policy, state if g == last else None)
+        new_rows = metrics_rows(setup.columns, metrics, rate, now - loop_start, config)
+        rows.extend(new_rows)
+        if on_generation:
+            on_generation(new_rows, lambda state=state: _policy(state), state)
     return TrainResult(
         config=config,
         state=state,

@@ -91,7 +91,6 @@ _CHECKS = {
     "episode_length": (lambda v: 1 <= v <= 1_000_000, "it must be from 1 to 1,000,000 steps"),
     "eval_episodes": (lambda v: 1 <= v <= 100_000, "it must be from 1 to 100,000"),
     "pixels": (lambda v: 16 <= v <= 4096, "it must be from 16 to 4096 pixels"),
-    "generations_per_call": (lambda v: 1 <= v <= 10_000, "it must be from 1 to 10,000"),
 }
 _INT32_MAX = 2**31 - 1
 """Counts live in int32 arrays inside the generation."""

@@ -110,9 +110,8 @@ def run(
         run (False) refuses a folder that already holds files.
       on_start: called as by `rcnjax.loop.train`.
       on_generation: called after each generation, after the run layer's own work (rows written, best policy
-        and checkpoint saved), with its rows and the state after it (None inside a call of several generations,
-        `Launch.generations_per_call`).
-      should_stop: polled after every call (every generation by default); True saves a checkpoint and returns
+        and checkpoint saved), with its rows and the state after it.
+      should_stop: polled after every generation; True saves a checkpoint and returns
         (`stopped`). Under several processes a SIGTERM to any of them stops every one at the same generation
         (JAX's preemption sync point).
       say: where the run's messages go (resume and fallback notices); process 0's only.
@@ -224,15 +223,15 @@ class _Run:
         return final_returns(rows, self.sweep_keys)
 
     def generation_done(self, rows: list[dict], policy: Callable[[], Any], state) -> None:
-        """After each generation: the best policies, the periodic checkpoint (at the first state the host sees
-        at or past each multiple of checkpoint_every), the rows."""
+        """After each generation: the best policies, the periodic checkpoint (at each multiple of
+        checkpoint_every), the rows."""
         self.best, improved = pick_best(self.best, rows, lambda: mesh.to_host(policy()))
         if improved:
             self.checkpoints.save_best(self.best.policy, {"eval_return": self.best.eval_return.tolist(),
                                                           "generation": self.best.generation})
         self.generation, self.wall_seconds = max(r["generation"] for r in rows), rows[0]["wall_seconds"]
         every = self.launch.checkpoint_every
-        if state is not None and self.generation // every > self.saved // every:
+        if self.generation // every > self.saved // every:
             self.checkpoints.save(state, {"wall_seconds": self.wall_seconds})
             self.saved = self.generation
         if self.main_process:

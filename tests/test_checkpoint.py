@@ -12,11 +12,8 @@ import jax
 import numpy as np
 import pytest
 
-import rcnjax
 from rcnjax import from_words, make_setup
-from rcnjax.config import Launch
-from rcnjax.run_folder import RunFolder
-from rcnjax.loop import compile_call, train
+from rcnjax.loop import compile_generation
 from rcnjax.checkpoint import FORMAT, Checkpoints
 from rcnjax.train import main
 from rcnjax.algos.es import WALL_CLOCK_COLUMNS
@@ -36,11 +33,6 @@ def without_wall_clock(rows):
     return [{k: v for k, v in r.items() if k not in WALL_CLOCK_COLUMNS} for r in rows]
 
 
-def stop_after(count):
-    rows = []
-    return rows.append, lambda: len(rows) >= count
-
-
 def test_round_trip_of_the_whole_state(tmp_path):
     setup = make_setup(from_words([*SMALL, "trials=2"])[0])
     state, _ = jax.jit(setup.generation)(setup.initial_state())
@@ -56,7 +48,7 @@ def generations(step, state, count):
     """(the state after `count` calls of the compiled `step`, each call's metrics on the host)."""
     metrics = []
     for _ in range(count):
-        state, m, _ = step(state)
+        state, m = step(state)
         metrics.append(jax.tree_util.tree_map(np.asarray, m))
     return state, metrics
 
@@ -67,7 +59,7 @@ def assert_resume_is_exact(config, tmp_path, launch=None):
     setup = make_setup(config, launch)
     initial = setup.initial_state()
     fresh = lambda: jax.tree_util.tree_map(lambda x: x.copy(), initial)  # the step donates the state it is given
-    step = compile_call(setup, initial, 1)
+    step = compile_generation(setup, initial)
     straight, straight_metrics = generations(step, fresh(), 4)
     half, first = generations(step, fresh(), 2)
     checkpoints = Checkpoints(tmp_path)
@@ -213,28 +205,3 @@ def test_no_readable_checkpoint_exits_2_naming_the_folder(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "no readable checkpoint in" in err and str(run_dir / "checkpoints") in err and err.count("\n") == 1
     assert (run_dir / "metrics.csv").is_file()  # nothing deleted
-
-
-def test_several_generations_per_call_run_the_same_generations(tmp_path):
-    """A lax.scan of three generations per host call gives the rows and the state of one generation per call
-    (and a call that runs past the budget changes nothing); through the run layer its checkpoints land on the
-    calls and a stop resumes exactly."""
-    config = from_words([*SMALL, "timesteps=9000", "trials=2"])[0]
-    one = train(config)
-    three = train(config, launch=Launch(generations_per_call=3))
-    assert len(one.metrics) % 6 != 0  # the last call runs past the budget
-    assert without_wall_clock(three.metrics) == without_wall_clock(one.metrics)
-    assert_trees_equal(three.state, one.state)
-
-    launch = Launch(generations_per_call=3, checkpoint_every=2)
-    record, stop = stop_after(4)  # polled after each call: two calls, six generations
-    stopped = rcnjax.run(config, tmp_path / "run", launch=launch, say=lambda m: None,
-                         on_generation=lambda rows, state: record(rows), should_stop=stop)
-    checkpoints = Checkpoints(tmp_path / "run")
-    steps = sorted(checkpoints.last.all_steps())
-    checkpoints.close()
-    assert stopped.stopped and steps == [3, 6]  # generations 2 and 4 fell inside calls
-    resumed = rcnjax.resume(tmp_path / "run", launch=launch, say=lambda m: None)
-    assert not resumed.stopped
-    assert_trees_equal(resumed.result.state, one.state)
-    assert without_wall_clock(RunFolder(tmp_path / "run").rows()) == without_wall_clock(one.metrics)

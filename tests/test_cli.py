@@ -55,8 +55,8 @@ def test_a_config_checks_itself_when_it_is_constructed():
         dataclasses.replace(from_words([])[0], env="nope")
     # Keys given together are checked together: an odd population with antithetic pairs turned off is valid.
     assert from_words(["population=7", "es.antithetic=false"])[0].population == 7
-    with pytest.raises(ConfigError, match="generations_per_call=0 is not valid"):
-        config_lib.Launch(generations_per_call=0)
+    with pytest.raises(ConfigError, match="checkpoint_every=0 is not valid"):
+        config_lib.Launch(checkpoint_every=0)
 
 BAD = {
     "env=nope": "env='nope' is not valid; valid choices: Gymnasium's exact tasks (Hopper-v4",
@@ -86,7 +86,6 @@ BAD = {
     "sweep.es.sigma=0.1,0.1": "sweep.es.sigma=0.1,0.1 is not valid: it repeats a value",
     "eval_episodes=1e9": "trials=1 x eval_episodes=1000000000 is 1,000,000,000 evaluation episodes per generation",
     "episode_length=1e9": "episode_length=1000000000 is not valid: it must be from 1 to 1,000,000 steps",
-    "generations_per_call=1e9": "generations_per_call=1000000000 is not valid: it must be from 1 to 10,000",
     "es.lr_decay=1.5": "es.lr_decay=1.5 is not valid: it must be above 0 and at most 1",
     "dist.process_id=-1": "dist.process_id=-1 is not valid: it must not be negative",
 }

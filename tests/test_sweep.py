@@ -25,7 +25,7 @@ SIGMAS = (0.01, 0.05, 0.2)
 
 
 class GenerationCompiles(logging.Handler):
-    """Counts XLA compilations of the loop's generation program (`rcnjax.loop.compile_call`'s `call`) while inside."""
+    """Counts XLA compilations of the loop's generation program (`rcnjax.loop.compile_generation`) while inside."""
 
     def __enter__(self):
         super().__init__()
@@ -35,7 +35,7 @@ class GenerationCompiles(logging.Handler):
         return self
 
     def emit(self, record):
-        self.count += record.getMessage().startswith("Finished XLA compilation of jit(call)")
+        self.count += record.getMessage().startswith("Finished XLA compilation of jit(generation)")
 
     def __exit__(self, *exc):
         logging.getLogger("jax._src.dispatch").removeHandler(self)
