@@ -21,9 +21,9 @@ a machine). A cell with neither keeps its entry of the previous OUT/compare.json
 
 from __future__ import annotations
 
-import csv
 import json
 import pathlib
+import shutil
 import sys
 
 from rcnjax import campaign
@@ -90,11 +90,8 @@ def keep_cell(run: RunFolder, kept: pathlib.Path) -> None:
     last = {int(r["trial"]): i for i, r in enumerate(rows)}
     rows = [r for i, r in enumerate(rows) if r["eval_return"] not in ("", None) or i in last.values()]
     kept.mkdir(parents=True, exist_ok=True)
-    with open(kept / "metrics.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    (kept / "config.json").write_text(run.config_file.read_text())
+    RunFolder(kept).open_metrics(tuple(rows[0]), rows).close()
+    shutil.copy2(run.config_file, RunFolder(kept).config_file)
 
 
 def cell_rows(runs: pathlib.Path, out: pathlib.Path, name: str) -> list[dict] | None:

@@ -19,10 +19,14 @@ class RunningStats:
     m2: jax.Array  # (obs_size,)
 
     @property
+    def variance(self) -> jax.Array:
+        """Variance of the data seen, 1 before any."""
+        return jnp.where(self.count > 0, self.m2 / jnp.maximum(self.count, 1.0), 1.0)
+
+    @property
     def std(self) -> jax.Array:
         """Standard deviation, 1 before any data, floored at MIN_STD."""
-        var = jnp.where(self.count > 0, self.m2 / jnp.maximum(self.count, 1.0), 1.0)
-        return jnp.sqrt(jnp.maximum(var, MIN_STD**2))
+        return jnp.sqrt(jnp.maximum(self.variance, MIN_STD**2))
 
 
 @struct.dataclass

@@ -40,6 +40,12 @@ class Policy(nn.Module):
     gates: str = "standard"  # GRU and LSTM: "standard" or "original" (the paper's code); ignored by the rest
     observation_size: int | None = None  # TCN: the width of its window of observations; ignored by the rest
 
+    def action_range(self) -> tuple[Any, Any]:
+        """(low, high) of the actions: the env's per-action bounds, or [-1, 1]."""
+        if self.action_low is None:
+            return -1.0, 1.0
+        return jnp.asarray(self.action_low), jnp.asarray(self.action_high)
+
     def initial_carry(self, batch_shape: tuple[int, ...] = ()) -> Any:
         """The carry at the start of an episode; an empty tuple for feed-forward policies."""
         return ()

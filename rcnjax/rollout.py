@@ -64,8 +64,7 @@ def make_step(env, policy, obs_clip: float | None, explore: bool = False, epsilo
     member was not alive or the reward is not finite, and `ended` is the task's `done` or a non-finite
     observation (as in Gym-v2's health checks).
     """
-    low, high = (-1.0, 1.0) if policy.action_low is None else (jnp.asarray(policy.action_low),
-                                                                jnp.asarray(policy.action_high))
+    low, high = policy.action_range()
 
     def step(params, obs_stats, key, epsilon, env_state, policy_carry, alive, t):
         policy_carry, action = policy.apply({"params": params}, policy_carry,
@@ -201,3 +200,14 @@ def make_trace(env, policy, episode_length: int, obs_clip: float | None) -> Call
         return records
 
     return trace
+
+
+def evaluation_share(episodes: int, shares: int) -> int:
+    """Evaluation episodes each of `shares` devices runs (all of them together at least `episodes`)."""
+    return -(-episodes // shares)
+
+
+def evaluation_mean(values: jax.Array, alive: jax.Array, episodes: int, comm) -> jax.Array:
+    """The mean of a device's evaluation episodes' `values` where `alive` (its share of the `episodes`), summed
+    over the devices (`comm`)."""
+    return comm.sum(jnp.sum(jnp.where(alive, values, 0))) / episodes

@@ -13,3 +13,5 @@ run ip-rcn config=$C/inverted_pendulum_rcn.yaml timesteps=30000
 run ip-mlp config=$C/inverted_pendulum_mlp.yaml timesteps=30000
 run hc-trials env=halfcheetah trials=2 timesteps=40000
 run hopper-mjx env=hopper physics=mjx population=16 episode_length=100 eval_every=2 timesteps=6000
+run ppo-hc algo=ppo env=HalfCheetah-v4 arch=rcn timesteps=6144 eval_every=1
+run ppo-hopper-mjx algo=ppo env=hopper physics=mjx arch=mlp ppo.num_envs=8 ppo.num_steps=16 ppo.num_minibatches=4 episode_length=100 eval_every=1 timesteps=512

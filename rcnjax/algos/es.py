@@ -19,7 +19,7 @@ from rcnjax.columns import names, wall_clock
 from rcnjax.config import Config
 from rcnjax.model import Model
 from rcnjax.policies import init_params
-from rcnjax.rollout import make_rollout
+from rcnjax.rollout import evaluation_mean, evaluation_share, make_rollout
 
 
 @struct.dataclass
@@ -100,7 +100,7 @@ class ES:
                                     epsilon_decay=1.0 / cfg.explore_timesteps if self.per_step else 0.0)
         # Each device rolls out its share of the perturbed members and of the evaluation episodes.
         self.shares = shares
-        self.local_pop, self.local_evals = config.population // shares, -(-config.eval_episodes // shares)
+        self.local_pop, self.local_evals = config.population // shares, evaluation_share(config.eval_episodes, shares)
 
     def hyperparameters(self, config: Config) -> dict[str, np.ndarray]:
         """The scalar hyperparameters of `config` (one point of a sweep) as a trial's state holds them."""
@@ -201,8 +201,7 @@ class ES:
     def metrics(self, state, new_state, batch: Members, result, fitness, active, comm) -> dict[str, jax.Array]:
         """The generation's metrics for one trial: the columns of METRICS that come from the program."""
         local_pop = self.local_pop
-        evaluated_mean = (lambda x: comm.sum(jnp.sum(jnp.where(batch.eval_alive, x[local_pop:], 0)))
-                          / self.config.eval_episodes)
+        evaluated_mean = lambda x: evaluation_mean(x[local_pop:], batch.eval_alive, self.config.eval_episodes, comm)
         return {
             "generation": new_state.generation,
             "timesteps": new_state.timesteps,

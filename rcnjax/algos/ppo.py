@@ -37,7 +37,7 @@ from rcnjax.columns import names, wall_clock
 from rcnjax.config import Config
 from rcnjax.model import Model
 from rcnjax.policies import UNBOUNDED, init_params, make_policy
-from rcnjax.rollout import hold, make_rollout, with_alive
+from rcnjax.rollout import evaluation_mean, evaluation_share, hold, make_rollout, with_alive
 
 
 def gae(rewards: jax.Array, values: jax.Array, dones: jax.Array, last_value: jax.Array, gamma, lam):
@@ -191,9 +191,8 @@ class PPO:
                                   action_bound=UNBOUNDED, gates=config.gates, observation_size=env.observation_size)
         self.optimizer = make_optimizer()
         self.local_envs = ppo.num_envs // shares
-        self.local_evals = -(-config.eval_episodes // shares)
-        self.low = -1.0 if policy.action_low is None else jnp.asarray(policy.action_low)
-        self.high = 1.0 if policy.action_high is None else jnp.asarray(policy.action_high)
+        self.local_evals = evaluation_share(config.eval_episodes, shares)
+        self.low, self.high = policy.action_range()
         self.evaluate = make_rollout(env, policy, config.episode_length, config.chunk_length, config.input_clip)
 
     def hyperparameters(self, config: Config) -> dict[str, np.ndarray]:
@@ -290,8 +289,7 @@ class PPO:
                 return_stats, normalize.accumulate(normalize.zero_moments(1), discounted,
                                                    jnp.ones(discounted.shape[:1], bool), return_stats.mean),
                 return_stats.mean)
-            scale = jnp.sqrt(jnp.where(return_stats.count > 0, return_stats.m2 / jnp.maximum(return_stats.count, 1),
-                                       1.0) + 1e-8)[0]
+            scale = jnp.sqrt(return_stats.variance + 1e-8)[0]  # CleanRL's: sqrt(var + 1e-8), no floor
             rewards = jnp.clip(rewards / scale, -ppo.reward_clip, ppo.reward_clip)
         rewards = rewards + hyper["gamma"] * records["bootstrap"]
         time_major = lambda x: jnp.swapaxes(x, 0, 1)
@@ -395,7 +393,7 @@ class PPO:
                                   timesteps=state.timesteps + trained + comm.sum(jnp.sum(result.lengths)))
         # A trial that has used its budget stands still while the others finish.
         new_state = jax.tree_util.tree_map(lambda new, old: jnp.where(active, new, old), new_state, state)
-        evaluated_mean = lambda x: comm.sum(jnp.sum(jnp.where(eval_alive, x, 0))) / config.eval_episodes
+        evaluated_mean = lambda x: evaluation_mean(x, eval_alive, config.eval_episodes, comm)
         finished = envs.last_length > 0
         some = jnp.maximum(jnp.sum(finished), 1)
         return new_state, {
