@@ -357,12 +357,22 @@ def _original_conclusion(full: dict, original: dict) -> list[str]:
     if not original:
         return []
     mark, statistic = MARKS[-1], STATISTICS[2]
+    values = {label: v for label, values_at in original_sources(full, original) if (v := values_at(mark))}
     parts = [f"{label} {statistics(v)[statistic]:.0f} (best trial {max(v):.0f}, {len(v)} trials)"
-             for label, values_at in original_sources(full, original) if (v := values_at(mark))]
-    return [f"- **The authors' own code** on {ABLATION_TASKS[0]} (RCN-32 without biases, unchanged, through a gym "
+             for label, v in values.items()]
+    text = (f"- **The authors' own code** on {ABLATION_TASKS[0]} (RCN-32 without biases, unchanged, through a gym "
             f"adapter), at {mark / 1e6:g}M timesteps, the paper's statistic of the trials' last "
-            f"{SELECTION_EPISODES} training episodes: " + "; ".join(parts)
-            + f" (section \"The authors' code beside the cells\")."]
+            f"{SELECTION_EPISODES} training episodes: " + "; ".join(parts) + ".")
+    ours = values.get(f"rcnjax {ABLATION_TASKS[0]}-rcn")
+    for stream in ("shared", "own"):
+        theirs = values.get(f"authors' code, {stream} noise")
+        if ours and theirs:
+            p = order_probability({"rcnjax": {"last": ours}, "authors": {"last": theirs}},
+                                  lambda d: d["rcnjax"] > d["authors"], f"{mark}-{stream}")
+            ratio = statistics(ours)[statistic] / statistics(theirs)[statistic]
+            text += (f" The rcn cell against the authors' code with {stream} noise: ratio {ratio:.2f}, "
+                     f"P(the cell higher) = {p:.2f} ({verdict(p)}).")
+    return [text + " Section \"The authors' code beside the cells\"."]
 
 
 def ablation_lines(cells: dict) -> list[str]:
