@@ -18,7 +18,7 @@ _WHERE = {
     "from_dict": "rcnjax.config", "from_words": "rcnjax.config",
     "make_env": "rcnjax.tasks.registry", "make_policy": "rcnjax.policies", "make_rollout": "rcnjax.rollout",
     "RunResult": "rcnjax.runs", "resume": "rcnjax.runs", "run": "rcnjax.runs",
-    "TrainResult": "rcnjax.loop", "make_setup": "rcnjax.loop", "TrainState": "rcnjax.algos.es",
+    "TrainResult": "rcnjax.loop", "make_setup": "rcnjax.loop", "ESState": "rcnjax.algos.es",
     "PPOState": "rcnjax.algos.ppo",
 }
 _MODULES = ("es", "normalize")
@@ -26,7 +26,12 @@ _MODULES = ("es", "normalize")
 __all__ = sorted([*_WHERE, *_MODULES])
 
 
+_RENAMED = {"TrainState": "ESState"}
+"""Old public names that still import: ES's state was `TrainState` before PPO's got its own (`PPOState`)."""
+
+
 def __getattr__(name):
+    name = _RENAMED.get(name, name)
     if name in _WHERE:
         value = getattr(_importlib.import_module(_WHERE[name]), name)
     elif name in _MODULES:

@@ -26,7 +26,7 @@ def test_every_strategy_runs_moves_its_mean_and_resumes_exactly(strategy, tmp_pa
     checkpoint, a restore and two more."""
     metrics = assert_resume_is_exact(from_words([*SMALL, f"es.name=evosax:{strategy}"])[0], tmp_path,
                                      Launch(devices=1))
-    returns = [float(m["eval_return"][0, 0]) for m in metrics]
+    returns = [float(m["eval_return"][0]) for m in metrics]
     assert np.isfinite(returns).all() and len({round(r, 6) for r in returns}) > 1  # the mean moved
 
 

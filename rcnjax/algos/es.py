@@ -23,7 +23,7 @@ from rcnjax.rollout import evaluation_mean, evaluation_share, make_rollout
 
 
 @struct.dataclass
-class TrainState:
+class ESState:
     """Everything a run needs to continue: the ES mean, optimiser state, observation statistics, counters, and the
     trial's hyperparameters.
 
@@ -112,7 +112,7 @@ class ES:
             "weight_decay": cfg.weight_decay / cfg.sigma,
             "alive_shift": cfg.alive_shift}.items()}
 
-    def init(self, key: jax.Array, hyper: dict[str, jax.Array]) -> TrainState:
+    def init(self, key: jax.Array, hyper: dict[str, jax.Array]) -> ESState:
         """The state of one trial before its first generation, with its hyperparameters (`hyperparameters`)."""
         params_key, run_key = jax.random.split(key)
         config, policy, env = self.config, self.model.policy, self.model.env
@@ -121,7 +121,7 @@ class ES:
             params = jax.tree_util.tree_map(jnp.zeros_like, params)
         carry = ((policy.initial_carry((config.population,)), policy.initial_carry((config.eval_episodes,)))
                  if config.carry == "persist" else ())
-        return TrainState(
+        return ESState(
             carry=carry,
             params=params,
             opt_state=self.optimizer.init(params),
@@ -132,7 +132,7 @@ class ES:
             timesteps=jnp.zeros((), jnp.int32),
         )
 
-    def perturb(self, state: TrainState, active: jax.Array, comm: mesh_lib.Collectives) -> Members:
+    def perturb(self, state: ESState, active: jax.Array, comm: mesh_lib.Collectives) -> Members:
         """This share's members: its perturbations of the mean, then its evaluation episodes of the mean itself,
         with their rollout keys, exploration epsilons and whether each starts alive (none of a trial that has
         used its budget: `active` false; on C physics they then cost nothing)."""
@@ -165,14 +165,14 @@ class ES:
             alive=jnp.concatenate([jnp.full((local_pop,), active), eval_alive]), evaluate=evaluate,
             eval_alive=eval_alive, epsilon=epsilon, asked=asked)
 
-    def candidates(self, state: TrainState, key: jax.Array, shard, mean: jax.Array):
+    def candidates(self, state: ESState, key: jax.Array, shard, mean: jax.Array):
         """(this share's perturbed members (local population, dim), what `update` needs of them, None): the
         mean plus sigma times this share's rows of the generation's noise."""
         cfg = self.config.es
         noise = es.sample_noise(key, shard * self.local_pop, self.local_pop, mean.shape[0], cfg.antithetic)
         return mean + state.hyper["sigma"] * noise, noise, None
 
-    def update(self, state: TrainState, batch: Members, fitness: jax.Array, comm):
+    def update(self, state: ESState, batch: Members, fitness: jax.Array, comm):
         """(new params, new opt_state, every member's fitness) from this share's members' fitness: `es.tell`."""
         hyper = state.hyper
         opt_state = es.set_hyperparameters(state.opt_state, hyper["learning_rate"], hyper["lr_decay"],
@@ -180,7 +180,7 @@ class ES:
         return es.tell(state.params, opt_state, batch.noise, fitness, self.optimizer, hyper["sigma"],
                        self.shaping_fn, self.config.population, comm)
 
-    def per_step_epsilons(self, state: TrainState, member_ids: jax.Array) -> jax.Array:
+    def per_step_epsilons(self, state: ESState, member_ids: jax.Array) -> jax.Array:
         """Each member's epsilon at its first step under `es.explore=per_step` (the rollout lowers it by
         1 / explore_timesteps per step after that).
 
@@ -219,7 +219,7 @@ class ES:
             "epsilon": batch.epsilon,
         }
 
-    def generation(self, state: TrainState, comm: mesh_lib.Collectives = mesh_lib.OVER_MESH):
+    def generation(self, state: ESState, comm: mesh_lib.Collectives = mesh_lib.OVER_MESH):
         """(the trial's new state, its metrics)."""
         local_pop = self.local_pop
         # A trial that has used its budget stands still while the others finish: its members start dead, and its

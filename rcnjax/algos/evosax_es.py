@@ -24,7 +24,7 @@ import numpy as np
 import optax
 from jax.flatten_util import ravel_pytree
 
-from rcnjax.algos.es import ES, Members, TrainState
+from rcnjax.algos.es import ES, Members, ESState
 from rcnjax.config import ConfigError
 from rcnjax.names import CONSTRUCTOR_STD, EVOSAX_PARAMS, EVOSAX_STRATEGIES, GRADIENT_STRATEGIES
 from rcnjax.policies import init_params, param_count
@@ -83,19 +83,19 @@ class EvosaxES(ES):
         params = jax.tree_util.tree_map(lambda x: np.asarray(x, np.result_type(np.asarray(x).dtype, np.float32)), params)
         return {"alive_shift": np.float32(config.es.alive_shift), "strategy": params}
 
-    def init(self, key: jax.Array, hyper) -> TrainState:
+    def init(self, key: jax.Array, hyper) -> ESState:
         state = super().init(key, hyper)
         strategy_state = self.strategy.init(jax.random.fold_in(key, 1), state.params, hyper["strategy"])
         return state.replace(opt_state=strategy_state)
 
-    def candidates(self, state: TrainState, key: jax.Array, shard, mean: jax.Array):
+    def candidates(self, state: ESState, key: jax.Array, shard, mean: jax.Array):
         """This share's rows of the population the strategy asks for (the same on every device)."""
         population, asked = self.strategy.ask(key, state.opt_state, state.hyper["strategy"])
         flat = jax.vmap(lambda tree: ravel_pytree(tree)[0])(population)
         ours = jax.lax.dynamic_slice_in_dim(flat, shard * self.local_pop, self.local_pop)
         return ours, flat, asked
 
-    def update(self, state: TrainState, batch: Members, fitness: jax.Array, comm):
+    def update(self, state: ESState, batch: Members, fitness: jax.Array, comm):
         everyone = comm.gather(fitness)
         _, unravel = ravel_pytree(state.params)
         population = jax.vmap(unravel)(batch.noise)

@@ -34,7 +34,7 @@ from rcnjax import mesh as mesh_lib
 from rcnjax.columns import (EVAL_DISTANCE, EVAL_LENGTH, EVAL_RETURN, GENERATION, GENERATION_TIMESTEPS,
                             STEPS_PER_SECOND, TIMESTEPS, TRIAL, WALL_SECONDS, Column)
 from rcnjax.columns import names, wall_clock
-from rcnjax.config import Config
+from rcnjax.config import PPO_HYPERPARAMETERS, Config
 from rcnjax.model import Model
 from rcnjax.policies import UNBOUNDED, init_params, make_policy
 from rcnjax.rollout import evaluation_mean, evaluation_share, hold, make_rollout, with_alive
@@ -166,7 +166,7 @@ METRICS = (
 METRIC_COLUMNS = names(METRICS)
 WALL_CLOCK_COLUMNS = wall_clock(METRICS)
 
-HYPERPARAMETERS = ("learning_rate", "gamma", "gae_lambda", "clip_coef", "ent_coef", "vf_coef", "max_grad_norm")
+HYPERPARAMETERS = tuple(key.removeprefix("ppo.") for key in PPO_HYPERPARAMETERS)
 """PPO's scalar hyperparameters, data in each trial's state (`sweep.ppo.NAME=`)."""
 
 
