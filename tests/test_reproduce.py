@@ -470,3 +470,74 @@ def test_the_original_runner_skips_without_a_checkout_and_names_a_wrong_one(tmp_
     done = subprocess.run([sys.executable, str(runner), f"checkout={tmp_path}"], capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and "not a clone of github.com/vliu15/rcn" in done.stderr
+
+
+FAKE_WRAPPER = '''
+import csv, os, sys
+import gym
+import numpy as np
+import es.evostra  # noqa: F401  (the authors' module seeds numpy at import)
+from config import rcn_params
+
+
+class EvolutionaryStrategyWrapper:
+    def __init__(self, args):
+        self.env, self.steps = gym.make(args.env), args.num_timesteps
+        os.makedirs("data", exist_ok=True)
+        self.path = os.path.join("data", f"env_{args.env}_model_{args.model}.csv")
+
+    def train(self, iterations):
+        if rcn_params["n_use_bias"]:  # the runner turns Figure 3's bias off before the model is built
+            sys.exit(3)
+        done_steps = 0
+        while True:
+            obs, done, total, n = self.env.reset(), False, 0.0, 0
+            while not done and n < 5:
+                obs, reward, done, _ = self.env.step(np.zeros((1, 6)) + np.random.randn() * 0.01)
+                total, n = total + reward, n + 1
+            done_steps += n
+            with open(self.path, "a") as f:
+                csv.writer(f).writerow((done_steps, total))
+            if done_steps > self.steps:
+                sys.exit(0)
+'''
+
+
+def _fake_checkout(root):
+    (root / "es").mkdir(parents=True)
+    (root / "utils").mkdir()
+    (root / "config.py").write_text("rcn_params = {'n_use_bias': True}\n")
+    (root / "es" / "evostra.py").write_text("import numpy as np\nnp.random.seed(0)\n")
+    (root / "es" / "wrapper.py").write_text(FAKE_WRAPPER)
+    (root / "utils" / "cli_parser.py").write_text(
+        "import argparse\n\ndef arg_parser():\n    p = argparse.ArgumentParser()\n"
+        "    p.add_argument('--env'); p.add_argument('--model'); p.add_argument('--num_timesteps', type=int)\n"
+        "    p.add_argument('--collect_data', action='store_true'); p.add_argument('--num_iters', default=10)\n"
+        "    return p\n")
+    return root
+
+
+def test_the_original_runner_runs_each_trial_apart_and_keeps_its_rows(tmp_path):
+    """On a stand-in for the authors' checkout (same module names and calls): each trial in its own process
+    through the gym adapter, their bias switched off from outside, shared noise equal across trials and own
+    noise not, the rows gathered compressed; a finished trial is not run again."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("original_run", ROOT / "experiments/reproduce/original/run.py")
+    original = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(original)
+
+    checkout, work, out = _fake_checkout(tmp_path / "rcn"), tmp_path / "work", tmp_path / "trials.csv.gz"
+    for stream in ("shared", "own"):
+        for trial in range(2):
+            assert original.run_trial(checkout, work, stream, trial, timesteps=12) == 0
+    assert original.write_rows(work, out) == 4
+    trials = load.original_trials(out)
+    assert sorted(trials) == ["own", "shared"] and sorted(trials["shared"]) == [0, 1]
+    returns = {(s, t): [r for _, r in rows] for s, by_trial in trials.items() for t, rows in by_trial.items()}
+    assert all(len(rows) == 3 and rows[-1][0] > 12 for by_trial in trials.values() for rows in by_trial.values())
+    assert returns[("shared", 0)] != returns[("own", 0)]  # another noise stream
+    assert returns[("own", 0)] != returns[("own", 1)]
+    before = (work / "shared-0" / "data" / "env_HalfCheetah-v2_model_rcn.csv").stat().st_mtime_ns
+    assert original.run_trial(checkout, work, "shared", 0, timesteps=12) == 0  # finished: skipped
+    assert (work / "shared-0" / "data" / "env_HalfCheetah-v2_model_rcn.csv").stat().st_mtime_ns == before
