@@ -524,7 +524,7 @@ def test_the_original_runner_runs_each_trial_apart_and_keeps_its_rows(tmp_path):
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("original_run", ROOT / "experiments/reproduce/original/run.py")
-    original = importlib.util.module_from_spec(spec)
+    original = sys.modules["original_run"] = importlib.util.module_from_spec(spec)  # (its dataclass looks it up)
     spec.loader.exec_module(original)
 
     checkout, work, out = _fake_checkout(tmp_path / "rcn"), tmp_path / "work", tmp_path / "trials.csv.gz"
