@@ -151,7 +151,7 @@ def test_the_physics_names_are_the_registered_backends():
     from rcnjax.tasks.physics import BACKENDS
 
     assert names.PHYSICS == ("auto", *BACKENDS)
-    with pytest.raises(ValueError, match="physics='nope' is not a backend; choose one of c, mjx"):
+    with pytest.raises(ValueError, match="physics='nope' is not a backend; choose one of mjx, c"):
         from rcnjax.tasks.physics import make_physics
 
         make_physics("nope", None, 1, ())

@@ -15,8 +15,8 @@ import importlib
 from typing import Any, ContextManager, Protocol
 
 BACKENDS = {
-    "c": "rcnjax.tasks.physics_c:CPhysics",  # MuJoCo's C engine as an XLA FFI target (float64)
     "mjx": "rcnjax.tasks.physics_mjx:MJXPhysics",  # MJX (float32, JAX)
+    "c": "rcnjax.tasks.physics_c:CPhysics",  # MuJoCo's C engine as an XLA FFI target (float64)
 }
 """physics name -> "module:class" of its `Physics` (imported when first built: MJX is not imported on C)."""
 
