@@ -2,7 +2,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-procs bench-train bench-strategies ppo-vs-es ppo-speed solver-compare sweep-demo trials-demo two-process two-process-c reproduce reproduce-report
+.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-procs bench-train bench-strategies ppo-vs-es ppo-speed solver-compare sweep-demo trials-demo two-process two-process-c reproduce reproduce-report reproduce-original
 
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
@@ -75,3 +75,6 @@ reproduce:  ## the paper's Figures 3-5 on Gymnasium's v4 tasks (es=paper, physic
 
 reproduce-report:  ## figures and experiments/reproduce/report.md from the finished cells
 	$(PY) experiments/reproduce/report.py
+
+reproduce-original:  ## the authors' own code (CHECKOUT=a clone of vliu15/rcn at 933a7db) on HalfCheetah-v4, 2x10 trials to 2M
+	$(PY) experiments/reproduce/original/run.py $(if $(CHECKOUT),checkout=$(CHECKOUT)) trials=10 timesteps=2000000 $(if $(JOBS),jobs=$(JOBS))
