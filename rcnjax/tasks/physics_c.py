@@ -14,6 +14,8 @@ reward and health are computed there too, in float64 as Gymnasium computes them,
 A model is registered with the library under a key, a stable hash of its bytes, frame skip and fields, which the
 program carries as an attribute: a program from the persistent compilation cache finds its model in the process
 that loads it (the env registers it when it is built), never a pointer from another process.
+
+`CPhysics` is this engine as the tasks take a physics backend (`rcnjax.tasks.physics.Physics`).
 """
 
 from __future__ import annotations
