@@ -169,6 +169,10 @@ class RunFolder:
         """Whether the folder holds a policy to evaluate (a best policy or a checkpoint)."""
         return any(_newest_step(self.path / folder) is not None for folder in ("best", "checkpoints"))
 
+    def newest_checkpoint(self) -> pathlib.Path | None:
+        """The folder of the newest complete checkpoint (checkpoints/GENERATION), or None."""
+        return _newest_step(self.path / "checkpoints")
+
     # summary.csv
     def summary(self) -> list[dict[str, str]] | None:
         """summary.csv's rows, or None while the run has not finished."""

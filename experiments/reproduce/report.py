@@ -51,7 +51,7 @@ def _listing(rows: list[dict]) -> str:
     return "; ".join(f"{r['cell']} {ratio_text(r)}" for r in rows) or "none"
 
 
-def conclusions(by_protocol: dict[str, dict], finals: dict[str, dict]) -> list[str]:
+def conclusions(by_protocol: dict[str, dict], finals: dict[str, dict], original: dict | None = None) -> list[str]:
     """report.md's opening section: what reproduced, what did not, what explains it, what run selection can and
     cannot explain, and what is open; every figure in it computed from the cells."""
     full, full_finals = by_protocol.get("full", {}), finals.get("full", {})
@@ -77,7 +77,7 @@ def conclusions(by_protocol: dict[str, dict], finals: dict[str, dict]) -> list[s
         per_task = ", ".join(f"{task} {outcome} (P = {p:.2f})" for task, outcome, p, _ in v["tasks"])
         lines.append(f"  - {v['claim']}: {v['status']}; {per_task}.")
     lines += _ablation_conclusions(full)
-    lines += _selection_conclusions(full) + _original_conclusion(full, original_trials())
+    lines += _selection_conclusions(full) + _original_conclusion(full, original or {})
     lines += [f"- **Open**: {_open_text(by_protocol, verdicts)}", ""]
     return lines
 
@@ -571,11 +571,12 @@ def report(by_protocol: dict[str, dict], parked: dict[str, dict] | None = None) 
     the parked full cells' progress (`parked_progress`)."""
     finals = {p: {k: final(c, "train") for k, c in cells.items()} for p, cells in by_protocol.items()}
     lines = ["# The paper reproduced: Figures 3 to 5 on Gymnasium's v4 tasks", ""]
-    lines += conclusions(by_protocol, finals)
+    original = original_trials()  # the authors' code's rows, read once
+    lines += conclusions(by_protocol, finals, original)
     lines += method_lines(by_protocol) + table_lines(by_protocol, finals)
     lines += claims_lines(finals) + agreement_lines(finals.get("full", {}))
     lines += statistic_lines(by_protocol, finals) + selection_lines(by_protocol.get("full", {}))
-    lines += original_lines(by_protocol.get("full", {}), original_trials())
+    lines += original_lines(by_protocol.get("full", {}), original)
     names = [f"`figure{n}_{q}{s}.png`" for s in ("", "_quick") for n in FIGURES for q in ("train", "eval")]
     lines += ["## Figures", "", "Full protocol (the paper's readings drawn as diamonds at 10M on the train "
               "figures): " + ", ".join(names[:6]) + "; quick protocol (1M, apart): " + ", ".join(names[6:]) + ". "

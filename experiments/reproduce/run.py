@@ -52,8 +52,8 @@ def park(cell, runs: pathlib.Path, repo: pathlib.Path) -> bool:
     """Archives the unfinished run folder of `cell` into `repo` (its newest checkpoint, best policies, metrics and
     config); False where there is none."""
     run_dir = runs / cell.protocol / cell.name
-    steps = [int(p.name) for p in (run_dir / "checkpoints").glob("*") if p.name.isdigit()]
-    if RunFolder(run_dir).finished or not steps:
+    newest = RunFolder(run_dir).newest_checkpoint()
+    if RunFolder(run_dir).finished or newest is None:
         return False
     target = parked(cell, repo)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -62,7 +62,7 @@ def park(cell, runs: pathlib.Path, repo: pathlib.Path) -> bool:
         for name in ("config.json", "metrics.csv", "compile.json", "best"):
             if (run_dir / name).exists():
                 archive.add(run_dir / name, arcname=name)
-        archive.add(run_dir / "checkpoints" / str(max(steps)), arcname=f"checkpoints/{max(steps)}")
+        archive.add(newest, arcname=f"checkpoints/{newest.name}")
     partial.replace(target)  # a kill mid-write leaves the previous archive whole
     return True
 

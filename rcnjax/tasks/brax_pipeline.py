@@ -108,6 +108,13 @@ class BraxPipeline:
             return self._state(physics, fields, state.skip)
 
 
+def place_system(sys, solver: dict | None):
+    """A brax task's system on this process's device, its solver fields replaced by `solver` (as
+    `sys.tree_replace` takes them; none: as it is)."""
+    sys = on_this_process(sys)
+    return sys.tree_replace(solver) if solver else sys
+
+
 class OnPhysics:
     """Mixin for a brax `PipelineEnv` class: its pipeline is a `BraxPipeline`, built at construction from the task's
     system (`pipeline=`: a function of the system and frame count, after `solver` replaced its solver fields)."""
@@ -116,11 +123,13 @@ class OnPhysics:
 
     def __init__(self, *, pipeline, solver: dict | None = None, **options):
         super().__init__(**options)
-        self.sys = on_this_process(self.sys)
-        if solver:
-            self.sys = self.sys.tree_replace(solver)
+        self.sys = place_system(self.sys, solver)
         self.physics_pipeline = pipeline(self.sys, self._n_frames)
-        self.physics = self.physics_pipeline.physics
+
+    @property
+    def physics(self):
+        """The `rcnjax.tasks.physics.Physics` the task steps on."""
+        return self.physics_pipeline.physics
 
     def pipeline_init(self, q, qd, act=None, ctrl=None):
         return self.physics_pipeline.init(q, qd)

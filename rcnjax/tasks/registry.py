@@ -30,9 +30,8 @@ with contextlib.redirect_stdout(io.StringIO()):
     from brax.io import mjcf
 from etils import epath
 
-from rcnjax.tasks.brax_pipeline import make_on_physics
+from rcnjax.tasks.brax_pipeline import make_on_physics, place_system
 from rcnjax.tasks.gymnasium import make_gym_env
-from rcnjax.tasks.placement import on_this_process
 # Names re-exported from here too (BRAX_NAMES, PHYSICS: the tests and benchmarks import them from the registry).
 from rcnjax.names import BRAX_NAMES, ENV_NAMES, GYM_NAMES, PHYSICS, resolve_physics
 from rcnjax.names import unknown_env_message
@@ -174,9 +173,7 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
     options = {"backend": "mjx", **options}
     if physics == "mjx":  # brax's own pipeline is MJX's
         env = task.cls(**options)
-        env.sys = on_this_process(env.sys)
-        if solver:
-            env.sys = env.sys.tree_replace(solver)
+        env.sys = place_system(env.sys, solver)
     else:
         env = make_on_physics(task.cls, asset_path(name), solver, physics, **options)
     return _SizedEnv(env, task.rescales_actions)

@@ -39,6 +39,10 @@ COMMIT = "933a7db"
 STREAMS = ("shared", "own")
 ROWS = HERE / "trials.csv.gz"
 COLUMNS = ("stream", "trial", "timesteps", "episode_return")
+ENV, MODEL = "HalfCheetah-v2", "rcn"
+"""What their command names (the adapter maps the env onto Gymnasium's v4)."""
+LOG = f"data/env_{ENV}_model_{MODEL}.csv"
+"""Their --collect_data log in a trial's working directory."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,12 +77,12 @@ def run_trial(checkout: pathlib.Path, work: pathlib.Path, stream: str, trial: in
     folder = work / f"{stream}-{trial}"
     if (folder / "done").exists():
         return 0
-    log = folder / "data" / "env_HalfCheetah-v2_model_rcn.csv"
+    log = folder / LOG
     log.unlink(missing_ok=True)  # their code refuses to append to an earlier log
     (folder / "weights").mkdir(parents=True, exist_ok=True)
     with open(work / f"{stream}-{trial}.log", "w") as out:
         status = subprocess.call([sys.executable, str(HERE / "trial.py"), str(checkout), str(folder),
-                                  "HalfCheetah-v2", "rcn", str(timesteps), str(trial), stream],
+                                  ENV, MODEL, str(timesteps), str(trial), stream],
                                  stdout=out, stderr=subprocess.STDOUT, cwd=HERE)
     if status == 0:
         (folder / "done").write_text("")
@@ -95,7 +99,7 @@ def write_rows(work: pathlib.Path, out: pathlib.Path) -> int:
     for stream in STREAMS:
         done = sorted((int(p.parent.name.split("-")[1]), p.parent) for p in work.glob(f"{stream}-*/done"))
         for trial, folder in done:
-            with open(folder / "data" / "env_HalfCheetah-v2_model_rcn.csv", newline="") as f:
+            with open(folder / LOG, newline="") as f:
                 for timesteps, value in csv.reader(f):
                     writer.writerow((stream, trial, int(timesteps), value))
             count += 1
