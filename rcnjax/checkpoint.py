@@ -25,11 +25,19 @@ OLDEST_READER = "0680d43"
 
 
 def _saved(state) -> dict[str, Any]:
-    """An algorithm's state (a flax struct) as the tree a checkpoint holds: its fields by name, an empty carry
-    (ES's carry=reset) left out, so checkpoints written before ES's state had a carry restore as they are, and
-    the hyperparameters (`hyper`) left out: they come from the config."""
-    return {f.name: getattr(state, f.name) for f in dataclasses.fields(state)
+    """An algorithm's state (a flax struct) as the tree a checkpoint holds: its fields by name (or by the name its
+    class's `checkpoint_names` gives a renamed field on disk), an empty carry (ES's carry=reset) left out, so
+    checkpoints written before ES's state had a carry restore as they are, and the hyperparameters (`hyper`) left
+    out: they come from the config."""
+    names = getattr(type(state), "checkpoint_names", {})
+    return {names.get(f.name, f.name): getattr(state, f.name) for f in dataclasses.fields(state)
             if f.name != "hyper" and (f.name != "carry" or getattr(state, "carry"))}
+
+
+def _fields(state, saved: dict[str, Any]) -> dict[str, Any]:
+    """The fields of `state`'s class from a checkpoint's tree (`_saved`'s inverse)."""
+    names = {disk: name for name, disk in getattr(type(state), "checkpoint_names", {}).items()}
+    return {names.get(k, k): v for k, v in saved.items()}
 
 
 class CheckpointError(RuntimeError):
@@ -99,7 +107,7 @@ class Checkpoints:
                 f"rcnjax (this one reads format {FORMAT}): its best policies still evaluate and plot; resume it "
                 f"with rcnjax at {OLDEST_READER} (git checkout {OLDEST_READER}), or start a new run")
         restored = self.last.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(_saved(template))))
-        return template.replace(**restored["state"]), meta
+        return template.replace(**_fields(template, restored["state"])), meta
 
     def restore_readable(self, template) -> tuple[Any, dict[str, Any], int, list]:
         """The newest checkpoint that can be read: (state, meta, its step, [(step, error) of newer unreadable
@@ -116,15 +124,24 @@ class Checkpoints:
         raise CheckpointError(f"no readable checkpoint in {self.last.directory}: "
                               + "; ".join(f"generation {s}: {e}" for s, e in skipped))
 
-    def restore_policy(self, template, which: str, trial: int = 0) -> tuple[Any, Any, dict[str, Any]]:
-        """(params, obs_stats, meta) of one trial's `best` policy or of its `last` checkpoint."""
-        pick = lambda tree: jax.tree_util.tree_map(lambda x: x[trial], tree)
+    def restore_policy(self, which: str, trial: int = 0) -> tuple[Any, Any, dict[str, Any]]:
+        """(params, obs_stats, meta) of one trial's `best` policy (falling back to `last` where none is kept) or of
+        its `last` checkpoint, read as saved (host arrays), with no template: whatever algorithm trained it, and
+        whatever the checkpoint's format (every format keeps `params` and `obs_stats`)."""
+        from rcnjax.normalize import RunningStats
+
+        pick = lambda tree: jax.tree_util.tree_map(lambda x: np.asarray(x[trial]), tree)
         if which == "best" and self.best.latest_step() is not None:
-            policy = self.restore_best({"params": template.params, "obs_stats": template.obs_stats})
+            saved = self.best.restore(self.best.latest_step(),
+                                      args=ocp.args.Composite(policy=ocp.args.StandardRestore()))["policy"]
             meta = {k: v[trial] for k, v in self.best_meta().items()}
-            return pick(policy["params"]), pick(policy["obs_stats"]), meta
-        state, meta = self.restore(template)
-        return pick(state.params), pick(state.obs_stats), {"generation": int(state.generation[trial]), **meta}
+        else:
+            step = self.last.latest_step()
+            restored = self.last.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(),
+                                                                       meta=ocp.args.JsonRestore()))
+            saved, meta = restored["state"], {"generation": int(restored["state"]["generation"][trial]),
+                                              **restored["meta"]}
+        return pick(saved["params"]), RunningStats(**pick(saved["obs_stats"])), meta
 
     def close(self) -> None:
         self.last.close()

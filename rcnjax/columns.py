@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numpy as np
-
 
 class Column(NamedTuple):
     """One column of metrics.csv."""
@@ -20,7 +18,7 @@ class Column(NamedTuple):
         """`x`, one value of a generation's metrics, as this column's Python type; a float32 as the float of its
         shortest decimal form (837.99554, not 837.9955444335938): metrics.csv writes it in about half the digits,
         and it reads back as the same float32."""
-        if self.kind is float and getattr(x, "dtype", None) == np.float32:
+        if self.kind is float and str(getattr(x, "dtype", "")) == "float32":  # numpy's or JAX's
             return float(str(x))
         return self.kind(x)
 
@@ -40,6 +38,12 @@ LOOP_COLUMNS = (GENERATION, TRIAL, TIMESTEPS, EVAL_RETURN, STEPS_PER_SECOND, WAL
 """The columns every algorithm's schema holds: the loop writes trial and the wall clock, and the run layer reads
 eval_return (best policies, summaries)."""
 
+
+
+def schema(training: tuple[Column, ...], others: tuple[Column, ...]) -> tuple[Column, ...]:
+    """An algorithm's metrics.csv schema, in column order: the loop's columns, with the algorithm's `training`
+    columns after `timesteps` and its `others` last."""
+    return (GENERATION, TRIAL, TIMESTEPS, *training, EVAL_RETURN, STEPS_PER_SECOND, WALL_SECONDS, *others)
 
 def names(columns: tuple[Column, ...]) -> tuple[str, ...]:
     return tuple(c.name for c in columns)

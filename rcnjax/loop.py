@@ -27,7 +27,7 @@ from rcnjax import compile_cache
 from rcnjax import mesh as mesh_lib
 from rcnjax.algos import make_algorithm
 from rcnjax.columns import LOOP_COLUMNS, Column
-from rcnjax.config import Config, ConfigError, Launch
+from rcnjax.config import Config, Launch
 from rcnjax.model import Model, make_model
 
 
@@ -124,27 +124,14 @@ def over_mesh(trial_generation: Callable, mesh: jax.sharding.Mesh, trials: int) 
     return jax.shard_map(per_device, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
 
 
-MAX_ELEMENTS = 2**31 - 1  # XLA's arrays index with 32-bit integers on CPU
-
-
-def _check_size(config: Config, param_count: int) -> None:
-    """Refuses a policy whose perturbed copies for a generation do not fit one XLA array."""
-    members = config.trial_count * (config.population if config.algo == "es" else 1)
-    if param_count * members > MAX_ELEMENTS:
-        raise ConfigError(f"{config.arch}-{config.resolved_hidden_size} has {param_count:,} parameters, too many for "
-                          f"{members:,} members per generation in one array (at most {MAX_ELEMENTS:,} numbers): "
-                          f"choose a smaller hidden_size= or population=")
-
-
 def make_setup(config: Config, launch: Launch | None = None, algorithm: AlgorithmFactory | None = None) -> Setup:
     """Builds the model, the algorithm (default: the one `config` names) and the generation program of a config,
     over the devices `launch` asks for (default: all of them)."""
     launch = launch or Launch()
     compile_cache.enable(launch.compile_cache)  # before the first compilation of this process
     model = make_model(config)
-    _check_size(config, model.param_count)
-    mesh = mesh_lib.population_mesh(*config.parallel, config.resolved_physics, launch.devices,
-                                    name=config.parallel_key)
+    size, unit, key = config.parallel
+    mesh = mesh_lib.population_mesh(size, unit, config.resolved_physics, launch.devices, name=key)
     algo = (algorithm or make_algorithm)(config, model, mesh.size)
     names = {c.name for c in algo.columns}
     missing = [c.name for c in LOOP_COLUMNS if c.name not in names]
@@ -205,6 +192,18 @@ def _policy(state) -> dict:
     return {"params": state.params, "obs_stats": state.obs_stats}
 
 
+def _timed_generation(step, state, setup: Setup, loop_start: float):
+    """(state, every trial's timesteps, metrics rows) after one generation, its rate all trials' alive env steps
+    over its time."""
+    tick = time.perf_counter()
+    state, metrics = step(state)
+    metrics = mesh_lib.to_host(metrics)
+    now = time.perf_counter()
+    active = np.asarray(metrics["active"], bool)
+    rate = float(np.sum(metrics["generation_timesteps"][active])) / max(now - tick, 1e-9)
+    return state, metrics["timesteps"], metrics_rows(setup.columns, metrics, rate, now - loop_start, setup.config)
+
+
 def train(
     config: Config,
     *,
@@ -236,9 +235,9 @@ def train(
       The final states and the metrics of the generations run here.
 
     This loop is not pure: it times generations and calls the callbacks; each call is one jitted program over the
-    mesh (one generation), compiled once, ahead of the loop. An
-    algorithm that draws generation g's randomness from fold_in(key, g) (ES does) makes a run continued from a
-    checkpoint take exactly the steps it would have taken uninterrupted.
+    mesh (one generation), compiled once, ahead of the loop. An algorithm that draws generation g's randomness
+    from fold_in(key, g) (ES does) makes a run continued from a checkpoint take exactly the steps it would have
+    taken uninterrupted.
     """
     setup = setup or make_setup(config, launch)
     start = time.perf_counter()
@@ -253,15 +252,7 @@ def train(
     loop_start = time.perf_counter() - wall_offset
     timesteps = mesh_lib.to_host(state.timesteps)
     while np.any(timesteps < config.timesteps) and not (should_stop and should_stop()):
-        tick = time.perf_counter()
-        state, metrics = step(state)
-        metrics = mesh_lib.to_host(metrics)
-        now = time.perf_counter()
-        timesteps = metrics["timesteps"]
-        # The generation's rate: all trials' alive env steps over its time.
-        active = np.asarray(metrics["active"], bool)
-        rate = float(np.sum(metrics["generation_timesteps"][active])) / max(now - tick, 1e-9)
-        new_rows = metrics_rows(setup.columns, metrics, rate, now - loop_start, config)
+        state, timesteps, new_rows = _timed_generation(step, state, setup, loop_start)
         rows.extend(new_rows)
         if on_generation:
             on_generation(new_rows, lambda state=state: _policy(state), state)

@@ -25,12 +25,17 @@ class Model(NamedTuple):
         return param_count(shapes)
 
 
+def policy_arguments(config: Config, env: Task) -> dict[str, Any]:
+    """The arguments of `rcnjax.make_policy` that build a config's policy for its task: plain values (a run folder
+    keeps them in policy.json, so that its policy loads without the task)."""
+    low, high = action_bounds(env)
+    return {"arch": config.arch, "action_size": env.action_size, "hidden_size": config.resolved_hidden_size,
+            "use_bias": config.use_bias, "action_low": low, "action_high": high, "action_bound": config.action_bound,
+            "output_tanh": config.output_tanh, "gates": config.gates, "observation_size": env.observation_size}
+
+
 def make_model(config: Config) -> Model:
     """The env and policy of a config."""
     env = make_env(config.env, iterations=config.solver.iterations, ls_iterations=config.solver.ls_iterations,
                    physics=config.physics, terminate=config.terminate)
-    low, high = action_bounds(env)
-    policy = make_policy(config.arch, env.action_size, hidden_size=config.hidden_size, use_bias=config.use_bias,
-                         action_low=low, action_high=high, action_bound=config.action_bound,
-                         output_tanh=config.output_tanh, gates=config.gates, observation_size=env.observation_size)
-    return Model(config, env, policy)
+    return Model(config, env, make_policy(**policy_arguments(config, env)))

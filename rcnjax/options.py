@@ -234,17 +234,42 @@ def parse(cls, words: list[str], example: str = "env=hopper arch=rcn"):
 
 
 def field_docs(cls, prefix: str = "") -> dict[str, str]:
-    """Dotted key -> the one-line docstring written under that field (read from the source, for --help)."""
+    """Dotted key -> the one-line docstring written under that field (read from the source of `cls` and of the
+    dataclasses it derives from; a field without source, such as one `dataclasses.make_dataclass` added, has its
+    doc in its metadata's "doc"), for --help."""
     docs = {}
-    body = ast.parse(inspect.getsource(cls)).body[0].body
-    for node, after in zip(body, body[1:]):
-        if isinstance(node, ast.AnnAssign) and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant):
-            docs[f"{prefix}{node.target.id}"] = after.value.value
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass) or "__dataclass_fields__" not in vars(klass):
+            continue
+        try:
+            body = ast.parse(inspect.getsource(klass)).body[0].body
+        except (OSError, TypeError):  # made, not written
+            continue
+        for node, after in zip(body, body[1:]):
+            if (isinstance(node, ast.AnnAssign) and isinstance(after, ast.Expr)
+                    and isinstance(after.value, ast.Constant)):
+                docs[f"{prefix}{node.target.id}"] = after.value.value
     for f in dataclasses.fields(cls):
         kind = typing.get_type_hints(cls)[f.name]
+        if "doc" in f.metadata:
+            docs[f"{prefix}{f.name}"] = f.metadata["doc"]
         if dataclasses.is_dataclass(kind):
             docs.update(field_docs(kind, f"{prefix}{f.name}."))
     return docs
+
+
+def as_dict(instance) -> dict[str, Any]:
+    """An options dataclass as a nested dict of plain values, each mapping field as a {name: value} dict (its
+    lists as lists)."""
+    tree = {}
+    for f in dataclasses.fields(instance):
+        value = getattr(instance, f.name)
+        if dataclasses.is_dataclass(value):
+            value = as_dict(value)
+        elif "mapping" in f.metadata:
+            value = {k: list(v) if isinstance(v, tuple) else v for k, v in value}
+        tree[f.name] = value
+    return tree
 
 
 HELP_WORDS = ("-h", "--help", "help")

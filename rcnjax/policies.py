@@ -68,8 +68,7 @@ class Policy(nn.Module):
     def bound(self, raw: jax.Array) -> jax.Array:
         if self.action_bound == UNBOUNDED:
             return raw
-        low = -1.0 if self.action_low is None else jnp.asarray(self.action_low)
-        high = 1.0 if self.action_high is None else jnp.asarray(self.action_high)
+        low, high = self.action_range()
         if self.action_bound == "clip":
             return jnp.clip(raw, low, high)
         return low + 0.5 * (jnp.tanh(raw) + 1.0) * (high - low)

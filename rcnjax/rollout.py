@@ -83,6 +83,39 @@ def make_step(env, policy, obs_clip: float | None, explore: bool = False, epsilo
     return step
 
 
+def _start(env, policy, keys: jax.Array, alive: jax.Array, policy_carry) -> tuple[jax.Array, _Carry]:
+    """(every member's exploration key, the rollout's carry before its first step): each member's key split
+    into its reset's and its exploration's, its env reset, its policy carry (None: the initial one)."""
+    batch = alive.shape[0]
+    reset_keys, explore_keys = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
+    env_state = with_alive(jax.vmap(env.reset)(reset_keys), alive)
+    return explore_keys, _Carry(
+        env_state=env_state,
+        policy_carry=policy.initial_carry((batch,)) if policy_carry is None else policy_carry,
+        alive=alive,
+        returns=jnp.zeros((batch,)),
+        lengths=jnp.zeros((batch,), jnp.int32),
+        x_start=x_position(env_state),
+        x_last=x_position(env_state),
+        moments=normalize.zero_moments(env.observation_size),
+    )
+
+
+def _chunked(body: Callable, carry: _Carry, chunk_length: int, episode_length: int) -> tuple[jax.Array, _Carry]:
+    """(steps run, carry) of `body(carry, t)` scanned in chunks of `chunk_length` steps, a `lax.while_loop` over
+    the chunks stopping once t reaches `episode_length` or no member is alive."""
+    def chunk(loop):
+        t0, carry = loop
+        carry, _ = jax.lax.scan(lambda c, t: (body(c, t), None), carry, t0 + jnp.arange(chunk_length))
+        return t0 + chunk_length, carry
+
+    def running(loop):
+        t0, carry = loop
+        return (t0 < episode_length) & jnp.any(carry.alive)
+
+    return jax.lax.while_loop(running, chunk, (jnp.zeros((), jnp.int32), carry))
+
+
 def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: float | None,
                  explore: bool = False, epsilon_decay: float = 0.0) -> Callable:
     """Builds `rollout(params, obs_stats, keys, epsilon, alive, policy_carry=None) -> RolloutResult` for a batch of
@@ -130,34 +163,10 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
         )
 
     def rollout(params, obs_stats, keys, epsilon, alive, policy_carry=None) -> RolloutResult:
-        batch = alive.shape[0]
-        reset_keys, explore_keys = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
-        env_state = with_alive(jax.vmap(env.reset)(reset_keys), alive)
-        carry = _Carry(
-            env_state=env_state,
-            policy_carry=policy.initial_carry((batch,)) if policy_carry is None else policy_carry,
-            alive=alive,
-            returns=jnp.zeros((batch,)),
-            lengths=jnp.zeros((batch,), jnp.int32),
-            x_start=x_position(env_state),
-            x_last=x_position(env_state),
-            moments=normalize.zero_moments(env.observation_size),
-        )
-
-        def chunk(loop):
-            t0, carry = loop
-
-            def body(carry, t):
-                return step(params, obs_stats, explore_keys, epsilon, carry, t, policy_carry is not None), None
-
-            carry, _ = jax.lax.scan(body, carry, t0 + jnp.arange(chunk_length))
-            return t0 + chunk_length, carry
-
-        def running(loop):
-            t0, carry = loop
-            return (t0 < episode_length) & jnp.any(carry.alive)
-
-        steps_run, carry = jax.lax.while_loop(running, chunk, (jnp.zeros((), jnp.int32), carry))
+        explore_keys, carry = _start(env, policy, keys, alive, policy_carry)
+        held = policy_carry is not None
+        steps_run, carry = _chunked(lambda c, t: step(params, obs_stats, explore_keys, epsilon, c, t, held), carry,
+                                    chunk_length, episode_length)
         return RolloutResult(carry.returns, carry.lengths, carry.x_last - carry.x_start, carry.moments,
                              jnp.minimum(steps_run, episode_length), carry.policy_carry)
 

@@ -18,7 +18,7 @@ import io
 import shutil
 import json
 import pathlib
-from typing import Any, Iterable
+from typing import IO, Any, Iterable
 
 from rcnjax.columns import Column
 from rcnjax import config as config_lib
@@ -103,21 +103,16 @@ class RunFolder:
     def raw_rows(self) -> list[dict[str, str]]:
         """metrics.csv's complete rows as written (strings; a row cut short by a kill is left out), or
         metrics.csv.gz's where only that is kept."""
-        if self.metrics_file.exists():
-            f = open(self.metrics_file, newline="")
-        elif self.compressed_metrics_file.exists():
-            f = gzip.open(self.compressed_metrics_file, "rt", newline="")
-        else:
-            return []
-        with f:
-            return [r for r in csv.DictReader(f) if None not in r and None not in r.values()]
+        for file in (self.metrics_file, self.compressed_metrics_file):
+            if file.exists():
+                return raw_metrics(file)
+        return []
 
     def rows(self, columns: Iterable[Column] | None = None) -> list[dict[str, Any]]:
         """metrics.csv's complete rows, each value of its column's type in `columns` (a schema), None where empty.
         Without a schema a value is an int where it was written as one, else a float (the writer writes ints
         as digits and floats with a point, an exponent, nan or inf)."""
-        kinds = {c.name: c.kind for c in columns or ()}
-        return [{k: _typed(v, kinds.get(k)) for k, v in r.items()} for r in self.raw_rows()]
+        return typed(self.raw_rows(), columns)
 
     def evaluations(self) -> dict[int, list[tuple[int, float]]]:
         """{trial: [(timesteps, eval_return), ...]} of the generations that evaluated."""
@@ -150,7 +145,7 @@ class RunFolder:
         best/ (each trial's best policy) and the newest checkpoint (each trial's last state), so that
         `rcnjax.eval run=OUT trial=N` and `rcnjax.plot rhythm run=OUT` work on the record."""
         out.mkdir(parents=True, exist_ok=True)
-        for name in (self.config_file, self.summary_file):
+        for name in (self.config_file, self.summary_file, *[self.policy_file] * self.policy_file.is_file()):
             shutil.copy2(name, out / name.name)
         target = RunFolder(out).compressed_metrics_file
         tmp = target.with_name(target.name + ".tmp")
@@ -190,30 +185,61 @@ class RunFolder:
 
     # policies
     def load_policy(self, which: str = "best", trial: int = 0, overrides: dict | None = None):
-        """(model, params, obs_stats, meta) of one trial: its `best` policy (falling back to `last`) or `last`, on
-        this process's first device, whatever devices the run trained on. `model` (a `rcnjax.model.Model`) holds
-        the config, env and policy. `overrides` (dotted config keys that leave the parameter shapes alone, such as
-        `physics` or `solver.iterations`) set up the env differently from the run, for example to test a policy
-        on other physics."""
-        # JAX, orbax and the task libraries load only when a policy is wanted (reading rows needs none of them).
-        from rcnjax.algos import make_algorithm
-        from rcnjax.checkpoint import Checkpoints
-        from rcnjax.loop import state_template
+        """(model, params, obs_stats, meta) of one trial, to evaluate it: its `best` policy (falling back to `last`)
+        or `last`, read without building the algorithm. `model` (a `rcnjax.model.Model`) holds the config, env
+        and policy. `overrides` (dotted config keys that leave the parameter shapes alone, such as `physics` or
+        `solver.iterations`) set up the env differently from the run, for example to test a policy on other
+        physics."""
         from rcnjax.model import make_model
 
         config = from_dict(overrides or {}, base=self.config())
-        model = make_model(config)
+        return (make_model(config), *self._restore_policy(which, trial, config.trial_count))
+
+    def policy(self, which: str = "best", trial: int = 0):
+        """(policy module, params, obs_stats, meta) of one trial from what the folder holds (policy.json, the
+        module's arguments, and its checkpoints), without building the env or the algorithm: `policy.apply(
+        {"params": params}, carry, normalize.normalize(obs_stats, obs, clip))` acts. A folder written before
+        policy.json (by an older rcnjax) builds the run's env once, for the policy's sizes."""
+        from rcnjax.policies import make_policy
+
+        arguments = self.policy_arguments()
+        if arguments is None:
+            from rcnjax.model import make_model
+
+            policy = make_model(self.config()).policy
+        else:
+            policy = make_policy(**arguments)
+        return (policy, *self._restore_policy(which, trial, self.config().trial_count))
+
+    def _restore_policy(self, which: str, trial: int, trials: int):
+        # orbax loads only when a policy is wanted (reading rows needs none of it).
+        from rcnjax.checkpoint import Checkpoints
+
         checkpoints = Checkpoints(self.path)
         try:
             if checkpoints.latest_step() is None and checkpoints.best.latest_step() is None:
                 raise FileNotFoundError(f"{self.path} has no checkpoint yet")
-            if not 0 <= trial < config.trial_count:
-                raise ValueError(f"trial={trial} is not valid: the run has trials 0 to {config.trial_count - 1}")
-            template = state_template(make_algorithm(config, model, 1), config)
-            params, obs_stats, meta = checkpoints.restore_policy(template, which, trial)
+            if not 0 <= trial < trials:
+                raise ValueError(f"trial={trial} is not valid: the run has trials 0 to {trials - 1}")
+            params, obs_stats, meta = checkpoints.restore_policy(which, trial)
         finally:
             checkpoints.close()
-        return model, params, obs_stats, {"checkpoint": which, "trial": trial, **meta}
+        return params, obs_stats, {"checkpoint": which, "trial": trial, **meta}
+
+    # policy.json: the policy module's arguments (`rcnjax.model.policy_arguments`)
+    @property
+    def policy_file(self) -> pathlib.Path:
+        return self.path / "policy.json"
+
+    def policy_arguments(self) -> dict[str, Any] | None:
+        """The arguments of `rcnjax.make_policy` for the run's policy (bounds as tuples), or None (older runs)."""
+        if not self.policy_file.is_file():
+            return None
+        arguments = json.loads(self.policy_file.read_text())
+        return {k: tuple(v) if isinstance(v, list) else v for k, v in arguments.items()}
+
+    def write_policy_arguments(self, arguments: dict[str, Any]) -> None:
+        write_atomic(self.policy_file, json.dumps(arguments, indent=2) + "\n")
 
 
 def _newest_step(folder: pathlib.Path) -> pathlib.Path | None:
@@ -221,6 +247,29 @@ def _newest_step(folder: pathlib.Path) -> pathlib.Path | None:
     before naming it so), or None."""
     steps = [p for p in folder.glob("*") if p.name.isdigit() and p.is_dir()] if folder.is_dir() else []
     return max(steps, key=lambda p: int(p.name), default=None)
+
+
+def raw_metrics(source: pathlib.Path | IO[bytes]) -> list[dict[str, str]]:
+    """The complete rows, as written, of a metrics file: a path (.csv, or .csv.gz where the name says so; a metrics
+    file kept on its own, as experiments/ keeps some) or an open binary file (a parked run's archived metrics.csv)."""
+    if isinstance(source, pathlib.Path):
+        with (gzip.open(source, "rb") if source.suffix == ".gz" else open(source, "rb")) as f:
+            return raw_metrics(f)
+    text = io.TextIOWrapper(source, encoding="utf-8", newline="")
+    return [r for r in csv.DictReader(text) if None not in r and None not in r.values()]
+
+
+def typed(rows: list[dict[str, str]], columns: Iterable[Column] | None = None) -> list[dict[str, Any]]:
+    """`rows` as written, each value of its column's type in `columns` (a schema), None where empty; without a
+    schema an int where it was written as one, else a float."""
+    kinds = {c.name: c.kind for c in columns or ()}
+    return [{k: _typed(v, kinds.get(k)) for k, v in r.items()} for r in rows]
+
+
+def metrics_rows(path: str | pathlib.Path) -> list[dict[str, Any]]:
+    """The typed rows of a run folder, or of a metrics file kept on its own (X.metrics.csv[.gz])."""
+    path = pathlib.Path(path)
+    return typed(raw_metrics(path)) if path.is_file() else RunFolder(path).rows()
 
 
 def _typed(value: str, kind: type | None):

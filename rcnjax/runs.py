@@ -23,6 +23,7 @@ from rcnjax import mesh
 from rcnjax.checkpoint import CheckpointError, Checkpoints
 from rcnjax.columns import names
 from rcnjax.loop import AlgorithmFactory, TrainResult, make_setup, train
+from rcnjax.model import policy_arguments
 from rcnjax.run_folder import RunError, RunFolder, resume_config  # noqa: F401  (part of the run layer's API)
 from rcnjax.trials import SUMMARY_COLUMNS, final_returns, summarize
 
@@ -201,11 +202,12 @@ class _Run:
         return Best(np.asarray(saved["eval_return"], float), list(saved["generation"]), mesh.to_host(policy))
 
     def open_writers(self, rows: list[dict], first_generation: int, resume: bool):
-        """config.json; metrics.csv rewritten whole (atomically) with the rows the checkpoint covers, then
-        appended row by row; TensorBoard events past the checkpoint purged."""
+        """config.json and policy.json; metrics.csv rewritten whole (atomically) with the rows the checkpoint
+        covers, then appended row by row; TensorBoard events past the checkpoint purged."""
         from tensorboardX import SummaryWriter
 
         self.folder.write_config(self.config)
+        self.folder.write_policy_arguments(policy_arguments(self.config, self.setup.model.env))
         self.metrics = self.folder.open_metrics(self.columns, rows)
         self.board = SummaryWriter(str(self.run_dir / "tb"), purge_step=first_generation if resume else None)
 

@@ -11,12 +11,12 @@ import os
 import shlex
 import shutil
 import signal
-import statistics
 import sys
 
 from rcnjax import config as config_lib
 from rcnjax import options, procs
-from rcnjax.names import ARCH_NAMES, BRAX_NAMES, EVOSAX_PARAMS, GYM_NAMES, STATIONARY_NAMES
+from rcnjax.algos.spec import median
+from rcnjax.names import ARCH_NAMES, BRAX_NAMES, GYM_NAMES, STATIONARY_NAMES
 from rcnjax.run_folder import RunError, RunFolder, resume_config
 from rcnjax.signals import two_signal_stop
 
@@ -24,8 +24,7 @@ USAGE = """usage: python -m rcnjax.train [key=value ...]
        python -m rcnjax.train resume=RUN_DIR [key=value ...]
 
   env=hopper arch=rcn        task and policy (see the keys below)
-  es=openai|paper            ES preset; es.KEY=VALUE adjusts one of its values
-  algo=ppo                   train by PPO instead of ES (its settings: ppo.KEY=VALUE)
+{algorithms}
   config=FILE                load a saved config (JSON or YAML) first; later key=value words adjust it
   resume=RUN_DIR             continue RUN_DIR from its newest checkpoint (for example with a larger timesteps=)
   procs=N                    train as N processes, one per core
@@ -43,23 +42,28 @@ def _fail(message: str) -> int:
 def _help() -> str:
     import dataclasses
 
-    docs = config_lib.field_docs()
-    lines = [USAGE]
+    docs, algorithms = config_lib.field_docs(), config_lib.ALGORITHMS.values()
+    lines = [USAGE.format(algorithms="\n".join(f"  {words}".ljust(28) + f" {what}"
+                                                for spec in algorithms for words, what in spec.usage))]
     for title, keys, defaults in (
             ("the experiment's keys (default), saved in config.json:", config_lib.KEYS, config_lib.Config()),
             ("the launch's keys (default), not saved: give them again on resume:", config_lib.LAUNCH_KEYS,
              config_lib.Launch())):
         values = config_lib.flatten(dataclasses.asdict(defaults))
-        shown = {"sweep": "sweep.KEY=V1,V2,...", "es.params": "es.params.NAME=VALUE"}
         lines.append(title)
-        lines.extend(f"  {shown.get(key, f'{key}={values[key]}')}".ljust(40) + f" {docs.get(key, '')}" for key in keys)
+        lines.extend(f"  {_key_words(key, values[key])}".ljust(40) + f" {docs.get(key, '')}" for key in keys)
     lines += ["env= (tasks):", f"  Gymnasium's, exact: {', '.join(GYM_NAMES)}", f"  brax's: {', '.join(BRAX_NAMES)}",
-              f"arch= (architectures): {', '.join(ARCH_NAMES)}",
-              f"sweep.KEY= keys: {', '.join(config_lib.ES_HYPERPARAMETERS)} (rcnjax's ES); es.alive_shift, "
-              f"es.params.NAME (evosax's); {', '.join(config_lib.PPO_HYPERPARAMETERS)} (algo=ppo)",
-              "es.name=evosax:<Strategy> and its es.params.NAME= (evosax's defaults unless set):"]
-    lines.extend(f"  {name}: {', '.join(params) or '(none)'}" for name, params in EVOSAX_PARAMS.items())
+              f"arch= (architectures): {', '.join(ARCH_NAMES)}", "algo= (algorithms):",
+              *(f"  {spec.name}: {spec.doc}" for spec in algorithms)]
+    lines.extend(line for spec in algorithms for line in spec.help_lines())
     return "\n".join(lines)
+
+
+def _key_words(key: str, default) -> str:
+    """How `--help` shows a key: KEY=DEFAULT, or the words of a mapping key (named values)."""
+    if key == "sweep":
+        return "sweep.KEY=V1,V2,..."
+    return f"{key}.NAME=VALUE" if isinstance(default, dict) else f"{key}={default}"
 
 
 def _duration(seconds: float) -> str:
@@ -88,19 +92,16 @@ class Eta:
         return max(self.total - timesteps, 0) / max(rate, 1e-9)
 
 
-def _progress_line(row: dict, eta: float, distance: bool = True) -> str:
-    """One generation's line; `distance`: the task goes forward, so the evaluation's forward distance is shown."""
+def _progress_line(algorithm, row: dict, eta: float, distance: bool = True) -> str:
+    """One generation's line, its training words `algorithm`'s (`AlgorithmSpec.progress`); `distance`: the task
+    goes forward, so the evaluation's forward distance is shown."""
     eval_text = f"{row['eval_return']:9.1f}" if row["eval_return"] is not None else " " * 9
     if distance:
         shown = row.get("eval_distance")
         eval_text += " " * 11 if shown is None else f" ({shown:6.2f} m)"
-    if "fitness_mean" in row:  # ES
-        train = f"fitness mean {row['fitness_mean']:9.1f} max {row['fitness_max']:9.1f}"
-    else:  # PPO: the envs' last finished episodes
-        train = "train return " + (" " * 9 if row["train_return"] is None else f"{row['train_return']:9.1f}")
-    unit = "gen" if "fitness_mean" in row else "iter"  # ES's generations, PPO's iterations
     return (
-        f"{unit} {row['generation']:5d} | steps {row['timesteps']:>11,} | {train} | eval {eval_text} | "
+        f"{algorithm.unit} {row['generation']:5d} | steps {row['timesteps']:>11,} | {algorithm.progress(row)} | "
+        f"eval {eval_text} | "
         f"{row['steps_per_second']:8,.0f} steps/s | {_duration(row['wall_seconds'])} elapsed, ETA {_duration(eta)}"
     )
 
@@ -110,18 +111,14 @@ def _bar(fraction: float, width: int = 24) -> str:
     return f"[{'#' * filled}{'.' * (width - filled)}] {100 * min(fraction, 1.0):3.0f}%"
 
 
-def _overview(rows: list[dict]) -> dict:
-    """One progress row for a generation of several trials: medians (and the largest fitness_max)."""
+def _overview(algorithm, rows: list[dict]) -> dict:
+    """One progress row for a generation of several trials: medians (the training words' values `algorithm`'s
+    `AlgorithmSpec.overview`)."""
     if len(rows) == 1:
         return rows[0]
-    def median(name):  # over the trials that have the value (trials that finish apart evaluate apart)
-        values = [r[name] for r in rows if r.get(name) is not None]
-        return statistics.median(values) if values else None
-
-    train = ({"fitness_mean": median("fitness_mean"), "fitness_max": max(r["fitness_max"] for r in rows)}
-             if "fitness_mean" in rows[0] else {"train_return": median("train_return")})
-    return {**rows[0], "generation": max(r["generation"] for r in rows), "timesteps": int(median("timesteps")),
-            **train, "eval_return": median("eval_return"), "eval_distance": median("eval_distance")}
+    return {**rows[0], "generation": max(r["generation"] for r in rows), "timesteps": int(median(rows, "timesteps")),
+            **algorithm.overview(rows), "eval_return": median(rows, "eval_return"),
+            "eval_distance": median(rows, "eval_distance")}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -169,8 +166,9 @@ def main(argv: list[str] | None = None) -> int:
         if "RESOURCE_EXHAUSTED" not in str(error):
             raise
         detail = str(error).split("RESOURCE_EXHAUSTED: ", 1)[-1].splitlines()[0]
-        return _fail(f"{config.parallel_key}={config.parallel[0]} with {config.trial_count} trials needs more memory "
-                     f"than this machine has ({detail}); choose a smaller {config.parallel_key}= or trials=")
+        size, _, key = config.parallel
+        return _fail(f"{key}={size} with {config.trial_count} trials needs more memory than this machine has "
+                     f"({detail}); choose a smaller {key}= or trials=")
 
 
 def _command() -> str:
@@ -193,9 +191,9 @@ def _launch_processes(args: list[str], config: config_lib.Config, launch: config
     process would print."""
     from rcnjax.runs import check_new_run_dir, default_run_dir
 
-    size, pair = config.parallel
+    size, pair, key = config.parallel
     if size % (launch.procs * pair):
-        return _fail(f"{config.parallel_key}={size} does not split over procs={launch.procs} processes in whole "
+        return _fail(f"{key}={size} does not split over procs={launch.procs} processes in whole "
                      f"{'antithetic pairs' if pair == 2 else 'members'}; choose a multiple of {launch.procs * pair}, "
                      f"or another procs=")
     if launch.devices not in (None, launch.procs):
@@ -240,9 +238,9 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
     def on_generation(rows, state):
         if jax.process_index() == 0:
             trial_steps.update({r["trial"]: min(r["timesteps"], config.timesteps) for r in rows})
-            row = _overview(rows)
+            row = _overview(config.algorithm, rows)
             left = eta.update(sum(trial_steps.values()), row["wall_seconds"])
-            _print_progress(row, config.timesteps, left, printing["tty"], distance)
+            _print_progress(config.algorithm, row, config.timesteps, left, printing["tty"], distance)
 
     with stopping:
         outcome = runs.run(config, launch=launch, resume=resuming, on_start=on_start, on_generation=on_generation,
@@ -251,13 +249,19 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
         print()
     if jax.process_index() != 0:
         return 130 if outcome.stopped else 0
-    state = outcome.result.state
     if outcome.stopped:
         launched = os.environ.get(procs.LAUNCHED)
-        print(f"stopped at generation {_generation(state)}; checkpoint saved. Resume with:\n"
-              f"  {_command()} resume={outcome.run_dir}{f' procs={launched}' if launched else ''}",
+        print(f"stopped after {_generation(outcome.result.state)} {config.algorithm.units}; checkpoint saved. "
+              f"Resume with:\n  {_command()} resume={outcome.run_dir}{f' procs={launched}' if launched else ''}",
               flush=True)
         return 130
+    print(_done_line(config, outcome), flush=True)
+    return 0
+
+
+def _done_line(config: config_lib.Config, outcome) -> str:
+    """The summary of a finished run: its length, its final and best evaluations, where its rows are."""
+    state = outcome.result.state
     label = "final eval_return" + (" (mean of the median trials' last evaluations)" if config.trials > 1 else "")
     if config.sweep:
         keys = [k for k, _ in config.sweep]
@@ -268,13 +272,9 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
         final = outcome.final_eval_return
         summary = (f"{label} {'n/a' if final is None else f'{final:.1f}'} | best eval_return "
                    f"{', '.join(f'{b:.1f}' for b in outcome.best.eval_return)}")
-    print(
-        f"done: {_generation(state)} generations, {_timesteps(state):,} timesteps in "
-        f"{outcome.result.wall_seconds:.1f}s (+{outcome.result.compile_seconds:.1f}s compile) | {summary} | "
-        f"wrote {outcome.run_dir}/metrics.csv",
-        flush=True,
-    )
-    return 0
+    return (f"done: {_generation(state)} {config.algorithm.units}, {_timesteps(state):,} timesteps in "
+            f"{outcome.result.wall_seconds:.1f}s (+{outcome.result.compile_seconds:.1f}s compile) | {summary} | "
+            f"wrote {outcome.run_dir}/metrics.csv")
 
 
 def _generation(state) -> int:
@@ -297,7 +297,7 @@ def _start_line(config, setup, compile_seconds: float, cached: bool) -> str:
     return (
         f"env {config.env} ({config.resolved_physics} physics): {setup.env.observation_size} observations, "
         f"{setup.env.action_size} actions | policy {config.arch}-{config.resolved_hidden_size}"
-        f"{' with biases' if config.use_bias else ''}: {setup.param_count} parameters | {_algorithm_text(config)}"
+        f"{' with biases' if config.use_bias else ''}: {setup.param_count} parameters | {config.algorithm.describe(config)}"
         f"{f', {trials} trials' if trials > 1 else ''}"
         f"{f' ({len(config.points)} sweep points)' if config.sweep else ''} | sharded over "
         f"{len(devices)} {devices[0].platform} device(s) in {jax.process_count()} process(es) | "
@@ -305,15 +305,8 @@ def _start_line(config, setup, compile_seconds: float, cached: bool) -> str:
     )
 
 
-def _algorithm_text(config) -> str:
-    if config.algo == "ppo":
-        ppo = config.ppo
-        return f"ppo, {ppo.num_envs} envs x {ppo.num_steps} steps per iteration"
-    return f"es {config.es.name}, population {config.population}"
-
-
-def _print_progress(row: dict, total: int, eta: float, tty: bool, distance: bool = True) -> None:
-    line = _progress_line(row, eta, distance)
+def _print_progress(algorithm, row: dict, total: int, eta: float, tty: bool, distance: bool = True) -> None:
+    line = _progress_line(algorithm, row, eta, distance)
     if tty:  # one line redrawn in place, cut to the terminal's width so that it never wraps
         width = shutil.get_terminal_size().columns - 1
         print(f"\r{_bar(row['timesteps'] / total)} {line}"[: width + 1].ljust(width + 1), end="", flush=True)

@@ -4,7 +4,7 @@ import numpy as np
 import optax
 import pytest
 
-from rcnjax import es
+from rcnjax.algos import gradient_es as es
 
 
 def test_centered_ranks_exact_values():

@@ -53,6 +53,35 @@ def test_eval_is_deterministic(run_dir):
     assert json.loads((run_dir / "eval-best-c.json").read_text())["returns"] == first
 
 
+def test_a_saved_policy_loads_without_the_env_or_the_algorithm(run_dir, tmp_path):
+    # In a fresh process, so that what it imports shows: no task library, no physics, no algorithm.
+    code = ("import sys, jax.numpy as jnp; from rcnjax import normalize; from rcnjax.run_folder import RunFolder; "
+            f"policy, params, stats, meta = RunFolder({str(run_dir)!r}).policy('best', 0); "
+            "carry = policy.initial_carry(()); obs = jnp.ones(4); "
+            "carry, action = policy.apply({'params': params}, carry, normalize.normalize(stats, obs, 5.0)); "
+            "print([float(a) for a in action], meta['checkpoint'], "
+            "sorted(m for m in ('mujoco', 'brax', 'rcnjax.tasks.registry', 'rcnjax.algos.es') if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    action, which, imported = done.stdout.strip().rsplit(" ", 2)
+    assert which == "best" and imported == "[]", done.stdout
+
+    import jax.numpy as jnp
+    from rcnjax import normalize
+    from rcnjax.run_folder import RunFolder
+
+    model, params, stats, _ = RunFolder(run_dir).load_policy("best", 0)  # the policy eval builds with its env
+    _, expected = model.policy.apply({"params": params}, model.policy.initial_carry(()),
+                                     normalize.normalize(stats, jnp.ones(4), 5.0))
+    assert action == str([float(a) for a in expected])
+    # A folder written before policy.json builds its env for the sizes, and gives the same policy.
+    old = tmp_path / "old"
+    RunFolder(run_dir).export(old)
+    (old / "policy.json").unlink()
+    policy, old_params, _, _ = RunFolder(old).policy("best", 0)
+    assert policy == model.policy and str(old_params) == str(params)
+
+
 def test_video_has_one_frame_per_step(run_dir):
     try:
         import mujoco

@@ -22,7 +22,7 @@ SMALL = ["env=Swimmer-v4", "arch=rcn", "hidden_size=8", "physics=c", "population
 
 @pytest.mark.parametrize("strategy", EVOSAX_STRATEGIES)
 def test_every_strategy_runs_moves_its_mean_and_resumes_exactly(strategy, tmp_path):
-    """The strategy's state is the checkpointed opt_state: four generations straight through equal two, a
+    """The strategy's state is the ES state's checkpointed strategy: four generations straight through equal two, a
     checkpoint, a restore and two more."""
     metrics = assert_resume_is_exact(from_words([*SMALL, f"es.name=evosax:{strategy}"])[0], tmp_path,
                                      Launch(devices=1))
@@ -101,7 +101,7 @@ def test_every_strategy_starts_its_members_at_es_sigma(strategy):
     algorithm = make_algorithm(config, make_model(config), shares=1)
     hyper = algorithm.hyperparameters(config)
     state = algorithm.init(jax.random.PRNGKey(0), hyper)
-    _, population, _ = algorithm.candidates(state, jax.random.PRNGKey(1), 0, None)
     mean = ravel_pytree(state.params)[0]
+    population, _ = algorithm.strategy.ask(jax.random.PRNGKey(1), state.strategy, mean, hyper["strategy"], 0)
     expected = 0.05 * (2.5 if strategy == "SimpleES" else 1.0)
     assert float(np.std(np.asarray(population) - np.asarray(mean))) == pytest.approx(expected, rel=0.05)

@@ -132,8 +132,8 @@ def test_shared_noise_gives_every_trial_the_same_perturbations():
         generation = ES(config, model, shares=1)
         states = [generation.init(jax.random.PRNGKey(seed), generation.hyperparameters(config)) for seed in (0, 1)]
         noises[shared] = [generation.perturb(s, jnp.asarray(True), LOCAL) for s in states]
-    assert not np.allclose(noises[False][0].noise, noises[False][1].noise)
-    np.testing.assert_array_equal(noises[True][0].noise, noises[True][1].noise)
+    assert not np.allclose(noises[False][0].asked, noises[False][1].asked)
+    np.testing.assert_array_equal(noises[True][0].asked, noises[True][1].asked)
     assert not np.array_equal(noises[True][0].keys, noises[True][1].keys)  # resets and exploration still differ
 
 

@@ -10,6 +10,7 @@ import pytest
 
 from rcnjax import from_words, make_setup
 from rcnjax.algos import ppo as ppo_lib
+from rcnjax.columns import wall_clock
 from rcnjax.config import ConfigError, Launch
 from rcnjax import mesh as mesh_lib
 from rcnjax.loop import over_mesh, train
@@ -123,7 +124,7 @@ def test_a_short_ppo_run_resumes_exactly(tmp_path):
 
 
 def comparable(rows):
-    return [{k: v for k, v in r.items() if k not in ppo_lib.WALL_CLOCK_COLUMNS} for r in rows]
+    return [{k: v for k, v in r.items() if k not in wall_clock(ppo_lib.METRICS)} for r in rows]
 
 
 def iterations(config, devices: int, count: int):
@@ -232,14 +233,15 @@ def test_a_ppo_run_folder_serves_the_run_layer(tmp_path, capsys):
 def test_the_progress_line_of_trials_that_evaluate_apart():
     # Trials that reach the budget at different iterations evaluate at different iterations: the line takes the
     # median over the trials that evaluated (it raised TypeError on the None of the others).
+    from rcnjax.algos.ppo_spec import PPO_SPEC
     from rcnjax.train import _overview, _progress_line
     rows = [{"generation": 5, "timesteps": 100, "train_return": 3.0, "eval_return": None, "eval_distance": None},
             {"generation": 5, "timesteps": 120, "train_return": 5.0, "eval_return": 7.0, "eval_distance": 2.0},
             {"generation": 5, "timesteps": 110, "train_return": 4.0, "eval_return": 9.0, "eval_distance": 4.0}]
-    row = _overview(rows)
+    row = _overview(PPO_SPEC, rows)
     assert (row["train_return"], row["eval_return"], row["eval_distance"], row["timesteps"]) == (4.0, 8.0, 3.0, 110)
-    assert _overview([{**r, "eval_return": None, "eval_distance": None} for r in rows])["eval_return"] is None
-    line = _progress_line({**row, "steps_per_second": 1000.0, "wall_seconds": 90.0}, 60.0)
+    assert _overview(PPO_SPEC, [{**r, "eval_return": None, "eval_distance": None} for r in rows])["eval_return"] is None
+    line = _progress_line(PPO_SPEC, {**row, "steps_per_second": 1000.0, "wall_seconds": 90.0}, 60.0)
     assert line.startswith("iter     5 | steps         110 | train return       4.0 | eval       8.0 (  3.00 m)"), line
     assert line.endswith("1m30s elapsed, ETA 1m00s"), line
 

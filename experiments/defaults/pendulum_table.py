@@ -2,16 +2,17 @@
 
 `python experiments/defaults/pendulum_table.py FILE.metrics.csv ...` (a file, or a run folder)."""
 
-import csv
 import sys
 
+from rcnjax.run_folder import metrics_rows
+
 for run in sys.argv[1:]:
-    rows = list(csv.DictReader(open(run if run.endswith(".csv") else f"{run}/metrics.csv")))
+    rows = metrics_rows(run)
     cells = []
-    for trial in sorted({r["trial"] for r in rows}, key=int):
-        evaluated = [r for r in rows if r["trial"] == trial and r["eval_return"]]
-        returns = [float(r["eval_return"]) for r in evaluated]
-        first = next((int(r["timesteps"]) for r in evaluated if float(r["eval_return"]) >= 950), None)
+    for trial in sorted({r["trial"] for r in rows}):
+        evaluated = [r for r in rows if r["trial"] == trial and r["eval_return"] is not None]
+        returns = [r["eval_return"] for r in evaluated]
+        first = next((r["timesteps"] for r in evaluated if r["eval_return"] >= 950), None)
         cells.append(f"{trial}: best {max(returns):.0f} last {returns[-1]:.0f} at 950 from "
                      f"{'never' if first is None else f'{first:,}'}")
     print(f"{run} | " + "; ".join(cells))

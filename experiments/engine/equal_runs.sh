@@ -13,5 +13,8 @@ run ip-rcn config=$C/inverted_pendulum_rcn.yaml timesteps=30000
 run ip-mlp config=$C/inverted_pendulum_mlp.yaml timesteps=30000
 run hc-trials env=halfcheetah trials=2 timesteps=40000
 run hopper-mjx env=hopper physics=mjx population=16 episode_length=100 eval_every=2 timesteps=6000
+run swimmer-sep-cma env=Swimmer-v4 es.name=evosax:Sep_CMA_ES population=16 timesteps=40000
+run swimmer-open-es env=Swimmer-v4 es.name=evosax:Open_ES population=16 trials=2 timesteps=40000
+run ip-sweep env=inverted_pendulum sweep.es.sigma=0.02,0.05 timesteps=20000
 run ppo-hc algo=ppo env=HalfCheetah-v4 arch=rcn timesteps=6144 eval_every=1
 run ppo-hopper-mjx algo=ppo env=hopper physics=mjx arch=mlp ppo.num_envs=8 ppo.num_steps=16 ppo.num_minibatches=4 episode_length=100 eval_every=1 timesteps=512

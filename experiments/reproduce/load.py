@@ -12,17 +12,14 @@ Two quantities per trial, both against timesteps:
 
 from __future__ import annotations
 
-import csv
 import functools
-import gzip
-import io
 import pathlib
 import tarfile
 
 import numpy as np
 
 from manifest import TASKS
-from rcnjax.run_folder import RunFolder
+from rcnjax.run_folder import RunFolder, raw_metrics
 from rcnjax.trials import bootstrap_interval, median_trials_mean
 
 ORIGINAL_ROWS = pathlib.Path(__file__).resolve().parent / "original" / "trials.csv.gz"
@@ -96,7 +93,7 @@ def parked_progress(folder: pathlib.Path) -> dict[str, dict]:
     out = {}
     for archive in sorted(folder.glob("*.tar.gz")):
         with tarfile.open(archive) as tar:
-            rows = list(csv.DictReader(io.TextIOWrapper(tar.extractfile("metrics.csv"), encoding="utf-8")))
+            rows = raw_metrics(tar.extractfile("metrics.csv"))
         done: dict[str, int] = {}
         for row in rows:
             done[row["trial"]] = max(done.get(row["trial"], 0), int(row["timesteps"]))
@@ -165,10 +162,9 @@ def original_trials(path: pathlib.Path = ORIGINAL_ROWS) -> dict[str, dict[int, l
     if not path.is_file():
         return {}
     trials: dict[str, dict[int, list[tuple[int, float]]]] = {}
-    with gzip.open(path, "rt", newline="") as f:
-        for r in csv.DictReader(f):
-            trials.setdefault(r["stream"], {}).setdefault(int(r["trial"]), []).append(
-                (int(r["timesteps"]), float(r["episode_return"])))
+    for r in raw_metrics(path):
+        trials.setdefault(r["stream"], {}).setdefault(int(r["trial"]), []).append(
+            (int(r["timesteps"]), float(r["episode_return"])))
     return trials
 
 

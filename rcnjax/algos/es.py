@@ -1,5 +1,7 @@
-"""Evolution Strategies as an algorithm of the training loop (`rcnjax.loop`): the ES state, one generation
-(perturb, roll out, `rcnjax.es.tell`, observation statistics) and its metrics columns."""
+"""Evolution Strategies as an algorithm of the training loop (`rcnjax.loop`): the ES state and one generation
+(the strategy's `ask`, the members' rollouts and evaluation episodes, the strategy's `tell`, observation
+statistics). The strategy is rcnjax's own (`rcnjax.algos.gradient_es.GradientES`) or evosax's
+(`rcnjax.algos.evosax_es.EvosaxStrategy`); the settings, columns and progress words are `rcnjax.algos.es_spec`'s."""
 
 from __future__ import annotations
 
@@ -11,12 +13,11 @@ import numpy as np
 from flax import struct
 from jax.flatten_util import ravel_pytree
 
-from rcnjax import es, normalize
+from rcnjax import normalize
+from rcnjax.algos.gradient_es import GradientES
 from rcnjax import mesh as mesh_lib
-from rcnjax.columns import (EVAL_DISTANCE, EVAL_LENGTH, EVAL_RETURN, GENERATION, GENERATION_TIMESTEPS,
-                            STEPS_PER_SECOND, TIMESTEPS, TRIAL, WALL_SECONDS, Column)
-from rcnjax.columns import names, wall_clock
-from rcnjax.config import Config
+from rcnjax.algos.es_spec import METRIC_COLUMNS, METRICS, WALL_CLOCK_COLUMNS  # noqa: F401 (their old home)
+from rcnjax.config import Config, ConfigError
 from rcnjax.model import Model
 from rcnjax.policies import init_params
 from rcnjax.rollout import evaluation_mean, evaluation_share, make_rollout
@@ -32,7 +33,7 @@ class ESState:
     """
 
     params: Any  # the ES mean, a Flax parameter tree
-    opt_state: Any
+    strategy: Any  # the strategy's state: rcnjax's ES, its optimiser's; evosax's, the strategy's
     obs_stats: normalize.RunningStats
     key: jax.Array  # the run's key; generation g draws from fold_in(key, g)
     generation: jax.Array  # () int32, generations completed
@@ -41,10 +42,14 @@ class ESState:
     hyper: Any = None  # the trial's scalar hyperparameters ({name: () float32}), data rather than constants
 
 
+ESState.checkpoint_names = {"strategy": "opt_state"}
+"""The strategy's state is saved under its name from before strategies were ask/tell (checkpoint format 2)."""
+
+
 class Members(NamedTuple):
     """One device's share of a generation's batch: perturbed members first, then evaluation episodes."""
 
-    noise: jax.Array  # (local population, dim) perturbations of the flattened mean
+    asked: Any  # what the strategy's `ask` gave for its `tell` (rcnjax's ES: the members' noise)
     params: Any  # every member's parameters (leading batch axis)
     keys: jax.Array  # every member's rollout key
     epsilons: jax.Array  # every member's exploration probability
@@ -52,47 +57,38 @@ class Members(NamedTuple):
     evaluate: jax.Array  # () bool, whether this generation evaluates the mean
     eval_alive: jax.Array  # (local evals,) which evaluation episodes run
     epsilon: jax.Array  # () the exploration probability of the perturbed members
-    asked: Any = None  # evosax: the strategy's state after `ask` (what `tell` continues)
 
 
-METRICS = (
-    GENERATION,
-    TRIAL,
-    TIMESTEPS,
-    Column("fitness_mean", float, "generation"),
-    Column("fitness_max", float, "generation"),
-    EVAL_RETURN,
-    STEPS_PER_SECOND,
-    WALL_SECONDS,
-    Column("fitness_min", float, "generation"),
-    Column("episode_length_mean", float, "generation"),
-    EVAL_LENGTH,
-    GENERATION_TIMESTEPS,
-    # the steps the whole program stepped: the longest episode of any trial
-    Column("steps_run", int, "generation", wall_clock=True),
-    Column("epsilon", float, "generation"),
-    EVAL_DISTANCE,
-)
-"""The schema of an ES run's metrics.csv, in column order."""
-METRIC_COLUMNS = names(METRICS)
-"""Columns of an ES run's metrics.csv."""
-WALL_CLOCK_COLUMNS = wall_clock(METRICS)
-"""Columns that depend on the machine's speed, or on the other trials of the program, rather than on the seed."""
+def make_strategy(config: Config, model: Model, local_pop: int):
+    """The strategy `config.es` names, for one device's `local_pop` members: an evosax strategy
+    (es.name=evosax:<Strategy>) or rcnjax's own (`rcnjax.algos.gradient_es.GradientES`)."""
+    if not config.es.strategy:
+        return GradientES(config.es, config.population, local_pop)
+    from rcnjax.algos.evosax_es import EvosaxStrategy
+
+    solution = jax.eval_shape(lambda: init_params(model.policy, jax.random.PRNGKey(0), model.env.observation_size))
+    return EvosaxStrategy(config.es, config.population, local_pop, solution)
+
+
+MAX_ELEMENTS = 2**31 - 1  # XLA's arrays index with 32-bit integers on CPU
 
 
 class ES:
     """ES as an algorithm of `rcnjax.loop`. Its generation, of one trial on one device's share of the population,
-    runs as small named steps: `perturb`, roll out, `es.tell` (fitness shaping, gradient, optimiser), observation
+    runs as small named steps: `perturb` (the strategy's `ask`), roll out, the strategy's `tell`, observation
     statistics, holding a trial that has used its budget, `metrics`. Its only cross-device operations are the `comm` it is called with
     (`rcnjax.mesh.OVER_MESH` inside `over_mesh`, `rcnjax.mesh.LOCAL` for one undivided share)."""
 
     columns = METRICS
 
     def __init__(self, config: Config, model: Model, shares: int):
+        members = config.trial_count * config.population
+        if model.param_count * members > MAX_ELEMENTS:  # the perturbed copies of a generation in one XLA array
+            raise ConfigError(f"{config.arch}-{config.resolved_hidden_size} has {model.param_count:,} parameters, too "
+                              f"many for {members:,} members per generation in one array (at most {MAX_ELEMENTS:,} "
+                              f"numbers): choose a smaller hidden_size= or population=")
         self.config, self.model = config, model
         cfg = config.es
-        self.optimizer = es.make_optimizer(cfg.optimizer)
-        self.shaping_fn = es.make_shaping(cfg.fitness_shaping)
         self.explore = cfg.explore_timesteps > 0
         self.per_step = cfg.explore == "per_step"
         self.rollout = make_rollout(model.env, model.policy, config.episode_length, config.chunk_length,
@@ -101,16 +97,12 @@ class ES:
         # Each device rolls out its share of the perturbed members and of the evaluation episodes.
         self.shares = shares
         self.local_pop, self.local_evals = config.population // shares, evaluation_share(config.eval_episodes, shares)
+        self.strategy = make_strategy(config, model, self.local_pop)
 
-    def hyperparameters(self, config: Config) -> dict[str, np.ndarray]:
-        """The scalar hyperparameters of `config` (one point of a sweep) as a trial's state holds them."""
-        cfg = config.es
-        return {k: np.float32(v) for k, v in {
-            "sigma": cfg.sigma, "learning_rate": cfg.learning_rate, "lr_decay": cfg.lr_decay,
-            # OpenAI's ES code adds the L2 term to a gradient estimate without the 1/sigma factor; dividing by
-            # sigma here keeps the meaning of its coefficients (0.005 with sigma 0.02) for our scaled estimate.
-            "weight_decay": cfg.weight_decay / cfg.sigma,
-            "alive_shift": cfg.alive_shift}.items()}
+    def hyperparameters(self, config: Config) -> dict[str, Any]:
+        """The scalar hyperparameters of `config` (one point of a sweep) as a trial's state holds them: the alive
+        shift, and the strategy's."""
+        return {"alive_shift": np.float32(config.es.alive_shift), "strategy": self.strategy.hyperparameters(config.es)}
 
     def init(self, key: jax.Array, hyper: dict[str, jax.Array]) -> ESState:
         """The state of one trial before its first generation, with its hyperparameters (`hyperparameters`)."""
@@ -124,7 +116,7 @@ class ES:
         return ESState(
             carry=carry,
             params=params,
-            opt_state=self.optimizer.init(params),
+            strategy=self.strategy.init(jax.random.fold_in(key, 1), params, hyper["strategy"]),
             hyper=hyper,
             obs_stats=normalize.init_stats(env.observation_size),
             key=run_key,
@@ -144,7 +136,7 @@ class ES:
             noise_key = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(config.seed), state.generation))[0]
         shard = comm.index()
         mean, unravel = ravel_pytree(state.params)
-        candidates, noise, asked = self.candidates(state, noise_key, shard, mean)
+        candidates, asked = self.strategy.ask(noise_key, state.strategy, mean, state.hyper["strategy"], shard)
         # Evaluation episodes of the unperturbed policy ride in the same batch; when not evaluating (and the
         # padding when evals do not split evenly) they start dead: they cost their share of the vmapped step but
         # accrue nothing and never extend the loop.
@@ -159,26 +151,11 @@ class ES:
         else:
             epsilons = jnp.concatenate([jnp.full((local_pop,), epsilon), jnp.zeros((local_evals,))])
         return Members(
-            noise=noise, params=jax.vmap(unravel)(members),
+            asked=asked, params=jax.vmap(unravel)(members),
             keys=jax.vmap(jax.random.fold_in, (None, 0))(rollout_key, member_ids),
             epsilons=epsilons,
             alive=jnp.concatenate([jnp.full((local_pop,), active), eval_alive]), evaluate=evaluate,
-            eval_alive=eval_alive, epsilon=epsilon, asked=asked)
-
-    def candidates(self, state: ESState, key: jax.Array, shard, mean: jax.Array):
-        """(this share's perturbed members (local population, dim), what `update` needs of them, None): the
-        mean plus sigma times this share's rows of the generation's noise."""
-        cfg = self.config.es
-        noise = es.sample_noise(key, shard * self.local_pop, self.local_pop, mean.shape[0], cfg.antithetic)
-        return mean + state.hyper["sigma"] * noise, noise, None
-
-    def update(self, state: ESState, batch: Members, fitness: jax.Array, comm):
-        """(new params, new opt_state, every member's fitness) from this share's members' fitness: `es.tell`."""
-        hyper = state.hyper
-        opt_state = es.set_hyperparameters(state.opt_state, hyper["learning_rate"], hyper["lr_decay"],
-                                           hyper["weight_decay"])
-        return es.tell(state.params, opt_state, batch.noise, fitness, self.optimizer, hyper["sigma"],
-                       self.shaping_fn, self.config.population, comm)
+            eval_alive=eval_alive, epsilon=epsilon)
 
     def per_step_epsilons(self, state: ESState, member_ids: jax.Array) -> jax.Array:
         """Each member's epsilon at its first step under `es.explore=per_step` (the rollout lowers it by
@@ -230,11 +207,13 @@ class ES:
                               self.local_carry(state.carry, comm))
         # ARS's alive shift: the survival bonus lowered in training only, so standing still stops paying.
         shifted = result.returns[:local_pop] - state.hyper["alive_shift"] * result.lengths[:local_pop]
-        params, opt_state, fitness = self.update(state, batch, shifted, comm)
+        tell_key = jax.random.fold_in(jax.random.fold_in(state.key, state.generation), 2)
+        params, strategy, fitness = self.strategy.tell(tell_key, state.params, state.strategy, batch.asked, shifted,
+                                                       state.hyper["strategy"], comm)
         obs_stats = state.obs_stats
         if self.config.es.normalize_obs:
             obs_stats = normalize.update(obs_stats, comm.sum(result.moments), state.obs_stats.mean)
-        new_state = state.replace(params=params, opt_state=opt_state, obs_stats=obs_stats,
+        new_state = state.replace(params=params, strategy=strategy, obs_stats=obs_stats,
                                   carry=self.gathered_carry(result.carry, comm) if state.carry else (),
                                   generation=state.generation + 1,
                                   timesteps=state.timesteps + comm.sum(jnp.sum(result.lengths)))

@@ -31,10 +31,9 @@ from flax import struct
 
 from rcnjax import normalize
 from rcnjax import mesh as mesh_lib
-from rcnjax.columns import (EVAL_DISTANCE, EVAL_LENGTH, EVAL_RETURN, GENERATION, GENERATION_TIMESTEPS,
-                            STEPS_PER_SECOND, TIMESTEPS, TRIAL, WALL_SECONDS, Column)
-from rcnjax.columns import names, wall_clock
-from rcnjax.config import PPO_HYPERPARAMETERS, Config
+from rcnjax.algos import ppo_spec
+from rcnjax.algos.ppo_spec import METRICS
+from rcnjax.config import Config
 from rcnjax.model import Model
 from rcnjax.policies import UNBOUNDED, init_params, make_policy
 from rcnjax.rollout import evaluation_mean, evaluation_share, hold, make_rollout, with_alive
@@ -143,30 +142,7 @@ class PPOState:
     hyper: Any = None  # the trial's scalar hyperparameters ({name: () float32})
 
 
-METRICS = (
-    GENERATION,
-    TRIAL,
-    TIMESTEPS,
-    Column("train_return", float, "generation"),  # mean over the envs of their last finished episode's return
-    EVAL_RETURN,
-    STEPS_PER_SECOND,
-    WALL_SECONDS,
-    Column("train_length", float, "generation"),
-    EVAL_LENGTH,
-    EVAL_DISTANCE,
-    GENERATION_TIMESTEPS,
-    Column("policy_loss", float, "generation"),
-    Column("value_loss", float, "generation"),
-    Column("entropy", float, "generation"),
-    Column("approx_kl", float, "generation"),
-    Column("clip_fraction", float, "generation"),
-    Column("learning_rate", float, "generation"),
-)
-"""The schema of a PPO run's metrics.csv, in column order (losses: means over the iteration's minibatches)."""
-METRIC_COLUMNS = names(METRICS)
-WALL_CLOCK_COLUMNS = wall_clock(METRICS)
-
-HYPERPARAMETERS = tuple(key.removeprefix("ppo.") for key in PPO_HYPERPARAMETERS)
+HYPERPARAMETERS = tuple(key.removeprefix("ppo.") for key in ppo_spec.HYPERPARAMETERS)
 """PPO's scalar hyperparameters, data in each trial's state (`sweep.ppo.NAME=`)."""
 
 

@@ -1,4 +1,6 @@
-"""Evolution Strategies pieces: noise, fitness shaping, the gradient estimate and the optimiser.
+"""rcnjax's own Evolution Strategies (es.name openai, paper, paper-code): its pieces (noise, fitness shaping, the
+gradient estimate, the optimiser, `tell`), and `GradientES`, the ask/tell strategy the ES algorithm
+(`rcnjax.algos.es.ES`) runs with them.
 
 Sign convention, stated once for the whole package: fitness is episode return and the ES maximises it. The
 optimisers below minimise, so the trainer hands them the negated ascent direction.
@@ -10,12 +12,12 @@ from typing import Callable
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 from jax.flatten_util import ravel_pytree
 
 from rcnjax.mesh import LOCAL, Collectives
 from rcnjax.names import FITNESS_SHAPINGS, OPTIMIZERS  # noqa: F401  (the names its functions take)
-
 
 
 def sample_noise(key: jax.Array, start: int | jax.Array, count: int, dim: int, antithetic: bool) -> jax.Array:
@@ -122,3 +124,40 @@ def tell(params, opt_state, noise: jax.Array, fitness: jax.Array, optimizer: opt
     _, unravel = ravel_pytree(params)
     updates, opt_state = optimizer.update(unravel(-gradient), opt_state, params)
     return optax.apply_updates(params, updates), opt_state, everyone
+
+
+class GradientES:
+    """rcnjax's ES as a strategy of the ES algorithm: members are the mean plus sigma times Gaussian noise
+    (`sample_noise`: antithetic pairs or not), and `tell` steps the mean along the shaped-fitness gradient
+    estimate with an optax optimiser. Its state is the optimiser's; its hyperparameters (sigma, learning_rate,
+    lr_decay, weight_decay) are data in the trial's state, so a sweep over them is one program.
+
+    `settings` are the ES settings (`rcnjax.algos.es_spec.ESConfig`); each device asks for its `local_pop`
+    rows of the `population`."""
+
+    def __init__(self, settings, population: int, local_pop: int):
+        self.antithetic, self.population, self.local_pop = settings.antithetic, population, local_pop
+        self.optimizer = make_optimizer(settings.optimizer)
+        self.shaping_fn = make_shaping(settings.fitness_shaping)
+
+    def hyperparameters(self, settings) -> dict[str, np.ndarray]:
+        """The scalar hyperparameters of `settings` (one point of a sweep) as a trial's state holds them."""
+        return {k: np.float32(v) for k, v in {
+            "sigma": settings.sigma, "learning_rate": settings.learning_rate, "lr_decay": settings.lr_decay,
+            # OpenAI's ES code adds the L2 term to a gradient estimate without the 1/sigma factor; dividing by
+            # sigma here keeps the meaning of its coefficients (0.005 with sigma 0.02) for our scaled estimate.
+            "weight_decay": settings.weight_decay / settings.sigma}.items()}
+
+    def init(self, key: jax.Array, params, hyper):
+        return self.optimizer.init(params)
+
+    def ask(self, key: jax.Array, state, mean: jax.Array, hyper, shard):
+        """(this share's members (local_pop, dim), their noise: what `tell` takes back)."""
+        noise = sample_noise(key, shard * self.local_pop, self.local_pop, mean.shape[0], self.antithetic)
+        return mean + hyper["sigma"] * noise, noise
+
+    def tell(self, key: jax.Array, params, state, noise: jax.Array, fitness: jax.Array, hyper, comm: Collectives):
+        """(new mean, new state, every member's fitness) from this share's members' fitness (`tell`)."""
+        opt_state = set_hyperparameters(state, hyper["learning_rate"], hyper["lr_decay"], hyper["weight_decay"])
+        return tell(params, opt_state, noise, fitness, self.optimizer, hyper["sigma"], self.shaping_fn,
+                    self.population, comm)
