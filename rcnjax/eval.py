@@ -1,5 +1,6 @@
 """`python -m rcnjax.eval run=runs/<name> [episodes=10] [checkpoint=best|last] [trial=0] [video=true]
-[physics=mjx|c] [solver.iterations=N] [solver.ls_iterations=N] [backend=rcnjax|gymnasium] [out=PATH]`.
+[physics=mjx|c] [solver.iterations=N] [solver.ls_iterations=N] [backend=rcnjax|gymnasium] [out=PATH]`, or
+`python -m rcnjax.eval run=RUN robustness=QUANTITY:V1,V2,... [episodes=10] [checkpoint=best|last] [out=PATH]`.
 
 Deterministic returns of a saved policy (no perturbation, no exploration), printed and written to
 RUN_DIR/eval-CHECKPOINT-WHERE[-trialN].json (WHERE: the physics, or gymnasium), or OUT: each kind of evaluation
@@ -11,6 +12,8 @@ few control steps, not one per step, since rendering costs far more than simulat
 a GPU); without a display, `import rcnjax` selects MUJOCO_GL=egl.
 `backend=gymnasium` runs the policy (its observation statistics and carry included) in gymnasium's own env of
 a Gymnasium task (`pip install rcnjax[gym]`), a check of our returns against the reference implementation.
+`robustness=body_mass:0.5,1,1.5` (or friction, actuator_gain, damping) evaluates every trial's policy on bodies
+scaled by each factor (`rcnjax.robustness`), written to RUN_DIR/robustness-QUANTITY-CHECKPOINT.json or OUT.
 """
 
 from __future__ import annotations
@@ -61,6 +64,8 @@ class EvalOptions:
     """Solver settings to evaluate with; none: the run's own."""
     backend: str = choice("rcnjax", ("rcnjax", "gymnasium"))
     """rcnjax's env, or gymnasium's own (Gymnasium tasks)."""
+    robustness: str = ""
+    """QUANTITY:V1,V2,...: every trial's policy on bodies scaled by each factor (body_mass, friction, ...)."""
     out: str = ""
     """Where the JSON goes; empty: RUN/eval-CHECKPOINT-WHERE[-trialN].json (WHERE: physics or gymnasium)."""
 
@@ -232,6 +237,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rcnjax.eval: error: {error}", file=sys.stderr)
         return 2
     run_dir = pathlib.Path(options.run)
+    if options.robustness:
+        return _robustness(run_dir, options)
     try:
         overrides = options.overrides()
         episodes = 1 if options.backend == "gymnasium" else options.episodes
@@ -273,6 +280,27 @@ def main(argv: list[str] | None = None) -> int:
     write_atomic(out, json.dumps(summary, indent=2) + "\n")
     print(f"wrote {out}" + (" (replacing the earlier evaluation of the same policy there)" if replaced else ""))
     return status
+
+
+def _robustness(run_dir: pathlib.Path, options: EvalOptions) -> int:
+    """`robustness=`: the run's policies at each factor, a line per trial, the JSON written."""
+    from rcnjax.robustness import evaluate_robustness, parse
+
+    try:
+        quantity, values = parse(options.robustness)
+        result = evaluate_robustness(run_dir, quantity, values, options.episodes, options.checkpoint, options.seed)
+    except (OptionError, FileNotFoundError, ValueError, BuildError) as error:
+        print(f"rcnjax.eval: error: {error}", file=sys.stderr)
+        return 2
+    for trial in result["trials"]:
+        cells = ", ".join(f"{v:g}: {r:.1f}" for v, r in zip(values, trial["return_mean"]))
+        print(f"{run_dir} trial {trial['trial']} ({options.checkpoint} policy), return at {quantity} x {cells} "
+              f"(trained body {trial['nominal_return']:.1f})")
+    out = pathlib.Path(options.out) if options.out else run_dir / f"robustness-{quantity}-{options.checkpoint}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(out, json.dumps(result, indent=2) + "\n")
+    print(f"wrote {out}")
+    return 0
 
 
 def video(model, params, obs_stats, options: EvalOptions, path_stem: pathlib.Path) -> dict:

@@ -37,5 +37,6 @@ def policy_arguments(config: Config, env: Task) -> dict[str, Any]:
 def make_model(config: Config) -> Model:
     """The env and policy of a config."""
     env = make_env(config.env, iterations=config.solver.iterations, ls_iterations=config.solver.ls_iterations,
-                   physics=config.physics, terminate=config.terminate)
+                   physics=config.physics, terminate=config.terminate,
+                   **({"randomize": config.randomize.scales} if config.randomize.scales else {}))
     return Model(config, env, make_policy(**policy_arguments(config, env)))

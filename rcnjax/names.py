@@ -19,6 +19,8 @@ STATIONARY_NAMES = ("InvertedPendulum-v4", "InvertedPendulum-v5", "InvertedDoubl
                     "inverted_double_pendulum", "reacher")
 """Tasks that are not about going forward (balancing, reaching): no forward distance is reported for them."""
 PHYSICS = ("auto", *BACKENDS)
+RANDOMIZE_QUANTITIES = ("body_mass", "friction", "actuator_gain", "damping")
+"""What a body that varies varies (`randomize.KEY=`, `robustness=KEY:...`; `rcnjax.tasks.randomize.QUANTITIES`)."""
 """Physics backends (`rcnjax.tasks.physics.BACKENDS`): MuJoCo's C engine inside the program (CPU), MJX (JAX, any
 accelerator), or auto: C where JAX runs on a CPU (faster there, and accurate: it keeps the model's own solver
 settings) and MJX on accelerators."""

@@ -88,6 +88,7 @@ _CHECKS = {
     "non_negative": (lambda v: v >= 0, "it must not be negative"),
     "index": (lambda v: v is None or v >= 0, "it must not be negative"),
     "unit_interval": (lambda v: 0 < v <= 1, "it must be above 0 and at most 1"),
+    "scale": (lambda v: 0 <= v < 1, "it must be at least 0 and below 1 (a factor in [1 - SCALE, 1 + SCALE])"),
     "episode_length": (lambda v: 1 <= v <= 1_000_000, "it must be from 1 to 1,000,000 steps"),
     "eval_episodes": (lambda v: 1 <= v <= 100_000, "it must be from 1 to 100,000"),
     "pixels": (lambda v: 16 <= v <= 4096, "it must be from 16 to 4096 pixels"),

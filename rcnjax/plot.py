@@ -11,6 +11,10 @@ spectrum; the numbers go to a JSON file beside the PNG.
 
 `python -m rcnjax.plot sweep run=runs/<name> [out=PNG]`: a sweep's final return (each trial's last evaluation, and
 the mean of the median trials) against each swept value, with the trials' spread; the numbers go beside as JSON.
+
+`python -m rcnjax.plot robustness RUN_DIR [RUN_DIR ...] [quantity=body_mass] [checkpoint=best] [out=PNG]`: the return
+each run's trials retain against each factor of the quantity (from `rcnjax.eval run=RUN robustness=...`'s JSON),
+the mean over trials with their range, one line per run.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from dataclasses import dataclass
 
 from rcnjax import options as options_lib
 from rcnjax.files import write_atomic
+from rcnjax.names import RANDOMIZE_QUANTITIES
 from rcnjax.options import OptionError, checked, choice
 from rcnjax.run_folder import RunError, RunFolder
 
@@ -55,6 +60,18 @@ class SweepOptions:
 
 
 @dataclass(frozen=True)
+class RobustnessOptions:
+    """`python -m rcnjax.plot robustness`'s keys."""
+
+    quantity: str = choice("body_mass", RANDOMIZE_QUANTITIES)
+    """Which evaluation of each run: RUN/robustness-QUANTITY-CHECKPOINT.json."""
+    checkpoint: str = choice("best", ("best", "last"))
+    """Which policies' evaluation."""
+    out: str = "robustness.png"
+    """The PNG (its numbers go beside it as JSON)."""
+
+
+@dataclass(frozen=True)
 class CurveOptions:
     """`python -m rcnjax.plot RUN ...`'s keys."""
 
@@ -69,6 +86,12 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def _save(fig, out: pathlib.Path) -> None:
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    _pyplot().close(fig)
 
 
 def read_run(run_dir: pathlib.Path) -> tuple[dict, dict[int, list[tuple[int, float]]]]:
@@ -134,9 +157,7 @@ def learning_curves(run_dirs: list[pathlib.Path], out: pathlib.Path) -> dict:
         ax.set_ylabel("eval return (unperturbed policy)")
         ax.grid(alpha=0.3)
         ax.legend()
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    _save(fig, out)
     return {env: {label: len(runs) for label, runs in labels.items()} for env, labels in groups.items()}
 
 
@@ -181,9 +202,7 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path,
         fig.colorbar(image, ax=ax, pad=0.01, label="activation")
         ax.set_ylabel("hidden unit")
     axes[-1, 0].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    _save(fig, out)
     return {"run": str(run_dir), **meta, "seed": seed, "dt": dt, "steps": int(len(actions)),
             "return": float(records["reward"].sum()), "distance": distance, "actions": periods,
             "hidden": hidden_periods}
@@ -246,10 +265,40 @@ def sweep_plot(run_dir: pathlib.Path, out: pathlib.Path) -> dict:
                      f"{'IQR' if len(points[0]['trials']) >= 4 else 'range'}", fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    _save(fig, out)
     return numbers
+
+
+def robustness_plot(run_dirs: list[pathlib.Path], quantity: str, checkpoint: str, out: pathlib.Path) -> dict:
+    """Draws the return retained against each factor, a line per run (the trials' mean, their range shaded);
+    returns {run: its robustness JSON}."""
+    import numpy as np
+
+    results = {}
+    for run_dir in run_dirs:
+        path = run_dir / f"robustness-{quantity}-{checkpoint}.json"
+        if not path.is_file():
+            raise OptionError(f"{path} does not exist: evaluate first, python -m rcnjax.eval run={run_dir} "
+                              f"robustness={quantity}:0.5,0.75,1,1.25,1.5")
+        results[str(run_dir)] = json.loads(path.read_text())
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for run, result in results.items():
+        retained = np.array([t["retained"] for t in result["trials"] if t["retained"] is not None])
+        order = np.argsort(result["values"])
+        x = np.asarray(result["values"])[order]
+        drawn, = ax.plot(x, retained.mean(axis=0)[order], marker="o",
+                         label=f"{result['env']} {result['arch']} ({len(retained)} trials): {run}")
+        ax.fill_between(x, retained.min(axis=0)[order], retained.max(axis=0)[order], color=drawn.get_color(),
+                        alpha=0.2)
+    ax.axhline(1.0, color="grey", lw=0.8)
+    ax.axvline(1.0, color="grey", lw=0.8, ls=":")
+    ax.set_xlabel(f"{quantity} factor (1: the trained body)")
+    ax.set_ylabel("return retained (mean over trials; band: their range)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    _save(fig, out)
+    return results
 
 
 def _figure_of_a_run(options, name: str, draw) -> tuple[pathlib.Path, pathlib.Path, dict]:
@@ -267,22 +316,43 @@ def _figure_of_a_run(options, name: str, draw) -> tuple[pathlib.Path, pathlib.Pa
 USAGES = {
     None: ("usage: python -m rcnjax.plot RUN_DIR [RUN_DIR ...] [out=curves.png]\n"
            "       python -m rcnjax.plot rhythm run=RUN_DIR [key=value ...]\n"
-           "       python -m rcnjax.plot sweep run=RUN_DIR [out=PNG]\n\n"
+           "       python -m rcnjax.plot sweep run=RUN_DIR [out=PNG]\n"
+           "       python -m rcnjax.plot robustness RUN_DIR [RUN_DIR ...] [key=value ...]\n\n"
            "Learning curves of runs (the same env and arch grouped: the mean of the median trials, the trials' "
            "interquartile\nband); `rhythm` and `sweep --help` tell theirs. Keys (default):", CurveOptions),
     "rhythm": ("usage: python -m rcnjax.plot rhythm run=RUN_DIR [key=value ...]\n\nOne deterministic episode's "
                "actions and hidden units, with each action's dominant period. Keys (default):", RhythmOptions),
     "sweep": ("usage: python -m rcnjax.plot sweep run=RUN_DIR [out=PNG]\n\nA sweep's final return against each "
               "swept value, trials' spread shown. Keys (default):", SweepOptions),
+    "robustness": ("usage: python -m rcnjax.plot robustness RUN_DIR [RUN_DIR ...] [key=value ...]\n\nThe return "
+                   "each run's trials retain against each factor of a body's quantity. Keys (default):",
+                   RobustnessOptions),
 }
 """Each form's usage and its options, for --help."""
+
+
+def _robustness(args: list[str]) -> int:
+    runs = [pathlib.Path(a) for a in args if "=" not in a]
+    options = options_lib.parse(RobustnessOptions, [a for a in args if "=" in a])
+    if not runs:
+        raise OptionError("give one or more run folders evaluated with robustness=, for example: python -m "
+                          "rcnjax.plot robustness runs/a runs/b")
+    for run in runs:
+        RunFolder(run).check_is_run("run folder")
+    out = pathlib.Path(options.out)
+    results = robustness_plot(runs, options.quantity, options.checkpoint, out)
+    write_atomic(out.with_suffix(".json"), json.dumps(results, indent=2) + "\n")
+    print(f"wrote {out} and {out.with_suffix('.json')}: " + "; ".join(
+        f"{r['arch']} retains " + ", ".join(f"{v:g}: {m:.2f}" for v, m in zip(r["values"], r["retained_mean"]))
+        for r in results.values()))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     """Runs the CLI; returns the exit status."""
     args = sys.argv[1:] if argv is None else argv
     if any(a in options_lib.HELP_WORDS for a in args):
-        usage, options = USAGES[args[0] if args[:1] in (["rhythm"], ["sweep"]) else None]
+        usage, options = USAGES[args[0] if args[:1] in (["rhythm"], ["sweep"], ["robustness"]) else None]
         options_lib.print_help(usage, options)
         return 0
     try:
@@ -303,6 +373,8 @@ def main(argv: list[str] | None = None) -> int:
                 + ("n/a" if p["median_trials_mean"] is None else f"{p['median_trials_mean']:.1f}")
                 for p in numbers["points"]))
             return 0
+        if args[:1] == ["robustness"]:
+            return _robustness(args[1:])
         runs = [pathlib.Path(a) for a in args if "=" not in a]
         options = options_lib.parse(CurveOptions, [a for a in args if "=" in a])
         if not runs:

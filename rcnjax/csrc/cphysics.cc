@@ -11,6 +11,10 @@
 //     the controls of the members not skipped, frame_skip mj_steps of those members alone (mjb_step with ids, on
 //     MuJoCo's threads), then mj_rnePostConstraint where the task reads cfrc_ext (mjb_apply on a persistent batch);
 //     skipped members' rows come back as given, their fields meaningless
+//   rcnjax_cphysics_reset_v2(qpos, qvel, values (..., nvalue) f64) and rcnjax_cphysics_step_v2(rows, ctrl, skip, values)
+//     the same, each member on its own model values: `values` are the registered mjModel fields (each flattened, in
+//     the registered order) of every member, written into its simulation's model (mjb_expand) where they differ from
+//     what it holds, then mj_setConst (mjb_setConst) for those members where a field is one mj_setConst reads
 //
 // `fields` are the registered MjData fields, each flattened, in the registered order, as MuJoCo left them.
 
@@ -39,9 +43,16 @@ struct Output {
   const mjtNum* data;        // the batch's copy (nsim x size), or nullptr for cfrc_ext
 };
 
+struct ModelField {
+  std::string name;
+  int size;                  // values per simulation
+  mjtNum* data;              // the batch's per-simulation values (nsim x size), from mjb_expand
+};
+
 struct Sized {               // one batch of nsim simulations and its outputs
   mjBatch* batch = nullptr;
   std::vector<Output> outputs;
+  std::vector<ModelField> model_fields;
   std::vector<mjtNum> post;  // cfrc_ext per simulation, written by mj_rnePostConstraint
   ~Sized() { if (batch) mjb_deleteBatch(batch); }
 };
@@ -51,8 +62,10 @@ struct Entry {               // one registered model
   int frame_skip = 1;
   int nthread = 0;
   bool post_constraint = false;
+  bool set_const = false;    // a model field is one mj_setConst reads
   int64_t member_steps = 0;  // control steps of single members taken (for tests)
   std::vector<std::string> fields;
+  std::vector<std::string> model_fields;
   std::map<int64_t, std::unique_ptr<Sized>> sized;
   std::mutex lock;           // a batch takes one caller at a time (devices may call at once)
   ~Entry() { sized.clear(); if (model) mj_deleteModel(model); }
@@ -105,6 +118,16 @@ Sized* batch_of(Entry* entry, int64_t nsim, std::string* message) {
     }
     sized->outputs.push_back({name, size, static_cast<const mjtNum*>(data)});
   }
+  for (const auto& name : entry->model_fields) {
+    int size = 0, elemsize = 0;
+    void* data = mjb_expand(sized->batch, name.c_str(), &size, &elemsize);
+    if (!data || elemsize != static_cast<int>(sizeof(mjtNum))) {
+      *message = "mjModel field '" + name + "' cannot take per-simulation values (not a mjtNum field of mjModel)";
+      entry->sized.erase(nsim);
+      return nullptr;
+    }
+    sized->model_fields.push_back({name, size, static_cast<mjtNum*>(data)});
+  }
   slot = std::move(sized);
   return slot.get();
 }
@@ -112,6 +135,12 @@ Sized* batch_of(Entry* entry, int64_t nsim, std::string* message) {
 int nfield(const Sized* sized) {
   int total = 0;
   for (const auto& out : sized->outputs) total += out.size;
+  return total;
+}
+
+int nvalue(const Sized* sized) {
+  int total = 0;
+  for (const auto& field : sized->model_fields) total += field.size;
   return total;
 }
 
@@ -126,6 +155,33 @@ std::string failures(mjBatch* batch, const int* ids, int nid) {
   }
   text << count << " simulation(s) failed; member " << first << ": " << mjb_error(batch, first);
   return text.str();
+}
+
+// Writes each member's model values (nsim x nvalue) into its simulation's model where they differ from what it
+// holds, members `ids` (nullptr: all), then mj_setConst on the members changed where the entry needs it; returns
+// an empty message, or what failed.
+std::string apply_values(Entry* entry, Sized* sized, const double* values, const int* ids, int nid) {
+  int width = nvalue(sized);
+  std::vector<int> changed;
+  for (int k = 0; k < nid; ++k) {
+    int i = ids ? ids[k] : k;
+    const double* row = values + static_cast<int64_t>(i) * width;
+    bool differs = false;
+    for (const auto& field : sized->model_fields) {
+      mjtNum* held = field.data + static_cast<int64_t>(i) * field.size;
+      if (std::memcmp(held, row, sizeof(mjtNum) * field.size)) {
+        std::memcpy(held, row, sizeof(mjtNum) * field.size);
+        differs = true;
+      }
+      row += field.size;
+    }
+    if (differs) changed.push_back(i);
+  }
+  if (entry->set_const && !changed.empty() &&
+      mjb_setConst(sized->batch, changed.data(), static_cast<int>(changed.size()))) {
+    return failures(sized->batch, changed.data(), static_cast<int>(changed.size()));
+  }
+  return "";
 }
 
 void post_constraint(const mjModel* m, mjData* d, int sim, void* arg) {
@@ -157,24 +213,31 @@ bool write_component(mjBatch* batch, int component, const double* values, int64_
   return true;
 }
 
-ffi::Error Reset(int64_t key, ffi::Buffer<ffi::F64> qpos, ffi::Buffer<ffi::F64> qvel,
-                 ffi::ResultBuffer<ffi::F64> rows, ffi::ResultBuffer<ffi::F64> fields) {
+// `values`: every member's model values, or nullptr (the v1 targets, on a model registered without model fields).
+ffi::Error Reset(int64_t key, const double* qpos, const double* qvel, int64_t nqpos, const double* values,
+                 int64_t nvalues, ffi::ResultBuffer<ffi::F64> rows, ffi::ResultBuffer<ffi::F64> fields) {
   Entry* entry = find(key);
   if (!entry) return error("no model registered under key " + std::to_string(key) + " in this process");
   std::lock_guard<std::mutex> guard(entry->lock);
   const mjModel* m = entry->model;
-  int64_t nsim = static_cast<int64_t>(qpos.element_count()) / m->nq;
+  int64_t nsim = nqpos / m->nq;
   std::string message;
   Sized* sized = batch_of(entry, nsim, &message);
   if (!sized) return error(message);
   mjBatch* batch = sized->batch;
   int nstate = mjb_nstate(batch);
   if (static_cast<int64_t>(rows->element_count()) != nsim * nstate) return error("rows have the wrong size");
+  if ((values != nullptr) != !sized->model_fields.empty() || (values && nvalues != nsim * nvalue(sized))) {
+    return error("model values do not match the model's registered fields");
+  }
+  if (values && !(message = apply_values(entry, sized, values, nullptr, static_cast<int>(nsim))).empty()) {
+    return error(message);
+  }
   if (mjb_reset(batch, nullptr, static_cast<int>(nsim), nullptr, mjSTAGE_NONE)) {
     return error(failures(batch, nullptr, static_cast<int>(nsim)));
   }
-  if (!write_component(batch, mjSTATE_QPOS, qpos.typed_data(), nsim, m->nq) ||
-      !write_component(batch, mjSTATE_QVEL, qvel.typed_data(), nsim, m->nv)) {
+  if (!write_component(batch, mjSTATE_QPOS, qpos, nsim, m->nq) ||
+      !write_component(batch, mjSTATE_QVEL, qvel, nsim, m->nv)) {
     return error("qpos or qvel does not match the model");
   }
   if (mjb_forward(batch, nullptr, static_cast<int>(nsim), mjSTAGE_ACC)) {
@@ -187,7 +250,8 @@ ffi::Error Reset(int64_t key, ffi::Buffer<ffi::F64> qpos, ffi::Buffer<ffi::F64> 
 }
 
 ffi::Error Step(int64_t key, ffi::Buffer<ffi::F64> rows_in, ffi::Buffer<ffi::F32> ctrl, ffi::Buffer<ffi::PRED> skip,
-                ffi::ResultBuffer<ffi::F64> rows, ffi::ResultBuffer<ffi::F64> fields) {
+                const double* values, int64_t nvalues, ffi::ResultBuffer<ffi::F64> rows,
+                ffi::ResultBuffer<ffi::F64> fields) {
   Entry* entry = find(key);
   if (!entry) return error("no model registered under key " + std::to_string(key) + " in this process");
   std::lock_guard<std::mutex> guard(entry->lock);
@@ -201,6 +265,9 @@ ffi::Error Step(int64_t key, ffi::Buffer<ffi::F64> rows_in, ffi::Buffer<ffi::F32
   if (static_cast<int64_t>(rows_in.element_count()) != nsim * nstate ||
       static_cast<int64_t>(ctrl.element_count()) != nsim * m->nu) {
     return error("rows or controls do not match the model");
+  }
+  if ((values != nullptr) != !sized->model_fields.empty() || (values && nvalues != nsim * nvalue(sized))) {
+    return error("model values do not match the model's registered fields");
   }
   mjtNum* state = mjb_state(batch);
   std::memcpy(state, rows_in.typed_data(), sizeof(mjtNum) * nsim * nstate);
@@ -217,6 +284,9 @@ ffi::Error Step(int64_t key, ffi::Buffer<ffi::F64> rows_in, ffi::Buffer<ffi::F32
   }
   int nid = static_cast<int>(ids.size());
   entry->member_steps += nid;
+  if (nid && values && !(message = apply_values(entry, sized, values, ids.data(), nid)).empty()) {
+    return error(message);
+  }
   if (nid) {
     if (mjb_step(batch, ids.data(), nid, entry->frame_skip, mjSTAGE_NONE)) {
       return error(failures(batch, ids.data(), nid));
@@ -231,9 +301,32 @@ ffi::Error Step(int64_t key, ffi::Buffer<ffi::F64> rows_in, ffi::Buffer<ffi::F32
   return ffi::Error::Success();
 }
 
+ffi::Error ResetV1(int64_t key, ffi::Buffer<ffi::F64> qpos, ffi::Buffer<ffi::F64> qvel,
+                   ffi::ResultBuffer<ffi::F64> rows, ffi::ResultBuffer<ffi::F64> fields) {
+  return Reset(key, qpos.typed_data(), qvel.typed_data(), static_cast<int64_t>(qpos.element_count()), nullptr, 0,
+               rows, fields);
+}
+
+ffi::Error ResetV2(int64_t key, ffi::Buffer<ffi::F64> qpos, ffi::Buffer<ffi::F64> qvel, ffi::Buffer<ffi::F64> values,
+                   ffi::ResultBuffer<ffi::F64> rows, ffi::ResultBuffer<ffi::F64> fields) {
+  return Reset(key, qpos.typed_data(), qvel.typed_data(), static_cast<int64_t>(qpos.element_count()),
+               values.typed_data(), static_cast<int64_t>(values.element_count()), rows, fields);
+}
+
+ffi::Error StepV1(int64_t key, ffi::Buffer<ffi::F64> rows_in, ffi::Buffer<ffi::F32> ctrl, ffi::Buffer<ffi::PRED> skip,
+                  ffi::ResultBuffer<ffi::F64> rows, ffi::ResultBuffer<ffi::F64> fields) {
+  return Step(key, rows_in, ctrl, skip, nullptr, 0, rows, fields);
+}
+
+ffi::Error StepV2(int64_t key, ffi::Buffer<ffi::F64> rows_in, ffi::Buffer<ffi::F32> ctrl, ffi::Buffer<ffi::PRED> skip,
+                  ffi::Buffer<ffi::F64> values, ffi::ResultBuffer<ffi::F64> rows, ffi::ResultBuffer<ffi::F64> fields) {
+  return Step(key, rows_in, ctrl, skip, values.typed_data(), static_cast<int64_t>(values.element_count()), rows,
+              fields);
+}
+
 }  // namespace
 
-XLA_FFI_DEFINE_HANDLER_SYMBOL(rcnjax_cphysics_reset_v1, Reset,
+XLA_FFI_DEFINE_HANDLER_SYMBOL(rcnjax_cphysics_reset_v1, ResetV1,
                               ffi::Ffi::Bind()
                                   .Attr<int64_t>("key")
                                   .Arg<ffi::Buffer<ffi::F64>>()
@@ -241,12 +334,31 @@ XLA_FFI_DEFINE_HANDLER_SYMBOL(rcnjax_cphysics_reset_v1, Reset,
                                   .Ret<ffi::Buffer<ffi::F64>>()
                                   .Ret<ffi::Buffer<ffi::F64>>());
 
-XLA_FFI_DEFINE_HANDLER_SYMBOL(rcnjax_cphysics_step_v1, Step,
+XLA_FFI_DEFINE_HANDLER_SYMBOL(rcnjax_cphysics_step_v1, StepV1,
                               ffi::Ffi::Bind()
                                   .Attr<int64_t>("key")
                                   .Arg<ffi::Buffer<ffi::F64>>()
                                   .Arg<ffi::Buffer<ffi::F32>>()
                                   .Arg<ffi::Buffer<ffi::PRED>>()
+                                  .Ret<ffi::Buffer<ffi::F64>>()
+                                  .Ret<ffi::Buffer<ffi::F64>>());
+
+XLA_FFI_DEFINE_HANDLER_SYMBOL(rcnjax_cphysics_reset_v2, ResetV2,
+                              ffi::Ffi::Bind()
+                                  .Attr<int64_t>("key")
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Ret<ffi::Buffer<ffi::F64>>()
+                                  .Ret<ffi::Buffer<ffi::F64>>());
+
+XLA_FFI_DEFINE_HANDLER_SYMBOL(rcnjax_cphysics_step_v2, StepV2,
+                              ffi::Ffi::Bind()
+                                  .Attr<int64_t>("key")
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::F32>>()
+                                  .Arg<ffi::Buffer<ffi::PRED>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
                                   .Ret<ffi::Buffer<ffi::F64>>()
                                   .Ret<ffi::Buffer<ffi::F64>>());
 
@@ -257,9 +369,11 @@ int rcnjax_cphysics_mujoco_version() { return mjVERSION_HEADER; }
 
 // Registers a copy of `model` under `key` (once per key; a second call with the same key keeps the first), stepping
 // `frame_skip` mj_steps per control step on `nthread` threads (<= 0: one per CPU), with the MjData `fields`
-// (comma-separated) as outputs. Returns the number of values per simulation of the fields, or -1 with `err` set.
-int rcnjax_cphysics_register(int64_t key, const mjModel* model, int frame_skip, const char* fields, int nthread,
-                             char* err, int err_size) {
+// (comma-separated) as outputs and the mjModel `model_fields` (comma-separated, maybe none) per member (the v2
+// targets), `set_const` where one of them is an input of mj_setConst. Returns the number of values per simulation
+// of the fields, or -1 with `err` set.
+int rcnjax_cphysics_register(int64_t key, const mjModel* model, int frame_skip, const char* fields,
+                             const char* model_fields, int set_const, int nthread, char* err, int err_size) {
   std::lock_guard<std::mutex> guard(registry_lock);
   auto& slot = registry()[key];
   if (!slot) {
@@ -279,6 +393,11 @@ int rcnjax_cphysics_register(int64_t key, const mjModel* model, int frame_skip, 
       entry->fields.push_back(name);
       if (name == "cfrc_ext") entry->post_constraint = true;
     }
+    std::stringstream model_names(model_fields);
+    while (std::getline(model_names, name, ',')) {
+      if (!name.empty()) entry->model_fields.push_back(name);
+    }
+    entry->set_const = set_const != 0;
     slot = std::move(entry);
   }
   std::string message;

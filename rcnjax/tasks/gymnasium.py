@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import jax
 import jax.numpy as jnp
@@ -31,6 +31,7 @@ import numpy as np
 from brax.envs.base import State
 from flax import struct
 
+from rcnjax.tasks import randomize as randomize_lib
 from rcnjax.tasks.physics import Physics, make_physics
 from rcnjax.tasks.protocol import SKIP
 
@@ -259,12 +260,18 @@ class GymEnv:
     (`rcnjax.tasks.physics.Physics`), which it takes at construction (`make_gym_env` builds both).
 
     `step` leaves a member whose incoming `state.info[SKIP]` is set untouched (no physics, zero reward).
+
+    `randomize` ({quantity: scale}, `rcnjax.tasks.randomize.QUANTITIES`) gives each member its own body every
+    episode, drawn from its reset's key; `scale` ({quantity: factor}) sets every member's body to the model's
+    values times the factor. Either needs a physics built with their model fields.
     """
 
     rescales_actions = False  # actions are the actuators' own controls, as in Gymnasium
 
-    def __init__(self, task: GymTask, physics: Physics, terminate: bool = True):
+    def __init__(self, task: GymTask, physics: Physics, terminate: bool = True,
+                 randomize: Mapping[str, float] | None = None, scale: Mapping[str, float] | None = None):
         self.task, self.physics, self.terminate = task, physics, terminate
+        self.randomize, self.scale = dict(randomize or {}), dict(scale or {})
         self.model = physics.model
         self.sys = _Sys(self.model)
         self.dt = float(self.model.opt.timestep * self.task.frame_skip)
@@ -279,7 +286,14 @@ class GymEnv:
         return self
 
     def x_position(self, xp, fields):
-        return self.task.x_position(xp, fields, self._body_mass if xp is np else jnp.asarray(self._body_mass))
+        body_mass = fields.get("body_mass", self._body_mass)  # a member's own masses where its body varies
+        return self.task.x_position(xp, fields, body_mass if xp is np else jnp.asarray(body_mass))
+
+    def _factors(self, key: jax.Array):
+        """The factors of the member's body this episode (`rcnjax.tasks.randomize`; None: the model's own)."""
+        if self.randomize:
+            return randomize_lib.draw(jax.random.fold_in(key, 1), self.model, self.randomize)
+        return randomize_lib.fixed(self.model, self.scale) if self.scale else None
 
     def outcome(self, xp, fields, action, x_before):
         """(obs, reward, done, x_after) from the data fields after a step (float64 numpy or jax arrays)."""
@@ -301,9 +315,11 @@ class GymEnv:
             noise_v = s * jax.random.normal(key_v, (self.model.nv,))
         else:
             noise_v = jax.random.uniform(key_v, (self.model.nv,), minval=-s, maxval=s)
+        factors = self._factors(key)
         with self.physics.precision():  # the positions, fields and x as the backend computes them (C: float64)
             qpos = jnp.asarray(self.model.qpos0) + noise_q.astype(jnp.asarray(self.model.qpos0).dtype)
-            physics, fields = self.physics.reset(qpos, noise_v)
+            physics, fields = (self.physics.reset(qpos, noise_v) if factors is None else
+                               self.physics.reset(qpos, noise_v, randomize_lib.scaled(self.model, factors)))
             x = self.x_position(jnp, fields)
             pipeline_state = self._physics_state(physics, fields, x)
             obs = self.task.observation(jnp, fields).astype(jnp.float32)
@@ -329,10 +345,17 @@ class GymEnv:
 
 
 def make_gym_env(name: str, physics: str = "c", terminate: bool = True, iterations: int | None = None,
-                 ls_iterations: int | None = None, nthread: int | None = None) -> GymEnv:
+                 ls_iterations: int | None = None, nthread: int | None = None,
+                 randomize: Mapping[str, float] | None = None, scale: Mapping[str, float] | None = None) -> GymEnv:
     """Gymnasium's task `name` on the `physics` backend (`rcnjax.tasks.physics.BACKENDS`), with solver iterations
-    overridden where given."""
+    overridden where given, and its bodies varied by `randomize` or set by `scale` (`GymEnv`; physics=c only)."""
     task = TASKS[name]
     options = {} if nthread is None else {"nthread": nthread}
+    varied = {**(randomize or {}), **(scale or {})}
+    if varied:
+        if physics != "c":
+            raise ValueError(f"bodies that vary ({', '.join(varied)}) run on physics=c, whose simulations each "
+                             f"have their own model; physics={physics} has none")
+        options["model_fields"] = randomize_lib.model_fields(varied)
     return GymEnv(task, make_physics(physics, load_model(task, iterations, ls_iterations), task.frame_skip,
-                                     task.fields, **options), terminate)
+                                     task.fields, **options), terminate, randomize, scale)

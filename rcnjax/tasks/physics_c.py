@@ -39,6 +39,8 @@ STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 """What a member's row holds: MuJoCo's whole integration state, the warm start included."""
 TARGETS = ("rcnjax_cphysics_reset_v1", "rcnjax_cphysics_step_v1")
 """The FFI targets, versioned: a change of their arguments is a new name."""
+VALUE_TARGETS = ("rcnjax_cphysics_reset_v2", "rcnjax_cphysics_step_v2")
+"""The targets that also take each member's model values (a model registered with model fields)."""
 
 
 def _library_path() -> pathlib.Path | None:
@@ -74,10 +76,11 @@ def library() -> ctypes.CDLL:
         lib, built = _load(target)
     lib.rcnjax_cphysics_register.restype = ctypes.c_int
     lib.rcnjax_cphysics_register.argtypes = [ctypes.c_int64, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p,
-                                             ctypes.c_int, ctypes.c_char_p, ctypes.c_int]
+                                             ctypes.c_char_p, ctypes.c_int, ctypes.c_int, ctypes.c_char_p,
+                                             ctypes.c_int]
     lib.rcnjax_cphysics_member_steps.restype = ctypes.c_int64
     lib.rcnjax_cphysics_member_steps.argtypes = [ctypes.c_int64]
-    for name in TARGETS:
+    for name in (*TARGETS, *VALUE_TARGETS):
         if name not in _REGISTERED:  # XLA takes one handler per name for the process's life
             jax.ffi.register_ffi_target(name, jax.ffi.pycapsule(getattr(lib, name)), platform="cpu")
             _REGISTERED.add(name)
@@ -114,27 +117,42 @@ def model_key(model: mujoco.MjModel, frame_skip: int, fields: tuple[str, ...]) -
     return int.from_bytes(digest[:8], "little") >> 1
 
 
+SET_CONST_INPUTS = frozenset(mujoco.MjModel._setconst_inputs)
+"""The mjModel fields mj_setConst reads: a member's own values of one are followed by its mj_setConst."""
+
+
 class CEngine:
     """One model's simulations in the program: `reset` and `step` take and return members' state rows (float64, any
-    leading batch axes; call them under `float64`) and the derived `fields` (MjData names) as MuJoCo left them."""
+    leading batch axes; call them under `float64`) and the derived `fields` (MjData names) as MuJoCo left them.
 
-    def __init__(self, model: mujoco.MjModel, frame_skip: int, fields: tuple[str, ...], nthread: int | None = None):
+    With `model_fields` (mjModel names), every member has its own values of those fields: `reset` and `step` take
+    them, `values` (..., nvalue) float64 (each field flattened, in order), and step each member on its own."""
+
+    def __init__(self, model: mujoco.MjModel, frame_skip: int, fields: tuple[str, ...], nthread: int | None = None,
+                 model_fields: tuple[str, ...] = ()):
         self.model = model
         self.frame_skip = int(frame_skip)
         self.fields = tuple(fields)
+        self.model_fields = tuple(model_fields)
         self.nstate = mujoco.mj_stateSize(model, STATE_SPEC)
         data = mujoco.MjData(model)
         self.shapes = {name: np.shape(getattr(data, name)) for name in self.fields}
-        self.key = model_key(model, self.frame_skip, self.fields)
+        self.value_shapes = {name: np.shape(getattr(model, name)) for name in self.model_fields}
+        self.key = model_key(model, self.frame_skip, self.fields + tuple(f"model.{f}" for f in self.model_fields))
         error = ctypes.create_string_buffer(512)
+        set_const = bool(SET_CONST_INPUTS.intersection(self.model_fields))
         width = library().rcnjax_cphysics_register(self.key, model._address, self.frame_skip,
-                                                   ",".join(self.fields).encode(), nthread or cpu_count(), error, 512)
+                                                   ",".join(self.fields).encode(), ",".join(self.model_fields).encode(),
+                                                   int(set_const), nthread or cpu_count(), error, 512)
         if width < 0:
             raise RuntimeError(f"rcnjax C physics: {error.value.decode()}")
         assert width == sum(int(np.prod(s)) for s in self.shapes.values()), (width, self.shapes)
         self.width = width
 
-    def _call(self, target: str, batch: tuple[int, ...], *args):
+    def _call(self, which: int, batch: tuple[int, ...], *args, values=None):
+        if (values is None) != (not self.model_fields):
+            raise ValueError("model values are given exactly where the engine has model fields")
+        target, args = (TARGETS[which], args) if values is None else (VALUE_TARGETS[which], (*args, values))
         out = (jax.ShapeDtypeStruct((*batch, self.nstate), jnp.float64),
                jax.ShapeDtypeStruct((*batch, self.width), jnp.float64))
         rows, flat = jax.ffi.ffi_call(target, out, vmap_method="broadcast_all")(*args, key=np.int64(self.key))
@@ -145,15 +163,34 @@ class CEngine:
             start += size
         return rows, fields
 
-    def reset(self, qpos: jax.Array, qvel: jax.Array):
+    def reset(self, qpos: jax.Array, qvel: jax.Array, values: jax.Array | None = None):
         """Gymnasium's reset: the model's defaults (`mj_resetData`), these positions and velocities, `mj_forward`.
         `cfrc_ext` is zero, as after `mj_resetData` (`mj_forward` does not compute it)."""
-        return self._call(TARGETS[0], qpos.shape[:-1], qpos.astype(jnp.float64), qvel.astype(jnp.float64))
+        return self._call(0, qpos.shape[:-1], qpos.astype(jnp.float64), qvel.astype(jnp.float64), values=values)
 
-    def step(self, rows: jax.Array, ctrl: jax.Array, skip: jax.Array):
+    def step(self, rows: jax.Array, ctrl: jax.Array, skip: jax.Array, values: jax.Array | None = None):
         """One control step: `ctrl`, then `frame_skip` `mj_step`s of the members where `skip` is not set (the others'
         rows come back as given, their fields meaningless)."""
-        return self._call(TARGETS[1], rows.shape[:-1], rows, ctrl.astype(jnp.float32), skip.astype(bool))
+        return self._call(1, rows.shape[:-1], rows, ctrl.astype(jnp.float32), skip.astype(bool), values=values)
+
+    def flat_values(self, values: dict[str, jax.Array]) -> jax.Array:
+        """Members' model values {field: (..., *shape)} as the targets take them (..., nvalue)."""
+        first = self.model_fields[0]
+        batch = values[first].shape[:values[first].ndim - len(self.value_shapes[first])]
+        return jnp.concatenate([values[f].reshape(*batch, -1).astype(jnp.float64) for f in self.model_fields], -1)
+
+    def split_values(self, flat: jax.Array) -> dict[str, jax.Array]:
+        """{field: (..., *shape)} of `flat_values`."""
+        out, start = {}, 0
+        for name, shape in self.value_shapes.items():
+            size = int(np.prod(shape))
+            out[name] = flat[..., start:start + size].reshape(*flat.shape[:-1], *shape)
+            start += size
+        return out
+
+    @property
+    def nvalue(self) -> int:
+        return sum(int(np.prod(s)) for s in self.value_shapes.values())
 
     def qpos_qvel(self, rows: jax.Array) -> tuple[jax.Array, jax.Array]:
         """Positions and velocities in state rows (layout: time, qpos, qvel, ...)."""
@@ -182,24 +219,39 @@ def run(fn, *args):
 
 class CPhysics:
     """`physics=c` as a `rcnjax.tasks.physics.Physics`: a member's state is its float64 row carried as bits
-    (`to_bits`), so nothing is rounded between control steps, and the fields come in float64 (`precision`)."""
+    (`to_bits`), so nothing is rounded between control steps, and the fields come in float64 (`precision`).
 
-    def __init__(self, model: mujoco.MjModel, frame_skip: int, fields: tuple[str, ...], nthread: int | None = None):
-        self.model, self.fields = model, fields
-        self.engine = CEngine(model, frame_skip, tuple(f for f in fields if f not in ("qpos", "qvel")), nthread)
+    With `model_fields`, each member has its own values of those mjModel fields, given at `reset` and carried in its
+    state after its row (as bits too); the fields returned hold them under their names."""
+
+    def __init__(self, model: mujoco.MjModel, frame_skip: int, fields: tuple[str, ...], nthread: int | None = None,
+                 model_fields: tuple[str, ...] = ()):
+        self.model, self.fields, self.model_fields = model, fields, tuple(model_fields)
+        self.engine = CEngine(model, frame_skip, tuple(f for f in fields if f not in ("qpos", "qvel")), nthread,
+                              self.model_fields)
 
     def precision(self):
         return float64()
 
-    def _out(self, rows, fields):
+    def _out(self, rows, fields, values):
         qpos, qvel = self.engine.qpos_qvel(rows)
-        return to_bits(rows), {**fields, "qpos": qpos, "qvel": qvel}
+        if values is None:
+            return to_bits(rows), {**fields, "qpos": qpos, "qvel": qvel}
+        state = jnp.concatenate([to_bits(rows), to_bits(values)], axis=-1)
+        return state, {**fields, **self.engine.split_values(values), "qpos": qpos, "qvel": qvel}
 
-    def reset(self, qpos, qvel):
-        return self._out(*self.engine.reset(qpos, qvel))
+    def reset(self, qpos, qvel, values=None):
+        if values is None:
+            return self._out(*self.engine.reset(qpos, qvel), None)
+        flat = self.engine.flat_values(values)
+        return self._out(*self.engine.reset(qpos, qvel, flat), flat)
 
     def step(self, state, action, skip):
-        return self._out(*self.engine.step(from_bits(state), action, skip))
+        if not self.model_fields:
+            return self._out(*self.engine.step(from_bits(state), action, skip), None)
+        width = 2 * self.engine.nstate
+        rows, flat = from_bits(state[..., :width]), from_bits(state[..., width:])
+        return self._out(*self.engine.step(rows, action, skip, flat), flat)
 
     def pack(self, state, x):
         return jnp.concatenate([state, to_bits(x.astype(jnp.float64))], axis=-1)  # the row's bits, then x's

@@ -1,0 +1,81 @@
+"""A saved run's policies on bodies other than the one they trained on: `python -m rcnjax.eval run=RUN
+robustness=QUANTITY:V1,V2,...` (QUANTITY one of `rcnjax.tasks.randomize.QUANTITIES`: every body's, geom's, actuator's
+or dof's value times V).
+
+Every trial's deterministic policy runs the same episodes (the plain evaluation's resets: `seed`, `episodes`) at
+every value, in one compiled program on physics=c (each simulation its own model; the factor is its argument, so
+the program is the plain evaluation's but for the engine's model values): at a value of 1 it is the plain
+evaluation exactly. The JSON holds each trial's mean return and distance at each value, and the
+return it retains: its mean return at the value over its mean return at 1.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import pathlib
+
+from rcnjax.names import GYM_NAMES, RANDOMIZE_QUANTITIES
+from rcnjax.options import OptionError
+from rcnjax.run_folder import RunFolder
+
+
+def parse(text: str) -> tuple[str, tuple[float, ...]]:
+    """(quantity, values) of `robustness=QUANTITY:V1,V2,...`; OptionError (one line) where it is not that."""
+    quantity, _, values = text.partition(":")
+    if quantity not in RANDOMIZE_QUANTITIES:
+        raise OptionError(f"robustness={text!r}: {quantity!r} is not a quantity; choose one of "
+                          f"{', '.join(RANDOMIZE_QUANTITIES)} (robustness=body_mass:0.5,1,1.5)")
+    try:
+        numbers = tuple(float(v) for v in values.split(","))
+    except ValueError:
+        raise OptionError(f"robustness={text!r}: give the factors as numbers, {quantity}:0.5,1,1.5") from None
+    if any(v <= 0 for v in numbers):
+        raise OptionError(f"robustness={text!r}: every factor must be positive (1 is the trained body)")
+    return quantity, numbers
+
+
+def evaluate_robustness(run_dir: str | pathlib.Path, quantity: str, values: tuple[float, ...], episodes: int = 10,
+                        checkpoint: str = "best", seed: int = 0) -> dict:
+    """Every trial's policy at every value of `quantity` (see the module's doc); the JSON's dict."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from rcnjax.rollout import make_rollout
+    from rcnjax.tasks.registry import make_env
+
+    folder = RunFolder(run_dir)
+    config = folder.config()
+    if config.env not in GYM_NAMES:
+        raise ValueError(f"robustness= varies Gymnasium's tasks on physics=c; this run trained on env={config.env} "
+                         f"(brax's)")
+    env = make_env(config.env, physics="c", terminate=config.terminate, scale={quantity: 1.0})
+    factors = (*values, 1.0)  # the trained body last: what each value's return is retained from
+
+    def at(params, obs_stats, factor, policy):
+        varied = copy.copy(env)
+        varied.scale = {quantity: factor}
+        rollout = make_rollout(varied, policy, config.episode_length, config.chunk_length, config.input_clip)
+        batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (episodes, *x.shape)), params)
+        keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
+        result = rollout(batch, obs_stats, keys, jnp.zeros(episodes), jnp.ones(episodes, bool))
+        return result.returns, result.distances
+
+    trials, run = [], None
+    for trial in range(config.trial_count):
+        policy, params, obs_stats, meta = folder.policy(checkpoint, trial)
+        run = run or jax.jit(functools.partial(at, policy=policy))  # one program for every factor and trial
+        returns, distances = (np.array(x) for x in zip(*(jax.device_get(run(params, obs_stats, jnp.float32(f)))
+                                                         for f in factors)))
+        means = returns.mean(axis=1)
+        trials.append({"trial": trial, "generation": meta.get("generation"),
+                       "return_mean": means[:-1].tolist(), "distance_mean": distances.mean(axis=1)[:-1].tolist(),
+                       "returns": returns[:-1].tolist(), "nominal_return": float(means[-1]),
+                       "retained": (means[:-1] / means[-1]).tolist() if means[-1] else None})
+    retained = np.array([t["retained"] for t in trials if t["retained"] is not None])
+    return {"run": str(run_dir), "env": config.env, "arch": config.arch, "quantity": quantity,
+            "values": list(values), "episodes": episodes, "seed": seed, "checkpoint": checkpoint,
+            "physics": "c", "trials": trials,
+            "return_mean": np.mean([t["return_mean"] for t in trials], axis=0).tolist(),
+            "retained_mean": retained.mean(axis=0).tolist() if len(retained) else None}
