@@ -22,8 +22,9 @@ from typing import Any, Optional
 
 from rcnjax import algos, options, procs
 from rcnjax.algos.spec import AlgorithmSpec, Parallel
-from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NAMES, GATES, GYM_NAMES, PHYSICS,
-                          env_choices, resolve_physics)
+from rcnjax.bodies import RandomizeConfig, check_bodies
+from rcnjax.names import (ACTION_BOUNDS, ARCH_NAMES, DEFAULT_HIDDEN_SIZE, ENV_NAMES, GATES, PHYSICS, env_choices,
+                          resolve_physics)
 from rcnjax.options import checked, choice
 
 CARRIES = ("reset", "persist")
@@ -42,26 +43,6 @@ class SolverConfig:
     """Newton solver iterations (fewer is much faster on CPU)."""
     ls_iterations: Optional[int] = checked(None, "at_least_1")
     """Line-search iterations per solver iteration."""
-
-
-@dataclass(frozen=True)
-class RandomizeConfig:
-    """Bodies that vary in training (Gymnasium's tasks on physics=c): every episode each member's body anew, each
-    value of a quantity times its own factor, uniform in [1 - SCALE, 1 + SCALE]; 0 keeps the model's."""
-
-    body_mass: float = checked(0.0, "scale", shape=True)
-    """Scale of each body's mass (its inertia with it)."""
-    friction: float = checked(0.0, "scale", shape=True)
-    """Scale of each geom's sliding friction."""
-    actuator_gain: float = checked(0.0, "scale", shape=True)
-    """Scale of each actuator's gain (force per unit of control)."""
-    damping: float = checked(0.0, "scale", shape=True)
-    """Scale of each joint dof's damping."""
-
-    @property
-    def scales(self) -> dict[str, float]:
-        """{quantity: scale} of the quantities that vary."""
-        return {k: v for k, v in dataclasses.asdict(self).items() if v}
 
 
 @dataclass(frozen=True)
@@ -321,7 +302,7 @@ def _validate(config: Config) -> None:
     if config.env not in ENV_NAMES:
         raise ConfigError(f"env={config.env!r} is not valid; {env_choices(config.env)}")
     config.algorithm.check(config)
-    _check_randomize(config)
+    check_bodies(config)
     parallel = config.parallel
     for key, size, what in [(parallel.key, parallel.size, "simulations"),
                             ("eval_episodes", config.eval_episodes, "evaluation episodes")]:
@@ -343,21 +324,11 @@ def _validate(config: Config) -> None:
             raise ConfigError(f"sweep point {', '.join(f'{k}={v:g}' for k, v in point.items())}: {error}") from None
 
 
-def _check_randomize(config: Config) -> None:
-    varied = ", ".join(f"randomize.{k}={v:g}" for k, v in config.randomize.scales.items())
-    if not varied:
-        return
-    if config.resolved_physics != "c":
-        raise ConfigError(f"{varied} needs physics=c (MuJoCo's C engine gives each simulation its own model); "
-                          f"physics={config.resolved_physics} has none: set physics=c")
-    if config.env not in GYM_NAMES:
-        raise ConfigError(f"{varied} varies Gymnasium's tasks ({', '.join(GYM_NAMES[:4])}, ...); env={config.env} "
-                          f"is brax's: choose one of Gymnasium's")
-
-
 def sweep_keys(config: Config) -> tuple[str, ...]:
-    """The keys `sweep.KEY=` takes under `config`'s algorithm: the scalar hyperparameters its state holds."""
-    return config.algorithm.hyperparameters(config)
+    """The keys `sweep.KEY=` takes under `config`'s algorithm: the scalar hyperparameters its state holds, and the
+    scales of the bodies that vary where its rollouts take them as data."""
+    bodies = tuple(f"randomize.{f.name}" for f in dataclasses.fields(RandomizeConfig))
+    return (*config.algorithm.hyperparameters(config), *(bodies if config.algorithm.sweeps_bodies else ()))
 
 
 def _check_creatable(run_dir: str | None) -> None:

@@ -65,7 +65,12 @@ class EvalOptions:
     backend: str = choice("rcnjax", ("rcnjax", "gymnasium"))
     """rcnjax's env, or gymnasium's own (Gymnasium tasks)."""
     robustness: str = ""
-    """QUANTITY:V1,V2,...: every trial's policy on bodies scaled by each factor (body_mass, friction, ...)."""
+    """QUANTITY:V1,V2,...: every trial's policy on bodies scaled by each factor (body_mass, friction, ...), or
+    push:F1,F2,... pushed along x with each force (newtons)."""
+    push_step: int = checked(100, "non_negative")
+    """robustness=push: the episode's step at which the push starts."""
+    push_steps: int = checked(10, "positive")
+    """robustness=push: how many control steps it lasts."""
     out: str = ""
     """Where the JSON goes; empty: RUN/eval-CHECKPOINT-WHERE[-trialN].json (WHERE: physics or gymnasium)."""
 
@@ -288,14 +293,17 @@ def _robustness(run_dir: pathlib.Path, options: EvalOptions) -> int:
 
     try:
         quantity, values = parse(options.robustness)
-        result = evaluate_robustness(run_dir, quantity, values, options.episodes, options.checkpoint, options.seed)
+        result = evaluate_robustness(run_dir, quantity, values, options.episodes, options.checkpoint, options.seed,
+                                     options.push_step, options.push_steps)
     except (OptionError, FileNotFoundError, ValueError, BuildError) as error:
         print(f"rcnjax.eval: error: {error}", file=sys.stderr)
         return 2
+    pushed = quantity == "push"
     for trial in result["trials"]:
-        cells = ", ".join(f"{v:g}: {r:.1f}" for v, r in zip(values, trial["return_mean"]))
-        print(f"{run_dir} trial {trial['trial']} ({options.checkpoint} policy), return at {quantity} x {cells} "
-              f"(trained body {trial['nominal_return']:.1f})")
+        cells = ", ".join(f"{v:g}{' N' if pushed else ''}: {r:.1f}" for v, r in zip(values, trial["return_mean"]))
+        print(f"{run_dir} trial {trial['trial']} ({options.checkpoint} policy), return "
+              f"{'under a push of' if pushed else f'at {quantity} x'} {cells} "
+              f"({'no push' if pushed else 'trained body'} {trial['nominal_return']:.1f})")
     out = pathlib.Path(options.out) if options.out else run_dir / f"robustness-{quantity}-{options.checkpoint}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(out, json.dumps(result, indent=2) + "\n")

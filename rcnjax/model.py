@@ -38,5 +38,5 @@ def make_model(config: Config) -> Model:
     """The env and policy of a config."""
     env = make_env(config.env, iterations=config.solver.iterations, ls_iterations=config.solver.ls_iterations,
                    physics=config.physics, terminate=config.terminate,
-                   **({"randomize": config.randomize.scales} if config.randomize.scales else {}))
+                   **({"randomize": varied} if (varied := config.randomize.varied(config.sweep)) else {}))
     return Model(config, env, make_policy(**policy_arguments(config, env)))

@@ -63,7 +63,7 @@ class SweepOptions:
 class RobustnessOptions:
     """`python -m rcnjax.plot robustness`'s keys."""
 
-    quantity: str = choice("body_mass", RANDOMIZE_QUANTITIES)
+    quantity: str = choice("body_mass", (*RANDOMIZE_QUANTITIES, "push"))
     """Which evaluation of each run: RUN/robustness-QUANTITY-CHECKPOINT.json."""
     checkpoint: str = choice("best", ("best", "last"))
     """Which policies' evaluation."""
@@ -292,8 +292,8 @@ def robustness_plot(run_dirs: list[pathlib.Path], quantity: str, checkpoint: str
         ax.fill_between(x, retained.min(axis=0)[order], retained.max(axis=0)[order], color=drawn.get_color(),
                         alpha=0.2)
     ax.axhline(1.0, color="grey", lw=0.8)
-    ax.axvline(1.0, color="grey", lw=0.8, ls=":")
-    ax.set_xlabel(f"{quantity} factor (1: the trained body)")
+    ax.axvline(0.0 if quantity == "push" else 1.0, color="grey", lw=0.8, ls=":")
+    ax.set_xlabel("push along x (N)" if quantity == "push" else f"{quantity} factor (1: the trained body)")
     ax.set_ylabel("return retained (mean over trials; band: their range)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)

@@ -1,12 +1,13 @@
 """A saved run's policies on bodies other than the one they trained on: `python -m rcnjax.eval run=RUN
 robustness=QUANTITY:V1,V2,...` (QUANTITY one of `rcnjax.tasks.randomize.QUANTITIES`: every body's, geom's, actuator's
-or dof's value times V).
+or dof's value times V; or `push`: the torso pushed along x with V newtons, negative backwards, for `push_steps`
+control steps from step `push_step` of each episode).
 
 Every trial's deterministic policy runs the same episodes (the plain evaluation's resets: `seed`, `episodes`) at
 every value, in one compiled program on physics=c (each simulation its own model; the factor is its argument, so
 the program is the plain evaluation's but for the engine's model values): at a value of 1 it is the plain
-evaluation exactly. The JSON holds each trial's mean return and distance at each value, and the
-return it retains: its mean return at the value over its mean return at 1.
+evaluation exactly, as is a push of 0. The JSON holds each trial's mean return and distance at each value, and the
+return it retains: its mean return at the value over its mean return on the trained body (1; no push).
 """
 
 from __future__ import annotations
@@ -19,24 +20,27 @@ from rcnjax.names import GYM_NAMES, RANDOMIZE_QUANTITIES
 from rcnjax.options import OptionError
 from rcnjax.run_folder import RunFolder
 
+QUANTITIES = (*RANDOMIZE_QUANTITIES, "push")
+"""What `robustness=` varies: a body's quantity (a factor), or a push of the torso (a force)."""
+
 
 def parse(text: str) -> tuple[str, tuple[float, ...]]:
     """(quantity, values) of `robustness=QUANTITY:V1,V2,...`; OptionError (one line) where it is not that."""
     quantity, _, values = text.partition(":")
-    if quantity not in RANDOMIZE_QUANTITIES:
+    if quantity not in QUANTITIES:
         raise OptionError(f"robustness={text!r}: {quantity!r} is not a quantity; choose one of "
-                          f"{', '.join(RANDOMIZE_QUANTITIES)} (robustness=body_mass:0.5,1,1.5)")
+                          f"{', '.join(QUANTITIES)} (robustness=body_mass:0.5,1,1.5)")
     try:
         numbers = tuple(float(v) for v in values.split(","))
     except ValueError:
         raise OptionError(f"robustness={text!r}: give the factors as numbers, {quantity}:0.5,1,1.5") from None
-    if any(v <= 0 for v in numbers):
+    if quantity != "push" and any(v <= 0 for v in numbers):
         raise OptionError(f"robustness={text!r}: every factor must be positive (1 is the trained body)")
     return quantity, numbers
 
 
 def evaluate_robustness(run_dir: str | pathlib.Path, quantity: str, values: tuple[float, ...], episodes: int = 10,
-                        checkpoint: str = "best", seed: int = 0) -> dict:
+                        checkpoint: str = "best", seed: int = 0, push_step: int = 100, push_steps: int = 10) -> dict:
     """Every trial's policy at every value of `quantity` (see the module's doc); the JSON's dict."""
     import jax
     import jax.numpy as jnp
@@ -50,12 +54,17 @@ def evaluate_robustness(run_dir: str | pathlib.Path, quantity: str, values: tupl
     if config.env not in GYM_NAMES:
         raise ValueError(f"robustness= varies Gymnasium's tasks on physics=c; this run trained on env={config.env} "
                          f"(brax's)")
-    env = make_env(config.env, physics="c", terminate=config.terminate, scale={quantity: 1.0})
-    factors = (*values, 1.0)  # the trained body last: what each value's return is retained from
+    pushing = quantity == "push"
+    env = make_env(config.env, physics="c", terminate=config.terminate,
+                   **({"push": (0.0, push_step, push_steps)} if pushing else {"scale": {quantity: 1.0}}))
+    factors = (*values, 0.0 if pushing else 1.0)  # the trained body last: what each value's return is retained from
 
     def at(params, obs_stats, factor, policy):
         varied = copy.copy(env)
-        varied.scale = {quantity: factor}
+        if pushing:
+            varied.push = (factor, push_step, push_steps)
+        else:
+            varied.scale = {quantity: factor}
         rollout = make_rollout(varied, policy, config.episode_length, config.chunk_length, config.input_clip)
         batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (episodes, *x.shape)), params)
         keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
@@ -76,6 +85,7 @@ def evaluate_robustness(run_dir: str | pathlib.Path, quantity: str, values: tupl
     retained = np.array([t["retained"] for t in trials if t["retained"] is not None])
     return {"run": str(run_dir), "env": config.env, "arch": config.arch, "quantity": quantity,
             "values": list(values), "episodes": episodes, "seed": seed, "checkpoint": checkpoint,
+            **({"push_step": push_step, "push_steps": push_steps} if pushing else {}),
             "physics": "c", "trials": trials,
             "return_mean": np.mean([t["return_mean"] for t in trials], axis=0).tolist(),
             "retained_mean": retained.mean(axis=0).tolist() if len(retained) else None}

@@ -83,12 +83,14 @@ def make_step(env, policy, obs_clip: float | None, explore: bool = False, epsilo
     return step
 
 
-def _start(env, policy, keys: jax.Array, alive: jax.Array, policy_carry) -> tuple[jax.Array, _Carry]:
+def _start(env, policy, keys: jax.Array, alive: jax.Array, policy_carry, bodies) -> tuple[jax.Array, _Carry]:
     """(every member's exploration key, the rollout's carry before its first step): each member's key split
-    into its reset's and its exploration's, its env reset, its policy carry (None: the initial one)."""
+    into its reset's and its exploration's, its env reset (with `bodies`, the scales of the bodies that vary, where
+    given), its policy carry (None: the initial one)."""
     batch = alive.shape[0]
     reset_keys, explore_keys = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
-    env_state = with_alive(jax.vmap(env.reset)(reset_keys), alive)
+    reset = env.reset if bodies is None else (lambda key: env.reset(key, bodies))
+    env_state = with_alive(jax.vmap(reset)(reset_keys), alive)
     return explore_keys, _Carry(
         env_state=env_state,
         policy_carry=policy.initial_carry((batch,)) if policy_carry is None else policy_carry,
@@ -140,7 +142,8 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
     so dead members cost nothing there (MJX, vmapped, steps everyone). `policy_carry` is every member's policy
     carry at the start (None: the policy's initial carry); where it is given, a member's carry stops changing
     after its last alive step (without it nothing is held, so the program is the one of a rollout that returns
-    no carry), and the result returns it.
+    no carry), and the result returns it. `bodies` ({quantity: scale}, scalars) sets the scales of the bodies
+    that vary (`randomize.*`) as data, as a sweep over them gives them; None: the env's own.
     """
     chunk_length = min(chunk_length, episode_length)  # steps past the episode's end would be stepped for nothing
     member_step = jax.vmap(make_step(env, policy, obs_clip, explore, epsilon_decay),
@@ -162,8 +165,8 @@ def make_rollout(env, policy, episode_length: int, chunk_length: int, obs_clip: 
             moments=moments,
         )
 
-    def rollout(params, obs_stats, keys, epsilon, alive, policy_carry=None) -> RolloutResult:
-        explore_keys, carry = _start(env, policy, keys, alive, policy_carry)
+    def rollout(params, obs_stats, keys, epsilon, alive, policy_carry=None, bodies=None) -> RolloutResult:
+        explore_keys, carry = _start(env, policy, keys, alive, policy_carry, bodies)
         held = policy_carry is not None
         steps_run, carry = _chunked(lambda c, t: step(params, obs_stats, explore_keys, epsilon, c, t, held), carry,
                                     chunk_length, episode_length)

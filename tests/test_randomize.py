@@ -164,3 +164,46 @@ def test_eval_writes_the_robustness_json_and_plot_draws_it(swimmer_run, tmp_path
     assert plot_main(["robustness", str(swimmer_run), "quantity=damping", f"out={out}"]) == 0
     assert out.stat().st_size > 0
     assert json.loads(out.with_suffix(".json").read_text())[str(swimmer_run)] == written
+
+
+def test_a_push_changes_the_trajectory_at_its_step_and_not_before():
+    plain, pushed = make_gym_env("Walker2d-v4"), make_gym_env("Walker2d-v4", push=(300.0, 5, 3))
+    keys = jax.random.split(jax.random.PRNGKey(2), 2)
+    actions = _actions(plain, 2)
+    a, b = _episodes(plain, keys, actions), _episodes(pushed, keys, actions)
+    for t in range(6):  # the states after reset and after steps 0-4: the push acts in step 5
+        np.testing.assert_array_equal(a[t].obs, b[t].obs)
+    assert not np.array_equal(a[6].obs, b[6].obs)
+    assert np.all(b[6].pipeline_state.x > a[6].pipeline_state.x)  # pushed forwards
+
+
+def test_a_push_of_zero_is_the_plain_evaluation_and_a_push_on_a_task_without_a_torso_is_refused(swimmer_run):
+    from rcnjax.eval import evaluate
+    from rcnjax.robustness import evaluate_robustness
+
+    result = evaluate_robustness(swimmer_run, "push", (-20.0, 0.0), episodes=2, push_step=10, push_steps=5)
+    assert result["trials"][0]["returns"][1] == evaluate(swimmer_run, 2, "best", 0, 0)[-1]["returns"]
+    assert result["trials"][0]["returns"][0] != result["trials"][0]["returns"][1]
+    with pytest.raises(ValueError, match="a push needs a task with a torso to push"):
+        make_gym_env("InvertedPendulum-v4", push=(1.0, 0, 1))
+
+
+def test_a_sweep_over_a_scale_is_one_program_whose_zero_point_is_the_plain_run(tmp_path):
+    from rcnjax.run_folder import RunFolder
+
+    small = ["env=HalfCheetah-v4", "population=8", "episode_length=40", "chunk_length=20", "eval_episodes=2",
+             "timesteps=1000"]
+    assert main([*small, "sweep.randomize.body_mass=0,0.3", f"run_dir={tmp_path / 'sweep'}"]) == 0
+    assert main([*small, f"run_dir={tmp_path / 'plain'}"]) == 0
+    swept = RunFolder(tmp_path / "sweep").rows()
+    plain = RunFolder(tmp_path / "plain").rows()
+    zero = [r for r in swept if r["randomize.body_mass"] == 0.0]
+    varied = [r for r in swept if r["randomize.body_mass"] == 0.3]
+    assert len(zero) == len(varied) == len(plain)
+    np.testing.assert_allclose([r["fitness_mean"] for r in zero], [r["fitness_mean"] for r in plain], rtol=1e-4)
+    assert [r["fitness_mean"] for r in varied] != [r["fitness_mean"] for r in zero]
+
+
+def test_ppo_does_not_sweep_the_bodies(capsys):
+    assert main(["algo=ppo", "env=Walker2d-v4", "sweep.randomize.body_mass=0,0.3"]) == 2
+    assert "sweep.randomize.body_mass is not valid" in capsys.readouterr().err

@@ -98,11 +98,15 @@ class ES:
         self.shares = shares
         self.local_pop, self.local_evals = config.population // shares, evaluation_share(config.eval_episodes, shares)
         self.strategy = make_strategy(config, model, self.local_pop)
+        self.bodies = tuple(config.randomize.varied(config.sweep))
 
     def hyperparameters(self, config: Config) -> dict[str, Any]:
         """The scalar hyperparameters of `config` (one point of a sweep) as a trial's state holds them: the alive
         shift, and the strategy's."""
-        return {"alive_shift": np.float32(config.es.alive_shift), "strategy": self.strategy.hyperparameters(config.es)}
+        hyper = {"alive_shift": np.float32(config.es.alive_shift), "strategy": self.strategy.hyperparameters(config.es)}
+        if self.bodies:  # the scales of the bodies that vary, as data: a sweep over them is one program
+            hyper["bodies"] = {k: np.float32(getattr(config.randomize, k)) for k in self.bodies}
+        return hyper
 
     def init(self, key: jax.Array, hyper: dict[str, jax.Array]) -> ESState:
         """The state of one trial before its first generation, with its hyperparameters (`hyperparameters`)."""
@@ -204,7 +208,7 @@ class ES:
         active = state.timesteps < self.config.timesteps
         batch = self.perturb(state, active, comm)
         result = self.rollout(batch.params, state.obs_stats, batch.keys, batch.epsilons, batch.alive,
-                              self.local_carry(state.carry, comm))
+                              self.local_carry(state.carry, comm), state.hyper.get("bodies"))
         # ARS's alive shift: the survival bonus lowered in training only, so standing still stops paying.
         shifted = result.returns[:local_pop] - state.hyper["alive_shift"] * result.lengths[:local_pop]
         tell_key = jax.random.fold_in(jax.random.fold_in(state.key, state.generation), 2)

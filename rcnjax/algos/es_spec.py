@@ -155,6 +155,7 @@ class ESSpec(AlgorithmSpec):
     implementation = "rcnjax.algos.es:ES"
     columns = METRICS
     usage = (("es=openai|paper", "ES preset; es.KEY=VALUE adjusts one of its values"),)
+    sweeps_bodies = True
 
     def compose(self, values: dict[str, Any], overrides: dict[str, Any]) -> None:
         preset = overrides.pop("es", None)
@@ -217,7 +218,7 @@ class ESSpec(AlgorithmSpec):
 
     def help_lines(self) -> list[str]:
         return [f"sweep.KEY= keys under algo=es: {', '.join(HYPERPARAMETERS)} (rcnjax's ES); es.alive_shift, "
-                f"es.params.NAME (evosax's)",
+                f"es.params.NAME (evosax's); and randomize.KEY (the scales of the bodies that vary)",
                 "es.name=evosax:<Strategy> and its es.params.NAME= (evosax's defaults unless set):",
                 *(f"  {name}: {', '.join(params) or '(none)'}" for name, params in EVOSAX_PARAMS.items())]
 

@@ -57,6 +57,8 @@ class AlgorithmSpec:
     """Run keys (`eval_every`, ...) this algorithm sets where a command gives algo=NAME and leaves them out."""
     usage: tuple[str, ...] = ()
     """(words, what they do) pairs for the command line's usage text."""
+    sweeps_bodies: bool = False
+    """Whether `sweep.randomize.KEY=` sweeps it (its rollouts take the scales of the bodies as data)."""
 
     def compose(self, values: dict[str, Any], overrides: dict[str, Any]) -> None:
         """Applies this algorithm's presets and per-task defaults to the flat `values` a config is built from,

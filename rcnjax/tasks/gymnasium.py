@@ -33,9 +33,12 @@ from flax import struct
 
 from rcnjax.tasks import randomize as randomize_lib
 from rcnjax.tasks.physics import Physics, make_physics
+from rcnjax.names import STATIONARY_NAMES
 from rcnjax.tasks.protocol import SKIP
 
 ASSETS = pathlib.Path(__file__).parents[1] / "assets" / "gymnasium"
+TORSO = 1
+"""The body a push pushes: the root body, named torso in every locomotion task."""
 
 
 def _qpos_qvel(start: int, clip: float | None = None):
@@ -263,15 +266,17 @@ class GymEnv:
 
     `randomize` ({quantity: scale}, `rcnjax.tasks.randomize.QUANTITIES`) gives each member its own body every
     episode, drawn from its reset's key; `scale` ({quantity: factor}) sets every member's body to the model's
-    values times the factor. Either needs a physics built with their model fields.
+    values times the factor. Either needs a physics built with their model fields. `push` (force, start, steps)
+    pushes the torso along x with `force` newtons during the episode's steps start to start + steps - 1 (physics=c).
     """
 
     rescales_actions = False  # actions are the actuators' own controls, as in Gymnasium
 
     def __init__(self, task: GymTask, physics: Physics, terminate: bool = True,
-                 randomize: Mapping[str, float] | None = None, scale: Mapping[str, float] | None = None):
+                 randomize: Mapping[str, float] | None = None, scale: Mapping[str, float] | None = None,
+                 push: tuple[float, int, int] | None = None):
         self.task, self.physics, self.terminate = task, physics, terminate
-        self.randomize, self.scale = dict(randomize or {}), dict(scale or {})
+        self.randomize, self.scale, self.push = dict(randomize or {}), dict(scale or {}), push
         self.model = physics.model
         self.sys = _Sys(self.model)
         self.dt = float(self.model.opt.timestep * self.task.frame_skip)
@@ -289,10 +294,10 @@ class GymEnv:
         body_mass = fields.get("body_mass", self._body_mass)  # a member's own masses where its body varies
         return self.task.x_position(xp, fields, body_mass if xp is np else jnp.asarray(body_mass))
 
-    def _factors(self, key: jax.Array):
+    def _factors(self, key: jax.Array, scales):
         """The factors of the member's body this episode (`rcnjax.tasks.randomize`; None: the model's own)."""
         if self.randomize:
-            return randomize_lib.draw(jax.random.fold_in(key, 1), self.model, self.randomize)
+            return randomize_lib.draw(jax.random.fold_in(key, 1), self.model, scales or self.randomize)
         return randomize_lib.fixed(self.model, self.scale) if self.scale else None
 
     def outcome(self, xp, fields, action, x_before):
@@ -306,8 +311,9 @@ class GymEnv:
         return PhysicsState(q=fields["qpos"].astype(jnp.float32), x=x.astype(jnp.float32),
                             physics=self.physics.pack(physics, x[..., None]))
 
-    def reset(self, key: jax.Array) -> State:
-        """Gymnasium's `reset_model`: the model's initial pose plus the task's noise, then `mj_forward`."""
+    def reset(self, key: jax.Array, scales: Mapping[str, jax.Array] | None = None) -> State:
+        """Gymnasium's `reset_model`: the model's initial pose plus the task's noise, then `mj_forward`; `scales`
+        replaces the scales of `randomize` (as data: a sweep's)."""
         key_q, key_v = jax.random.split(key)
         s = self.task.reset_noise
         noise_q = jax.random.uniform(key_q, (self.model.nq,), minval=-s, maxval=s)
@@ -315,7 +321,7 @@ class GymEnv:
             noise_v = s * jax.random.normal(key_v, (self.model.nv,))
         else:
             noise_v = jax.random.uniform(key_v, (self.model.nv,), minval=-s, maxval=s)
-        factors = self._factors(key)
+        factors = self._factors(key, scales)
         with self.physics.precision():  # the positions, fields and x as the backend computes them (C: float64)
             qpos = jnp.asarray(self.model.qpos0) + noise_q.astype(jnp.asarray(self.model.qpos0).dtype)
             physics, fields = (self.physics.reset(qpos, noise_v) if factors is None else
@@ -324,7 +330,8 @@ class GymEnv:
             pipeline_state = self._physics_state(physics, fields, x)
             obs = self.task.observation(jnp, fields).astype(jnp.float32)
         zero = jnp.zeros(())
-        return State(pipeline_state, obs, zero, zero, {"x_position": pipeline_state.x})
+        info = {} if self.push is None else {"steps": jnp.zeros((), jnp.int32)}  # what the push counts
+        return State(pipeline_state, obs, zero, zero, {"x_position": pipeline_state.x}, info)
 
     def step(self, state: State, action: jax.Array) -> State:
         """One control step: `ctrl = action`, frame_skip physics steps, then observation, reward and health, as
@@ -333,6 +340,8 @@ class GymEnv:
         with self.physics.precision():
             physics, x_before = self.physics.unpack(state.pipeline_state.physics, state.pipeline_state.x[..., None])
             x_before = x_before[..., 0]
+            if self.push is not None:
+                physics = self._pushed(physics, state.info["steps"])
             physics, fields = self.physics.step(physics, action, skip)
             wide = action.astype(jnp.asarray(x_before).dtype)
             obs, reward, done, x_after = self.outcome(jnp, fields, wide, x_before)
@@ -340,22 +349,34 @@ class GymEnv:
             pipeline_state = self._physics_state(physics, fields, jnp.where(skip, x_before, x_after))
             obs, reward, done = obs.astype(jnp.float32), reward.astype(jnp.float32), done.astype(jnp.float32)
         # float32, not weak-typed (a constant reward is a Python float on MJX), as reset's: one compile of a step
+        info = state.info if self.push is None else {**state.info, "steps": state.info["steps"] + 1}
         return State(pipeline_state, jnp.where(skip, state.obs, obs), jnp.where(skip, 0.0, reward),
-                     jnp.where(skip, state.done, done), {**state.metrics, "x_position": pipeline_state.x}, state.info)
+                     jnp.where(skip, state.done, done), {**state.metrics, "x_position": pipeline_state.x}, info)
+
+    def _pushed(self, physics, steps):
+        """The physics state with the torso's push for this step set (zero outside the push's steps)."""
+        force, start, length = self.push
+        pushing = (steps >= start) & (steps < start + length)
+        wrench = jnp.zeros(6).at[0].set(jnp.where(pushing, jnp.asarray(force, jnp.float64), 0.0))
+        return self.physics.apply_force(physics, TORSO, wrench)
 
 
 def make_gym_env(name: str, physics: str = "c", terminate: bool = True, iterations: int | None = None,
                  ls_iterations: int | None = None, nthread: int | None = None,
-                 randomize: Mapping[str, float] | None = None, scale: Mapping[str, float] | None = None) -> GymEnv:
+                 randomize: Mapping[str, float] | None = None, scale: Mapping[str, float] | None = None,
+                 push: tuple[float, int, int] | None = None) -> GymEnv:
     """Gymnasium's task `name` on the `physics` backend (`rcnjax.tasks.physics.BACKENDS`), with solver iterations
-    overridden where given, and its bodies varied by `randomize` or set by `scale` (`GymEnv`; physics=c only)."""
+    overridden where given, its bodies varied by `randomize` or set by `scale`, its torso pushed by `push`
+    (`GymEnv`; physics=c only)."""
     task = TASKS[name]
     options = {} if nthread is None else {"nthread": nthread}
     varied = {**(randomize or {}), **(scale or {})}
+    if (varied or push is not None) and physics != "c":
+        raise ValueError(f"bodies that vary and pushes run on physics=c, whose simulations each have their own "
+                         f"model and applied forces; physics={physics} has none")
+    if push is not None and name in STATIONARY_NAMES:
+        raise ValueError(f"a push needs a task with a torso to push (a locomotion task); {name} has none")
     if varied:
-        if physics != "c":
-            raise ValueError(f"bodies that vary ({', '.join(varied)}) run on physics=c, whose simulations each "
-                             f"have their own model; physics={physics} has none")
         options["model_fields"] = randomize_lib.model_fields(varied)
     return GymEnv(task, make_physics(physics, load_model(task, iterations, ls_iterations), task.frame_skip,
-                                     task.fields, **options), terminate, randomize, scale)
+                                     task.fields, **options), terminate, randomize, scale, push)

@@ -135,6 +135,8 @@ class CEngine:
         self.fields = tuple(fields)
         self.model_fields = tuple(model_fields)
         self.nstate = mujoco.mj_stateSize(model, STATE_SPEC)
+        # where a row's xfrc_applied (nbody x 6) starts: the size of the components before it
+        self.xfrc_offset = mujoco.mj_stateSize(model, int(STATE_SPEC) & (int(mujoco.mjtState.mjSTATE_XFRC_APPLIED) - 1))
         data = mujoco.MjData(model)
         self.shapes = {name: np.shape(getattr(data, name)) for name in self.fields}
         self.value_shapes = {name: np.shape(getattr(model, name)) for name in self.model_fields}
@@ -252,6 +254,13 @@ class CPhysics:
         width = 2 * self.engine.nstate
         rows, flat = from_bits(state[..., :width]), from_bits(state[..., width:])
         return self._out(*self.engine.step(rows, action, skip, flat), flat)
+
+    def apply_force(self, state, body: int, force):
+        """The state with `force` (6: force, then torque, in world coordinates; float64) as `body`'s
+        `xfrc_applied`, which the next step applies (the row holds it until it is set again)."""
+        width, start = 2 * self.engine.nstate, self.engine.xfrc_offset + 6 * body
+        rows = from_bits(state[..., :width]).at[..., start:start + 6].set(force)
+        return jnp.concatenate([to_bits(rows), state[..., width:]], axis=-1)
 
     def pack(self, state, x):
         return jnp.concatenate([state, to_bits(x.astype(jnp.float64))], axis=-1)  # the row's bits, then x's
