@@ -2,7 +2,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-procs bench-train bench-strategies ppo-vs-es ppo-speed solver-compare sweep-demo trials-demo two-process two-process-c reproduce reproduce-report reproduce-original
+.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-procs bench-train bench-strategies bench-randomize ppo-vs-es ppo-speed solver-compare sweep-demo trials-demo two-process two-process-c reproduce reproduce-report reproduce-original
 
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
@@ -60,6 +60,9 @@ bench-procs:  ## physics=c as one process and as procs=N (one pinned process per
 
 bench-strategies:  ## every evosax strategy beside es=openai and es=paper, Swimmer-v4 and HalfCheetah-v4, RCN-32, 5 trials x 2M (resumable; JOBS=2, TRIALS=N, OUT=DIR)
 	$(PY) benchmarks/strategies.py $(if $(JOBS),jobs=$(JOBS)) $(if $(TRIALS),trials=$(TRIALS)) $(if $(OUT),out=$(OUT))
+
+bench-randomize:  ## what bodies that vary (randomize.*) cost a generation on physics=c, against the plain task (HalfCheetah-v4)
+	$(PY) benchmarks/randomize_cost.py $(if $(POPULATION),population=$(POPULATION))
 
 ppo-vs-es:  ## PPO against ES on HalfCheetah-v4 and Hopper-v4, MLP-64 RCN-32 GRU-32, 3 trials at 1M and 3M (long, resumable; CELLS=task/arch/steps,...)
 	$(PY) experiments/ppo_vs_es.py $(if $(CELLS),cells=$(CELLS))
