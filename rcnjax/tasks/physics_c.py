@@ -58,7 +58,7 @@ def _load(path: pathlib.Path) -> tuple[ctypes.CDLL, int]:
 @functools.cache
 def library() -> ctypes.CDLL:
     """The C physics library, loaded once, its targets registered with XLA: the installed one where it was built
-    for the running MuJoCo, else one built for it now (once, into the user's cache; `rcnjax.cbuild`). BuildError
+    for the running MuJoCo and has every target, else one built for it now (once, into the user's cache; `rcnjax.cbuild`). BuildError
     (one line saying what to do) where it cannot be built."""
     # The library leaves MuJoCo's functions to the process: the mujoco package's libmujoco, made global first.
     for libmujoco in pathlib.Path(mujoco.__file__).parent.glob("libmujoco.so*"):
@@ -66,10 +66,12 @@ def library() -> ctypes.CDLL:
     running = mujoco.mj_version()
     installed = _library_path()
     lib, built = _load(installed) if installed is not None else (None, None)
-    if built != running:
+    stale = lib is not None and not all(hasattr(lib, name) for name in (*TARGETS, *VALUE_TARGETS))
+    if built != running or stale:
         target = cbuild.cached_target(_version(running))
         if not target.is_file():
-            reason = "not installed" if installed is None else f"built for MuJoCo {_version(built)}"
+            reason = ("not installed" if installed is None else "built from an older source" if stale else
+                      f"built for MuJoCo {_version(built)}")
             print(f"rcnjax: building physics=c's engine for MuJoCo {_version(running)} (the installed one is "
                   f"{reason}) into {target.parent}", file=sys.stderr, flush=True)
             cbuild.compile_library(target)
