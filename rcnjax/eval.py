@@ -149,12 +149,22 @@ def write_video(frames: list, path_stem: pathlib.Path, fps: float) -> pathlib.Pa
         return path
 
 
+def deterministic_episodes(rollout, params, obs_stats, episodes: int, seed: int):
+    """`rollout`'s result for `episodes` deterministic episodes of one policy (no perturbation, no exploration),
+    episode i reset from the i-th key of `seed`: what every evaluation of a saved policy runs."""
+    import jax
+    import jax.numpy as jnp
+
+    batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (episodes, *x.shape)), params)
+    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
+    return rollout(batch, obs_stats, keys, jnp.zeros(episodes), jnp.ones(episodes, bool))
+
+
 def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, trial: int = 0,
              overrides: dict | None = None):
     """Returns (model, params, obs_stats, summary dict) for `episodes` deterministic episodes of a saved run,
     on the run's env or on the physics `overrides` give (see `load_policy`)."""
     import jax
-    import jax.numpy as jnp
     import numpy as np
 
     from rcnjax.rollout import make_rollout
@@ -163,9 +173,7 @@ def evaluate(run_dir: pathlib.Path, episodes: int, checkpoint: str, seed: int, t
     config = model.config
     rollout = jax.jit(make_rollout(model.env, model.policy, config.episode_length, config.chunk_length,
                                    config.input_clip))
-    batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (episodes, *x.shape)), params)
-    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
-    result = rollout(batch, obs_stats, keys, jnp.zeros(episodes), jnp.ones(episodes, bool))
+    result = deterministic_episodes(rollout, params, obs_stats, episodes, seed)
     returns, lengths = np.asarray(result.returns), np.asarray(result.lengths)
     summary = {
         "run": str(run_dir), **meta, "episodes": episodes, "seed": seed, "physics": config.resolved_physics,

@@ -46,6 +46,7 @@ def evaluate_robustness(run_dir: str | pathlib.Path, quantity: str, values: tupl
     import jax.numpy as jnp
     import numpy as np
 
+    from rcnjax.eval import deterministic_episodes
     from rcnjax.rollout import make_rollout
     from rcnjax.tasks.registry import make_env
 
@@ -66,9 +67,7 @@ def evaluate_robustness(run_dir: str | pathlib.Path, quantity: str, values: tupl
         else:
             varied.scale = {quantity: factor}
         rollout = make_rollout(varied, policy, config.episode_length, config.chunk_length, config.input_clip)
-        batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (episodes, *x.shape)), params)
-        keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
-        result = rollout(batch, obs_stats, keys, jnp.zeros(episodes), jnp.ones(episodes, bool))
+        result = deterministic_episodes(rollout, params, obs_stats, episodes, seed)
         return result.returns, result.distances
 
     trials, run = [], None
