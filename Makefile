@@ -2,7 +2,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-procs bench-train bench-strategies bench-randomize ppo-vs-es ppo-speed solver-compare sweep-demo trials-demo two-process two-process-c reproduce reproduce-report reproduce-original
+.PHONY: install test test-slow clean examples bench bench-quick bench-gym bench-c-split bench-procs bench-train bench-strategies bench-randomize robustness robustness-report ppo-vs-es ppo-speed solver-compare sweep-demo trials-demo two-process two-process-c reproduce reproduce-report reproduce-original
 
 install:  ## create .venv and install rcnjax editable with its dev extras, at the pinned versions
 	$(PYTHON) -m venv $(VENV)
@@ -63,6 +63,13 @@ bench-strategies:  ## every evosax strategy beside es=openai and es=paper, Swimm
 
 bench-randomize:  ## what bodies that vary (randomize.*) cost a generation on physics=c, against the plain task (HalfCheetah-v4)
 	$(PY) benchmarks/randomize_cost.py $(if $(POPULATION),population=$(POPULATION))
+
+robustness:  ## the robustness study: every arch on HalfCheetah-v4, Swimmer-v4, Walker2d-v4 evaluated off its training body, randomised training, rhythm (long, resumable; CELLS=a,b)
+	$(PY) experiments/robustness/study.py $(if $(CELLS),cells=$(CELLS))
+	$(PY) experiments/robustness/report.py
+
+robustness-report:  ## experiments/robustness/report.md and its figures from the study's cells
+	$(PY) experiments/robustness/report.py
 
 ppo-vs-es:  ## PPO against ES on HalfCheetah-v4 and Hopper-v4, MLP-64 RCN-32 GRU-32, 3 trials at 1M and 3M (long, resumable; CELLS=task/arch/steps,...)
 	$(PY) experiments/ppo_vs_es.py $(if $(CELLS),cells=$(CELLS))

@@ -5,9 +5,10 @@ policy's return), runs and trials of the same env and arch grouped: the mean of 
 reports it) with an interquartile band (min-max below 4 trials) and, up to 12 trials, each trial as a thin line;
 one colour per arch, one panel per env.
 
-`python -m rcnjax.plot rhythm run=runs/<name> [checkpoint=best|last] [trial=0] [seed=0] [out=PNG]`: one deterministic
-episode's actions and (for recurrent archs) hidden units over time, with each action's dominant period from its
-spectrum; the numbers go to a JSON file beside the PNG.
+`python -m rcnjax.plot rhythm run=runs/<name> [checkpoint=best|last] [trial=0] [seed=0] [body=body_mass:1.5]
+[out=PNG]`: one deterministic episode's actions and (for recurrent archs) hidden units over time, with each action's
+dominant period from its spectrum, on the trained body or one with a quantity scaled; the numbers go to a JSON file
+beside the PNG.
 
 `python -m rcnjax.plot sweep run=runs/<name> [out=PNG]`: a sweep's final return (each trial's last evaluation, and
 the mean of the median trials) against each swept value, with the trials' spread; the numbers go beside as JSON.
@@ -45,6 +46,9 @@ class RhythmOptions:
     """Which trial of a trials=N run."""
     seed: int = 0
     """Seed of the episode's reset."""
+    body: str = ""
+    """QUANTITY:FACTOR (body_mass:1.5): the episode on a body with that quantity times FACTOR (physics=c,
+    Gymnasium's tasks; quantities as robustness=); empty: the trained body."""
     out: str = ""
     """The PNG (its numbers go beside it as JSON); empty: RUN/rhythm.png."""
 
@@ -161,26 +165,19 @@ def learning_curves(run_dirs: list[pathlib.Path], out: pathlib.Path) -> dict:
     return {env: {label: len(runs) for label, runs in labels.items()} for env, labels in groups.items()}
 
 
-def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path, trial: int = 0) -> dict:
-    """Draws the rhythm PNG of one deterministic episode; returns the numbers written to JSON."""
-    import jax
+def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path, trial: int = 0,
+           body: str = "") -> dict:
+    """Draws the rhythm PNG of one deterministic episode (on a body with `body`'s quantity scaled, where given:
+    `rcnjax.rhythm.record`); returns the numbers written to JSON."""
     import numpy as np
 
-    from rcnjax.rhythm import dominant_period
-    from rcnjax.rollout import make_trace
+    from rcnjax.rhythm import record
 
-    model, params, obs_stats, meta = RunFolder(run_dir).load_policy(checkpoint, trial)
-    config = model.config
-    trace = jax.jit(make_trace(model.env, model.policy, config.episode_length, config.input_clip))
-    records = jax.device_get(trace(params, obs_stats, jax.random.PRNGKey(seed)))
-    alive = np.asarray(records["alive"])
-    actions, hidden = np.asarray(records["action"])[alive], np.asarray(records["hidden"])[alive]
-    dt = float(model.env.dt)
+    episode = record(run_dir, checkpoint, seed, trial, body)
+    config, meta = episode.config, episode.meta
+    actions, hidden, dt = episode.actions, episode.hidden, episode.dt
     time = np.arange(len(actions)) * dt
-    x = np.asarray(records["x"])[alive]
-    distance = float(x[-1] - np.asarray(records["qpos"])[0, 0]) if len(x) else 0.0
-    periods = [dominant_period(actions[:, i], dt) for i in range(actions.shape[1])]
-    hidden_periods = [dominant_period(hidden[:, i], dt) for i in range(hidden.shape[1])]
+    distance, periods = episode.distance, episode.periods
 
     plt = _pyplot()
     rows = 2 if hidden.shape[1] else 1
@@ -190,9 +187,9 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path,
         p = periods[i]["period_seconds"]
         ax.plot(time, actions[:, i], lw=1.2, label=f"action {i}" + (f": period {p:.3f}s" if p else ""))
     ax.set_ylabel("action")
-    ax.set_title(f"{config.env} {config.arch}: one deterministic episode ({len(actions)} steps, return "
-                 f"{float(records['reward'].sum()):.1f}, forward distance {distance:.2f} m, {meta['checkpoint']} "
-                 "policy)")
+    on = f" on {body.replace(':', ' x')}" if body else ""
+    ax.set_title(f"{config.env} {config.arch}{on}: one deterministic episode ({len(actions)} steps, return "
+                 f"{episode.total_return:.1f}, forward distance {distance:.2f} m, {meta['checkpoint']} policy)")
     ax.legend(loc="upper right", fontsize=8)
     ax.grid(alpha=0.3)
     if hidden.shape[1]:
@@ -203,9 +200,7 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path,
         ax.set_ylabel("hidden unit")
     axes[-1, 0].set_xlabel("time (s)")
     _save(fig, out)
-    return {"run": str(run_dir), **meta, "seed": seed, "dt": dt, "steps": int(len(actions)),
-            "return": float(records["reward"].sum()), "distance": distance, "actions": periods,
-            "hidden": hidden_periods}
+    return episode.numbers()
 
 
 def sweep_finals(run_dir: pathlib.Path) -> dict:
@@ -360,7 +355,7 @@ def main(argv: list[str] | None = None) -> int:
             options = options_lib.parse(RhythmOptions, args[1:], example="rhythm run=runs/<name>")
             out, json_path, numbers = _figure_of_a_run(
                 options, "rhythm.png", lambda run_dir, out: rhythm(run_dir, options.checkpoint, options.seed, out,
-                                                                   options.trial))
+                                                                   options.trial, options.body))
             summary = ", ".join(f"{p['period_seconds']:.3f}s" if p["period_seconds"] else "none"
                                 for p in numbers["actions"])
             print(f"wrote {out} and {json_path}; dominant action periods: {summary}")

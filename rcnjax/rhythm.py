@@ -1,6 +1,12 @@
-"""Rhythm of a recorded episode: the dominant period of each signal, estimated from its spectrum."""
+"""Rhythm of a recorded episode: the dominant period of each signal, estimated from its spectrum (`dominant_period`),
+and one deterministic episode of a saved policy recorded step by step (`record`), on its trained body or on one with
+a quantity scaled."""
 
 from __future__ import annotations
+
+import dataclasses
+import pathlib
+from typing import Any
 
 import numpy as np
 
@@ -33,3 +39,113 @@ def dominant_period(signal: np.ndarray, dt: float) -> dict[str, float | None]:
         "frequency_hz": float(frequency),
         "power_fraction": float(power[peak] / power[1:].sum()),
     }
+
+
+@dataclasses.dataclass(frozen=True)
+class Episode:
+    """One recorded episode's steps (those of the episode: `alive`) and their dominant periods."""
+
+    run: str
+    config: Any  # the run's Config
+    meta: dict  # the policy's checkpoint, trial, generation
+    seed: int
+    body: str  # QUANTITY:FACTOR, or empty for the trained body
+    dt: float
+    actions: np.ndarray  # (steps, action_size)
+    hidden: np.ndarray  # (steps, hidden units); no columns for feed-forward archs
+    total_return: float
+    distance: float  # the root's forward distance over the episode
+    periods: list[dict]  # dominant_period of each action
+    hidden_periods: list[dict]
+
+    def numbers(self) -> dict:
+        """What `rcnjax.plot rhythm` writes beside its PNG."""
+        return {"run": self.run, **self.meta, "seed": self.seed, **({"body": self.body} if self.body else {}),
+                "dt": self.dt, "steps": int(len(self.actions)), "return": self.total_return,
+                "distance": self.distance, "actions": self.periods, "hidden": self.hidden_periods}
+
+
+def record(run_dir: str | pathlib.Path, checkpoint: str = "best", seed: int = 0, trial: int = 0,
+           body: str = "") -> Episode:
+    """One deterministic episode of a trial's saved policy (the reset of `seed`), on a body with `body`'s quantity
+    scaled (`QUANTITY:FACTOR`, physics=c on Gymnasium's tasks, as `rcnjax.eval robustness=`) where given."""
+    if not body:
+        return record_all(run_dir, checkpoint, seed, (trial,))[0][0]
+    quantity, factor = parse_body(body)
+    return record_all(run_dir, checkpoint, seed, (trial,), quantity, (factor,))[0][0]
+
+
+def record_all(run_dir: str | pathlib.Path, checkpoint: str, seed: int, trials: tuple[int, ...],
+               quantity: str | None = None, factors: tuple[float, ...] = (1.0,)) -> list[list[Episode]]:
+    """`record` of each trial at each factor of `quantity` (None: the trained body), in one compiled program: the
+    factor is an argument, as in `rcnjax.robustness`."""
+    import copy
+
+    import jax
+    import jax.numpy as jnp
+
+    from rcnjax.rollout import make_trace
+    from rcnjax.run_folder import RunFolder
+
+    folder = RunFolder(run_dir)
+    model = folder.load_policy(checkpoint, trials[0])[0]
+    config, env = model.config, model.env
+    if quantity is not None:
+        env = scaled_env(config, quantity)
+
+    def trace(params, obs_stats, factor):
+        varied = env
+        if quantity is not None:
+            varied = copy.copy(env)
+            varied.scale = {quantity: factor}
+        return make_trace(varied, model.policy, config.episode_length, config.input_clip)(
+            params, obs_stats, jax.random.PRNGKey(seed))
+
+    traced = jax.jit(trace)
+    episodes = []
+    for trial in trials:
+        _, params, obs_stats, meta = folder.policy(checkpoint, trial)
+        row = []
+        for factor in factors:
+            records = jax.device_get(traced(params, obs_stats, jnp.float32(factor)))
+            body = "" if quantity is None else f"{quantity}:{factor:g}"
+            row.append(_episode(run_dir, config, meta, seed, body, float(env.dt), records))
+        episodes.append(row)
+    return episodes
+
+
+def _episode(run_dir, config, meta: dict, seed: int, body: str, dt: float, records: dict) -> Episode:
+    alive = np.asarray(records["alive"])
+    actions, hidden = np.asarray(records["action"])[alive], np.asarray(records["hidden"])[alive]
+    x = np.asarray(records["x"])[alive]
+    return Episode(
+        run=str(run_dir), config=config, meta=meta, seed=seed, body=body, dt=dt, actions=actions, hidden=hidden,
+        total_return=float(records["reward"].sum()),
+        distance=float(x[-1] - np.asarray(records["qpos"])[0, 0]) if len(x) else 0.0,
+        periods=[dominant_period(actions[:, i], dt) for i in range(actions.shape[1])],
+        hidden_periods=[dominant_period(hidden[:, i], dt) for i in range(hidden.shape[1])])
+
+
+def parse_body(body: str) -> tuple[str, float]:
+    """(quantity, factor) of `body=QUANTITY:FACTOR`; OptionError (one line) where it is not one quantity of a body
+    and one positive factor."""
+    from rcnjax.options import OptionError
+    from rcnjax.robustness import parse
+
+    quantity, values = parse(body, "body")
+    if quantity == "push" or len(values) != 1:
+        raise OptionError(f"body={body!r}: give one quantity of a body and one factor, for example body=body_mass:1.5")
+    return quantity, values[0]
+
+
+def scaled_env(config, quantity: str):
+    """The run's task on physics=c with `quantity` scalable (`env.scale`); OptionError (one line) where the task
+    is not Gymnasium's."""
+    from rcnjax.names import GYM_NAMES
+    from rcnjax.options import OptionError
+    from rcnjax.tasks.registry import make_env
+
+    if config.env not in GYM_NAMES:
+        raise OptionError(f"body=: bodies are scaled on Gymnasium's tasks (physics=c); this run trained on "
+                          f"env={config.env}")
+    return make_env(config.env, physics="c", terminate=config.terminate, scale={quantity: 1.0})

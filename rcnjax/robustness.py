@@ -24,18 +24,19 @@ QUANTITIES = (*RANDOMIZE_QUANTITIES, "push")
 """What `robustness=` varies: a body's quantity (a factor), or a push of the torso (a force)."""
 
 
-def parse(text: str) -> tuple[str, tuple[float, ...]]:
-    """(quantity, values) of `robustness=QUANTITY:V1,V2,...`; OptionError (one line) where it is not that."""
+def parse(text: str, key: str = "robustness") -> tuple[str, tuple[float, ...]]:
+    """(quantity, values) of `robustness=QUANTITY:V1,V2,...` (or another `key=`); OptionError (one line) where it
+    is not that."""
     quantity, _, values = text.partition(":")
     if quantity not in QUANTITIES:
-        raise OptionError(f"robustness={text!r}: {quantity!r} is not a quantity; choose one of "
-                          f"{', '.join(QUANTITIES)} (robustness=body_mass:0.5,1,1.5)")
+        raise OptionError(f"{key}={text!r}: {quantity!r} is not a quantity; choose one of "
+                          f"{', '.join(QUANTITIES)} ({key}=body_mass:0.5,1,1.5)")
     try:
         numbers = tuple(float(v) for v in values.split(","))
     except ValueError:
-        raise OptionError(f"robustness={text!r}: give the factors as numbers, {quantity}:0.5,1,1.5") from None
+        raise OptionError(f"{key}={text!r}: give the factors as numbers, {quantity}:0.5,1,1.5") from None
     if quantity != "push" and any(v <= 0 for v in numbers):
-        raise OptionError(f"robustness={text!r}: every factor must be positive (1 is the trained body)")
+        raise OptionError(f"{key}={text!r}: every factor must be positive (1 is the trained body)")
     return quantity, numbers
 
 

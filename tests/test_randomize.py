@@ -207,3 +207,32 @@ def test_a_sweep_over_a_scale_is_one_program_whose_zero_point_is_the_plain_run(t
 def test_ppo_does_not_sweep_the_bodies(capsys):
     assert main(["algo=ppo", "env=Walker2d-v4", "sweep.randomize.body_mass=0,0.3"]) == 2
     assert "sweep.randomize.body_mass is not valid" in capsys.readouterr().err
+
+
+def test_rhythm_on_a_scaled_body_at_one_is_the_trained_bodys_and_differs_off_it(swimmer_run, tmp_path):
+    import json
+
+    from rcnjax.plot import main as plot_main
+    from rcnjax.rhythm import record
+
+    plain, one, heavy = (record(swimmer_run, "best", 1, 0, body) for body in ("", "body_mass:1", "body_mass:2"))
+    np.testing.assert_array_equal(one.actions, plain.actions)
+    assert one.total_return == plain.total_return
+    assert not np.array_equal(heavy.actions, plain.actions)
+    out = tmp_path / "rhythm.png"
+    assert plot_main(["rhythm", f"run={swimmer_run}", "seed=1", "body=body_mass:2", f"out={out}"]) == 0
+    numbers = json.loads(out.with_suffix(".json").read_text())
+    assert numbers["body"] == "body_mass:2" and numbers["return"] == heavy.total_return
+
+
+@pytest.mark.parametrize("body, expected", [
+    ("body_mass", "give the factors as numbers"),
+    ("mass:2", "body='mass:2': 'mass' is not a quantity"),
+    ("push:10", "give one quantity of a body and one factor"),
+])
+def test_bad_rhythm_bodies_end_in_one_line(swimmer_run, body, expected, capsys):
+    from rcnjax.plot import main as plot_main
+
+    assert plot_main(["rhythm", f"run={swimmer_run}", f"body={body}"]) == 2
+    err = capsys.readouterr().err
+    assert expected in err and err.count("\n") == 1

@@ -28,7 +28,6 @@ import subprocess
 import sys
 import tarfile
 import threading
-import time
 from typing import Optional
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
@@ -98,12 +97,7 @@ def commit(cell, repo: pathlib.Path, message: str | None = None) -> None:
     tracked = subprocess.run(["git", "-C", str(repo), "ls-files", archive], capture_output=True, text=True).stdout
     paths = [str(result_dir(cell, repo).relative_to(repo))] if result_dir(cell, repo).exists() else []
     paths += [archive] if (repo / archive).exists() or tracked.strip() else []
-    for _ in range(10):  # another git command may hold the index lock for a moment
-        subprocess.call(["git", "-C", str(repo), "add", "-A", *paths])
-        if subprocess.call(["git", "-C", str(repo), "commit", "-q", "-m",
-                            message or f"reproduce: {cell.name} at protocol={cell.protocol}", "--", *paths]) == 0:
-            return
-        time.sleep(5)
+    campaign.commit_paths(repo, paths, message or f"reproduce: {cell.name} at protocol={cell.protocol}")
 
 
 @dataclasses.dataclass(frozen=True)
