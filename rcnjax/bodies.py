@@ -6,13 +6,12 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from rcnjax.names import GYM_NAMES
 from rcnjax.options import OptionError, checked
 
 
 @dataclass(frozen=True)
 class RandomizeConfig:
-    """Bodies that vary in training (Gymnasium's tasks on physics=c): every episode each member's body anew, each
+    """Bodies that vary in training (physics=c, Gymnasium's and brax's tasks): every episode each member's body anew, each
     value of a quantity times its own factor, uniform in [1 - SCALE, 1 + SCALE]; 0 keeps the model's."""
 
     body_mass: float = checked(0.0, "scale", shape=True)
@@ -36,7 +35,7 @@ class RandomizeConfig:
 
 
 def check_bodies(config) -> None:
-    """Raises OptionError where the config varies bodies that its physics or task cannot vary."""
+    """Raises OptionError where the config varies bodies that its physics cannot vary."""
     varied = ", ".join(f"randomize.{k}{f'={v:g}' if v else ' (swept)'}"
                        for k, v in config.randomize.varied(config.sweep).items())
     if not varied:
@@ -44,6 +43,3 @@ def check_bodies(config) -> None:
     if config.resolved_physics != "c":
         raise OptionError(f"{varied} needs physics=c (MuJoCo's C engine gives each simulation its own model); "
                           f"physics={config.resolved_physics} has none: set physics=c")
-    if config.env not in GYM_NAMES:
-        raise OptionError(f"{varied} varies Gymnasium's tasks ({', '.join(GYM_NAMES[:4])}, ...); env={config.env} "
-                          f"is brax's: choose one of Gymnasium's")

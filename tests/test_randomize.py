@@ -1,6 +1,7 @@
 """Bodies that vary (randomize.KEY=SCALE, physics=c): each member's own model values, exact to a model of those
 values stepped alone; scale 0 is no randomisation; runs resume exactly; bad values end in one line."""
 
+import copy
 import dataclasses
 
 import jax
@@ -44,6 +45,20 @@ def test_the_quantities_are_the_config_keys():
 
 def test_randomised_members_differ_and_match_their_model_stepped_alone():
     env = make_gym_env("Walker2d-v4", randomize=ALL)
+    _assert_members_match_their_models(env, lambda: make_gym_env("Walker2d-v4").model, frame_skip=4)
+
+
+def test_a_brax_tasks_randomised_members_match_their_model_stepped_alone():
+    from rcnjax.tasks.registry import make_env
+
+    env = make_env("hopper", physics="c", randomize=ALL)
+    plain = make_env("hopper", physics="c").unwrapped.physics_pipeline.model
+    _assert_members_match_their_models(env.unwrapped, lambda: copy.copy(plain), frame_skip=env.unwrapped._n_frames)
+
+
+def _assert_members_match_their_models(env, plain_model, frame_skip: int):
+    """Three members' bodies differ, and each member's states over STEPS steps equal, bit for bit, those of an
+    MjModel given its values (then `mj_setConst`) stepped alone from its reset state."""
     keys = jax.random.split(jax.random.PRNGKey(3), 3)
     actions = _actions(env, 3)
     states = _episodes(env, keys, actions)
@@ -57,7 +72,7 @@ def test_randomised_members_differ_and_match_their_model_stepped_alone():
     assert not np.array_equal(values["body_mass"][0], values["body_mass"][1])
     assert not np.array_equal(rows[-1][0], rows[-1][1])
     for member in range(3):
-        model = make_gym_env("Walker2d-v4").model
+        model = plain_model()
         factors = values["body_mass"][member] / np.where(model.body_mass > 0, model.body_mass, 1)
         assert np.all(np.abs(factors[model.body_mass > 0] - 1) <= 0.3 + 1e-6)
         for name, value in values.items():
@@ -70,7 +85,7 @@ def test_randomised_members_differ_and_match_their_model_stepped_alone():
         mujoco.mj_forward(model, data)
         for t in range(STEPS):
             data.ctrl[:] = np.asarray(actions[member, t], np.float32)
-            for _ in range(4):  # Walker2d-v4's frame skip
+            for _ in range(frame_skip):
                 mujoco.mj_step(model, data)
             alone = np.zeros(mujoco.mj_stateSize(model, STATE_SPEC))
             mujoco.mj_getState(model, data, alone, STATE_SPEC)
@@ -109,7 +124,7 @@ def test_a_randomised_run_resumes_exactly(tmp_path):
     (["randomize.body_mass=-0.1"], "randomize.body_mass=-0.1 is not valid: it must be at least 0 and below 1"),
     (["randomize.mass=0.1"], "unknown key 'randomize.mass'; did you mean randomize.body_mass?"),
     (["randomize.friction=0.2", "physics=mjx"], "randomize.friction=0.2 needs physics=c"),
-    (["randomize.damping=0.2", "env=hopper"], "env=hopper is brax's: choose one of Gymnasium's"),
+    (["randomize.damping=0.2", "env=hopper", "physics=mjx"], "randomize.damping=0.2 needs physics=c"),
 ])
 def test_bad_randomize_values_end_in_one_line(words, expected, capsys):
     assert main(["env=Walker2d-v4", *words]) == 2
@@ -188,10 +203,11 @@ def test_a_push_of_zero_is_the_plain_evaluation_and_a_push_on_a_task_without_a_t
         make_gym_env("InvertedPendulum-v4", push=(1.0, 0, 1))
 
 
-def test_a_sweep_over_a_scale_is_one_program_whose_zero_point_is_the_plain_run(tmp_path):
+@pytest.mark.parametrize("env", ["HalfCheetah-v4", "halfcheetah"])  # Gymnasium's task and brax's
+def test_a_sweep_over_a_scale_is_one_program_whose_zero_point_is_the_plain_run(env, tmp_path):
     from rcnjax.run_folder import RunFolder
 
-    small = ["env=HalfCheetah-v4", "population=8", "episode_length=40", "chunk_length=20", "eval_episodes=2",
+    small = [f"env={env}", "physics=c", "population=8", "episode_length=40", "chunk_length=20", "eval_episodes=2",
              "timesteps=1000"]
     assert main([*small, "sweep.randomize.body_mass=0,0.3", f"run_dir={tmp_path / 'sweep'}"]) == 0
     assert main([*small, f"run_dir={tmp_path / 'plain'}"]) == 0

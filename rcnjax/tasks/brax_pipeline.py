@@ -10,7 +10,10 @@ leaves them. No MJX code runs, so the generation program compiles in seconds.
 
 `OnPhysics` is the mixin that puts a brax `PipelineEnv` class on such a physics, taken at construction
 (`make_on_physics`): `pipeline_init` and `pipeline_step` are its methods, and a member whose incoming env state has
-`info[SKIP]` set is not stepped (its state passes through unchanged).
+`info[SKIP]` set is not stepped (its state passes through unchanged). With `randomize` ({quantity: scale}, as
+Gymnasium's tasks take it) each member's body is drawn anew at every reset, from `fold_in(reset key, 1)`, and its
+values ride in its physics state; the task's own observations and rewards read the system's nominal values (brax's
+humanoid weighs its centre of mass with them).
 
 Differences from MJX, by design: MuJoCo C runs in float64 and with the task's own solver iterations (the registry's
 MJX defaults do not apply; brax's ant and humanoid set 1 and 4 themselves, and those apply).
@@ -29,6 +32,7 @@ from brax.base import Motion, Transform
 from brax.io import mjcf
 from flax import struct
 
+from rcnjax.tasks import randomize as randomize_lib
 from rcnjax.tasks.physics import make_physics
 from rcnjax.tasks.placement import on_this_process
 from rcnjax.tasks.protocol import SKIP
@@ -95,10 +99,11 @@ class BraxPipeline:
                               xd=Motion(vel=f32(velocities[..., :3]), ang=f32(velocities[..., 3:])),
                               physics=physics, skip=skip)
 
-    def init(self, q, qd) -> CPipelineState:
-        """The state at positions q and velocities qd (the model's defaults for the rest), after `mj_forward`."""
+    def init(self, q, qd, values: dict | None = None) -> CPipelineState:
+        """The state at positions q and velocities qd (the model's defaults for the rest, or the member's own
+        model `values`: `rcnjax.tasks.randomize.scaled`), after `mj_forward`."""
         with self.physics.precision():
-            physics, fields = self.physics.reset(q, qd)
+            physics, fields = self.physics.reset(q, qd) if values is None else self.physics.reset(q, qd, values)
             return self._state(physics, fields, jnp.zeros((), bool))
 
     def step(self, state: CPipelineState, action) -> CPipelineState:
@@ -121,18 +126,34 @@ class OnPhysics:
 
     physics_pipeline: BraxPipeline
 
-    def __init__(self, *, pipeline, solver: dict | None = None, **options):
+    def __init__(self, *, pipeline, solver: dict | None = None, randomize: dict | None = None, **options):
         super().__init__(**options)
         self.sys = place_system(self.sys, solver)
         self.physics_pipeline = pipeline(self.sys, self._n_frames)
+        self.randomize = dict(randomize or {})
+        self._values = None  # the member's model values, while its reset is traced (`reset`)
 
     @property
     def physics(self):
         """The `rcnjax.tasks.physics.Physics` the task steps on."""
         return self.physics_pipeline.physics
 
+    def reset(self, rng, scales=None):
+        """brax's reset; where bodies vary, the member's body drawn from `fold_in(rng, 1)` (`scales` replacing the
+        scales of `randomize`, as data: a sweep's) and handed to `pipeline_init` for the length of this call."""
+        if not self.randomize:
+            return super().reset(rng)
+        model = self.physics_pipeline.model
+        factors = randomize_lib.draw(jax.random.fold_in(rng, 1), model, scales or self.randomize)
+        with self.physics.precision():
+            self._values = randomize_lib.scaled(model, factors)
+        try:
+            return super().reset(rng)
+        finally:
+            self._values = None
+
     def pipeline_init(self, q, qd, act=None, ctrl=None):
-        return self.physics_pipeline.init(q, qd)
+        return self.physics_pipeline.init(q, qd, self._values)
 
     def pipeline_step(self, pipeline_state, action):
         return self.physics_pipeline.step(pipeline_state, action)
@@ -153,9 +174,12 @@ def on_physics(cls: type) -> type:
 
 
 def make_on_physics(cls: type, xml_path: str, solver: dict, physics: str = "c", nthread: int | None = None,
-                    **options):
+                    randomize: dict | None = None, **options):
     """An instance of `on_physics(cls)`: the brax task built with `options`, its system's solver fields replaced by
-    `solver` (as `sys.tree_replace` takes them), on the `physics` backend of the model in `xml_path`."""
+    `solver` (as `sys.tree_replace` takes them), on the `physics` backend of the model in `xml_path`, its bodies
+    varied by `randomize` where given."""
     extra = {} if nthread is None else {"nthread": nthread}
+    if randomize:
+        extra["model_fields"] = randomize_lib.model_fields(randomize)
     pipeline = lambda sys, n_frames: BraxPipeline(sys, xml_path, n_frames, physics, **extra)
-    return on_physics(cls)(pipeline=pipeline, solver=solver, **options)
+    return on_physics(cls)(pipeline=pipeline, solver=solver, randomize=randomize, **options)

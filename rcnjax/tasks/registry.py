@@ -130,6 +130,10 @@ class _SizedEnv(Wrapper):
         self._observation_size = int(jax.eval_shape(env.reset, jax.random.PRNGKey(0)).obs.shape[-1])
         self.rescales_actions = rescales_actions
 
+    def reset(self, rng, scales=None):
+        """The task's reset; `scales` (the scales of bodies that vary, as data) where it has them."""
+        return self.env.reset(rng) if scales is None else self.env.reset(rng, scales)
+
     @property
     def observation_size(self) -> int:
         return self._observation_size
@@ -172,6 +176,9 @@ def make_env(name: str, *, iterations: int | None = None, ls_iterations: int | N
         solver["opt.ls_iterations"] = int(ls_iterations)
     options = {"backend": "mjx", **options}
     if physics == "mjx":  # brax's own pipeline is MJX's
+        if options.pop("randomize", None):
+            raise ValueError("bodies that vary run on physics=c, whose simulations each have their own model; "
+                             "physics=mjx has none")
         env = task.cls(**options)
         env.sys = place_system(env.sys, solver)
     else:
