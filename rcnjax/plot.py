@@ -188,8 +188,8 @@ def rhythm(run_dir: pathlib.Path, checkpoint: str, seed: int, out: pathlib.Path,
         ax.plot(time, actions[:, i], lw=1.2, label=f"action {i}" + (f": period {p:.3f}s" if p else ""))
     ax.set_ylabel("action")
     on = f" on {body.replace(':', ' x')}" if body else ""
-    ax.set_title(f"{config.env} {config.arch}{on}: one deterministic episode ({len(actions)} steps, return "
-                 f"{episode.total_return:.1f}, forward distance {distance:.2f} m, {meta['checkpoint']} policy)")
+    ax.set_title(f"{config.env} {config.arch}{on}, {meta['checkpoint']} policy: one deterministic episode\n"
+                 f"{len(actions)} steps, return {episode.total_return:.1f}, forward distance {distance:.2f} m")
     ax.legend(loc="upper right", fontsize=8)
     ax.grid(alpha=0.3)
     if hidden.shape[1]:

@@ -66,6 +66,7 @@ def test_the_report_is_computed_from_the_cells(studied, tmp_path):
     assert text.index("## The answer") < text.index("## How")
     assert (tmp_path / "figures/robustness.png").stat().st_size > 0
     assert (tmp_path / "figures/rhythm-rcn-mass1.5.png").stat().st_size > 0
+    assert (tmp_path / "figures/rhythm-by-mass.png").stat().st_size > 0
     # The mass row of RCN-32 recomputed from its JSON: the trials' mean return at each factor over their mean on
     # the trained body, averaged over the factors.
     result = json.loads((cells / "HalfCheetah-v4-rcn/robustness-body_mass-last.json").read_text())

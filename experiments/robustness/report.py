@@ -106,10 +106,10 @@ def answer(rows: list[dict]) -> list[str]:
         count = {v: [r for r in mine if r["verdict"] == v] for v in ("holds", "fails", "undecided")}
         lines.append(f"- **RCN-32 against {ARCH_NAMES[other]}**: RCN-32 keeps more of its return off its training "
                      f"body in {len(count['holds'])} of {len(mine)} task x quantity comparisons (P >= {HOLDS}), less in "
-                     f"{len(count['fails'])} (P <= {FAILS}), undecided in {len(count['undecided'])}."
-                     + ("".join(f" {_name(r)}: P = {r['probability']:.2f} ({_ci(r['rcn']['off'], r['rcn']['off_interval'])}"
-                                f" against {_ci(r['them']['off'], r['them']['off_interval'])})."
-                                for r in count["holds"] + count["fails"])))
+                     f"{len(count['fails'])} (P <= {FAILS}), undecided in {len(count['undecided'])}"
+                     + "".join(f"; {word}: " + ", ".join(_short(r) for r in count[verdict_])
+                               for word, verdict_ in (("more", "holds"), ("less", "fails")) if count[verdict_])
+                     + ".")
     decided = [r for r in rows if r["verdict"] != "undecided"]
     more = sum(r["verdict"] == "holds" for r in decided)
     if not decided:
@@ -126,8 +126,10 @@ def answer(rows: list[dict]) -> list[str]:
     return lines
 
 
-def _name(row: dict) -> str:
-    return f"{row['task']} {QUANTITY_WORDS[row['quantity']]} vs {ARCH_NAMES[row['other']]}"
+def _short(row: dict) -> str:
+    """A decided comparison in a few words: where, both retained returns, P."""
+    return (f"{row['task']} {QUANTITY_WORDS[row['quantity']]} ({row['rcn']['off']:.2f} against "
+            f"{row['them']['off']:.2f}, P = {row['probability']:.2f})")
 
 
 def robustness_table(found: dict) -> list[str]:
@@ -187,33 +189,53 @@ def varied_table(found: dict) -> list[str]:
     return lines
 
 
+RHYTHMIC_CYCLES = 10
+"""A trial keeps a rhythm at a mass where its period (the median of its actions' dominant periods) fits at least
+this many times into its episode (a longer "period" is the spectrum's lowest bins: the body stalled or flipped)."""
+
+
 def period_rows(found: dict) -> list[dict]:
-    """Per architecture (HalfCheetah-v4, plain): each mass's dominant action period (per trial the median over
-    its actions), the trials' mean and range, and the return."""
+    """Per architecture (HalfCheetah-v4, plain): each trial's period at each mass (the median of its actions'
+    dominant periods; NaN where it keeps no rhythm: see RHYTHMIC_CYCLES) and its return."""
     rows = []
     for arch in ("rcn", "rnn", "mlp"):
         entry = found.get(f"HalfCheetah-v4-{arch}")
         if not entry or not entry["rhythm"]:
             continue
         trials = entry["rhythm"]["trials"]
-        periods = np.array([[np.median([a["period_seconds"] or np.nan for a in e["actions"]]) for e in t]
+        dt = 0.05  # HalfCheetah-v4's control step
+        periods = np.array([[np.median([a["period_seconds"] or np.inf for a in e["actions"]]) for e in t]
                             for t in trials])
+        steps = np.array([[e["steps"] for e in t] for t in trials])
+        periods[periods * RHYTHMIC_CYCLES > steps * dt] = np.nan
         rows.append({"arch": arch, "masses": entry["rhythm"]["masses"], "periods": periods,
                      "returns": np.array([[e["return"] for e in t] for t in trials])})
     return rows
 
 
+def period_change(row: dict) -> np.ndarray:
+    """Each trial's |period / its trained-body period - 1| at each mass (NaN where either keeps no rhythm)."""
+    one = row["periods"][:, list(row["masses"]).index(1.0)]
+    return np.abs(row["periods"] / one[:, None] - 1)
+
+
 def period_table(rows: list[dict]) -> list[str]:
     masses = RHYTHM_MASSES
-    lines = ["| architecture | " + " | ".join(f"mass x{m:g}: period s (trials' range)" for m in masses)
-             + " | largest change from x1 |", "|---" * (2 + len(masses)) + "|"]
+    lines = ["| architecture | " + " | ".join(f"mass x{m:g}" for m in masses) + " |", "|---" * (1 + len(masses)) + "|"]
     for r in rows:
-        mean = np.nanmean(r["periods"], axis=0)
-        one = mean[list(masses).index(1.0)]
-        change = np.nanmax(np.abs(mean / one - 1))
-        lines.append(f"| {ARCH_NAMES[r['arch']]} | " + " | ".join(
-            f"{m:.3f} ({lo:.3f}-{hi:.3f})" for m, lo, hi in
-            zip(mean, np.nanmin(r["periods"], axis=0), np.nanmax(r["periods"], axis=0))) + f" | {change:.0%} |")
+        change = period_change(r)
+        cells = []
+        for k in range(len(masses)):
+            kept = ~np.isnan(r["periods"][:, k])
+            if not kept.any():
+                cells.append(f"no rhythm (0/{len(kept)})")
+                continue
+            text = f"{np.median(r['periods'][kept, k]):.3f} s ({kept.sum()}/{len(kept)})"
+            moved = change[:, k][~np.isnan(change[:, k])]
+            if masses[k] != 1.0 and len(moved):
+                text += f", change {np.median(moved):.0%}"
+            cells.append(text)
+        lines.append(f"| {ARCH_NAMES[r['arch']]} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -227,6 +249,17 @@ def _pyplot():
 
 
 COLORS = {"mlp": "#1f77b4", "scn": "#17becf", "rnn": "#2ca02c", "rcn": "#d62728", "gru": "#9467bd", "lstm": "#8c564b"}
+
+
+def _factor_axis(ax, quantity: str) -> None:
+    """Pushes on a linear axis in body weights; factors on a log2 axis, ticked at the values evaluated."""
+    if quantity == "push":
+        ax.set_xlabel("push (body weights, +: forwards)")
+        return
+    ticks = sorted({*EVALUATIONS[quantity], 1.0})
+    ax.set_xscale("log", base=2)
+    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax.set_xlabel("factor (1: trained body)")
 
 
 def robustness_figure(found: dict, out: pathlib.Path) -> None:
@@ -252,7 +285,7 @@ def robustness_figure(found: dict, out: pathlib.Path) -> None:
                                 color=COLORS[arch], alpha=0.12)
             ax.axhline(1.0, color="k", lw=0.6, alpha=0.4)
             ax.set_title(f"{task}: {QUANTITY_WORDS[quantity]}", fontsize=10)
-            ax.set_xlabel("push (body weights, +: forwards)" if quantity == "push" else "factor (1: trained body)")
+            _factor_axis(ax, quantity)
             if col == 0:
                 ax.set_ylabel("return retained")
             ax.grid(alpha=0.3)
@@ -283,7 +316,7 @@ def varied_figure(found: dict, out: pathlib.Path) -> None:
                         "o-" if varied else "o--", ms=3, color=COLORS[arch],
                         label=f"{ARCH_NAMES[arch]} {'varied' if varied else 'plain'}")
         ax.set_title(f"HalfCheetah-v4: {QUANTITY_WORDS[quantity]}", fontsize=10)
-        ax.set_xlabel("push (body weights)" if quantity == "push" else "factor (1: nominal body)")
+        _factor_axis(ax, quantity)
         ax.set_ylabel("mean return over trials")
         ax.grid(alpha=0.3)
         if col == 0:
@@ -304,6 +337,7 @@ def main(argv: list[str]) -> int:
     robustness_figure(found, figures / "robustness.png")
     varied_figure(found, figures / "varied.png")
     rhythm_png = _rhythm_plot(root, figures)
+    overlay_png = _rhythm_overlay(root, figures)
     periods = period_rows(found)
     missing = [c.name for c in CELLS if c.name not in found]
     text = [
@@ -334,10 +368,15 @@ def main(argv: list[str]) -> int:
         "trained-body return is not the reference here).", "", *varied_table(found), "",
         "![plain and varied training](figures/varied.png)", "",
         "## Does the rhythm hold? (HalfCheetah-v4, plain training)", "",
-        "One deterministic episode (seed 0) of each trial's last policy at each mass; the period is the dominant "
-        "one of each action's spectrum (`rcnjax.rhythm.dominant_period`), per trial the median over the six "
-        "actions.", "", *period_table(periods), "",
-        *([f"![RCN-32 on a body 1.5 times heavier]({rhythm_png.relative_to(out)})", ""] if rhythm_png else []),
+        "One deterministic episode (seed 0) of each trial's last policy at each mass; a trial's period is the "
+        "median over its six actions of each one's dominant period (`rcnjax.rhythm.dominant_period`), counted "
+        f"where it fits at least {RHYTHMIC_CYCLES} times into the episode. Each cell: the trials' median period, how "
+        "many trials keep a rhythm, and the median change of a trial's period from its own on the trained body.",
+        "", *period_table(periods), "",
+        *([f"![the first action of trial 0 at each mass]({overlay_png.relative_to(out)})", ""] if overlay_png else []),
+        *([f"`python -m rcnjax.plot rhythm run=experiments/robustness/cells/HalfCheetah-v4-rcn checkpoint=last "
+           f"body=body_mass:1.5`:", "", f"![RCN-32 on a body 1.5 times heavier]({rhythm_png.relative_to(out)})", ""]
+          if rhythm_png else []),
     ]
     (out / "report.md").write_text("\n".join(text) + "\n")
     print(f"wrote {out / 'report.md'} ({len(found)} cells)")
@@ -345,15 +384,18 @@ def main(argv: list[str]) -> int:
 
 
 def _period_answer(rows: list[dict]) -> list[str]:
-    rcn = next((r for r in rows if r["arch"] == "rcn"), None)
-    if rcn is None:
+    if not rows:
         return []
-    masses = list(rcn["masses"])
-    mean = np.nanmean(rcn["periods"], axis=0)
-    one = mean[masses.index(1.0)]
-    return [f"- **The rhythm**: RCN-32's dominant action period on HalfCheetah-v4 is {one:.3f} s on the trained "
-            "body and " + ", ".join(f"{p:.3f} s at mass x{m:g}" for m, p in zip(masses, mean) if m != 1.0)
-            + f" (largest change {np.nanmax(np.abs(mean / one - 1)):.0%}; trials' means)."]
+    parts = []
+    for r in rows:
+        change = period_change(r)
+        heavy = [k for k, m in enumerate(r["masses"]) if m > 1.0]
+        moved = change[:, heavy]
+        kept = int((~np.isnan(r["periods"][:, heavy])).sum())
+        parts.append(f"{ARCH_NAMES[r['arch']]} {np.nanmedian(moved):.0%} (rhythm kept in {kept} of {moved.size})"
+                     if kept else f"{ARCH_NAMES[r['arch']]} keeps no rhythm")
+    return ["- **The rhythm** (HalfCheetah-v4, heavier bodies x1.25 to x2): the median change of a trial's period "
+            "from its trained-body period: " + "; ".join(parts) + "."]
 
 
 def _rhythm_plot(root: pathlib.Path, figures: pathlib.Path) -> pathlib.Path | None:
@@ -365,6 +407,38 @@ def _rhythm_plot(root: pathlib.Path, figures: pathlib.Path) -> pathlib.Path | No
 
     out = figures / "rhythm-rcn-mass1.5.png"
     rhythm(folder, "last", 0, out, 0, "body_mass:1.5")
+    return out
+
+
+OVERLAY_MASSES, OVERLAY_SECONDS = (1.0, 1.5, 2.0), 3.0
+
+
+def _rhythm_overlay(root: pathlib.Path, figures: pathlib.Path) -> pathlib.Path | None:
+    """Trial 0's first action over the first OVERLAY_SECONDS at each of OVERLAY_MASSES, a panel per architecture
+    (RCN-32, RNN-32, MLP-64 on HalfCheetah-v4, last policies): does the waveform keep its period?"""
+    from rcnjax.rhythm import record_all
+
+    archs = [a for a in ("rcn", "rnn", "mlp") if (root / f"HalfCheetah-v4-{a}" / "checkpoints").is_dir()]
+    if not archs:
+        return None
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(archs), figsize=(5.2 * len(archs), 3.4), squeeze=False, sharey=True)
+    for ax, arch in zip(axes[0], archs):
+        episodes = record_all(root / f"HalfCheetah-v4-{arch}", "last", 0, (0,), "body_mass", OVERLAY_MASSES)[0]
+        for episode, mass, shade in zip(episodes, OVERLAY_MASSES, ("#000000", "#d62728", "#1f77b4")):
+            steps = min(int(OVERLAY_SECONDS / episode.dt), len(episode.actions))
+            period = episode.periods[0]["period_seconds"]
+            ax.plot(np.arange(steps) * episode.dt, episode.actions[:steps, 0], color=shade, lw=1.1,
+                    label=f"mass x{mass:g}" + (f": period {period:.3f} s" if period else ""))
+        ax.set_title(f"HalfCheetah-v4 {ARCH_NAMES[arch]}, trial 0: action 0", fontsize=10)
+        ax.set_xlabel("time (s)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    axes[0, 0].set_ylabel("action")
+    fig.tight_layout()
+    out = figures / "rhythm-by-mass.png"
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
     return out
 
 

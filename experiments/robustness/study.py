@@ -13,8 +13,9 @@ Walker2d-v4's), then SCN-16, GRU-32 and LSTM-32. As each cell finishes, its reco
 trial's best and last policy: `RunFolder.export`) goes to experiments/robustness/cells/CELL/ of `repo`, where
 every trial's last policy is evaluated on other bodies (`rcnjax.robustness`, `EVALUATIONS`: mass, friction,
 actuator gain, pushes) and, for RCN, RNN and MLP on HalfCheetah-v4, one episode's rhythm is recorded at each mass
-(`RHYTHM_MASSES`); the folder is committed there with commit=true. `experiments/robustness/report.py` then writes
-the report from every cell found. Ctrl-C stops the cell in training (it saves a checkpoint); run again to resume.
+(`RHYTHM_MASSES`); with commit=true the folder is committed there, with the report (`experiments/robustness/
+report.py`, from every cell found) as it reads then. Ctrl-C stops the cell in training (it saves a checkpoint); run
+again to resume.
 """
 
 from __future__ import annotations
@@ -130,8 +131,13 @@ def run_cell(cell: Cell, runs: pathlib.Path, repo: pathlib.Path, commit: bool, e
         RunFolder(run_dir).export(folder)
     evaluate(cell, folder)
     rhythms(cell, folder)
-    if commit:
-        campaign.commit_paths(repo, [str(folder.relative_to(repo))], f"robustness: {cell.name}")
+    if commit:  # the cell, and the report as it reads with it
+        import report
+
+        here = repo / "experiments" / "robustness"
+        report.main([f"cells={here / 'cells'}", f"out={here}"])
+        campaign.commit_paths(repo, [str(p.relative_to(repo)) for p in (folder, here / "report.md", here / "figures")],
+                              f"robustness: {cell.name}")
     return 0
 
 
