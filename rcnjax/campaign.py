@@ -114,9 +114,12 @@ def train(words: list[str], run_dir: str | pathlib.Path, core: int | None = None
 
 def commit_paths(repo: pathlib.Path, paths: list[str], message: str) -> bool:
     """Commits `paths` of `repo` alone (their additions and deletions; other changes in the work tree stay as they
-    are), trying again while another git command holds the index lock. False where nothing was committed."""
+    are), trying again while another git command holds the index lock. False where nothing was committed (no
+    change, or the lock stayed)."""
     for _ in range(10):
         subprocess.call(["git", "-C", str(repo), "add", "-A", *paths])
+        if subprocess.call(["git", "-C", str(repo), "diff", "--cached", "--quiet", "--", *paths]) == 0:
+            return False  # nothing of these paths changed
         if subprocess.call(["git", "-C", str(repo), "commit", "-q", "-m", message, "--", *paths]) == 0:
             return True
         time.sleep(5)

@@ -1,5 +1,6 @@
 """The robustness study's runner and report (experiments/robustness/)."""
 
+import importlib.util
 import json
 import pathlib
 import subprocess
@@ -10,8 +11,18 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "experiments" / "robustness"))
-import report  # noqa: E402
 import study  # noqa: E402
+
+
+def _load(name: str, path: pathlib.Path):
+    """The module at `path` under its own name (experiments/reproduce/ has a report.py too)."""
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+report = _load("robustness_report", ROOT / "experiments/robustness/report.py")
 
 SMALL = ["population=4", "episode_length=30", "chunk_length=10", "eval_episodes=1", "timesteps=300"]
 

@@ -87,15 +87,17 @@ def push(task: str) -> tuple[float, int]:
     return float(env.model.body_mass.sum()) * 9.81, max(1, round(PUSH_SECONDS / float(env.dt)))
 
 
-def evaluate(cell: Cell, folder: pathlib.Path) -> None:
-    """Writes each of EVALUATIONS' JSONs into the cell's folder where it is not there yet."""
+def evaluate(cell: Cell, folder: pathlib.Path) -> bool:
+    """Writes each of EVALUATIONS' JSONs into the cell's folder where it is not there yet; whether it wrote one."""
     from rcnjax.robustness import evaluate_robustness
 
     weight, steps = push(cell.task)
+    wrote = False
     for quantity, values in EVALUATIONS.items():
         path = folder / f"robustness-{quantity}-last.json"
         if path.exists() or (quantity == "friction" and cell.task == "Swimmer-v4"):  # Swimmer-v4 touches nothing
             continue
+        wrote = True
         if quantity == "push":
             values = tuple(round(v * weight, 1) for v in values)
         result = evaluate_robustness(folder, quantity, values, EPISODES, "last", 0, PUSH_STEP, steps)
@@ -104,34 +106,38 @@ def evaluate(cell: Cell, folder: pathlib.Path) -> None:
         write_atomic(path, json.dumps(result, indent=1) + "\n")
         print(f"[robustness] {cell.name} {quantity}: retained "
               + ", ".join(f"{v:g}: {r:.2f}" for v, r in zip(values, result["retained_mean"])), flush=True)
+    return wrote
 
 
-def rhythms(cell: Cell, folder: pathlib.Path) -> None:
-    """Writes rhythm-body_mass.json: each trial's last policy, one episode at each of RHYTHM_MASSES (its return,
-    distance and each action's dominant period)."""
+def rhythms(cell: Cell, folder: pathlib.Path) -> bool:
+    """Writes rhythm-body_mass.json (where the cell has one and it is not there yet; whether it wrote it): each
+    trial's last policy, one episode at each of RHYTHM_MASSES (its return, distance and each action's dominant
+    period)."""
     from rcnjax.rhythm import record_all
 
     path = folder / "rhythm-body_mass.json"
     if path.exists() or cell.varied or cell.task != "HalfCheetah-v4" or cell.arch not in RHYTHM_ARCHS:
-        return
+        return False
     trials = tuple(range(RunFolder(folder).config().trial_count))
     episodes = [[{k: v for k, v in episode.numbers().items() if k in ("return", "distance", "actions", "steps")}
                  for episode in row] for row in record_all(folder, "last", 0, trials, "body_mass", RHYTHM_MASSES)]
     write_atomic(path, json.dumps({"masses": list(RHYTHM_MASSES), "trials": episodes}, indent=1) + "\n")
+    return True
 
 
 def run_cell(cell: Cell, runs: pathlib.Path, repo: pathlib.Path, commit: bool, extra: tuple[str, ...] = ()) -> int:
-    """Trains (or resumes) the cell, then exports, evaluates and (with `commit`) commits it."""
+    """Trains (or resumes) the cell, then exports, evaluates and (with `commit`, where any of it is new) commits
+    it."""
     run_dir, folder = runs / cell.name, repo / "experiments" / "robustness" / "cells" / cell.name
-    if not (folder / "config.json").exists():
+    trained = not (folder / "config.json").exists()
+    if trained:
         print(f"[robustness] {cell.name}: {cell.command()}", flush=True)
         status = campaign.train(cell.words(extra), run_dir, quiet=False).status
         if status:
             return status
         RunFolder(run_dir).export(folder)
-    evaluate(cell, folder)
-    rhythms(cell, folder)
-    if commit:  # the cell, and the report as it reads with it
+    evaluated = evaluate(cell, folder)
+    if (rhythms(cell, folder) or evaluated or trained) and commit:  # the cell, and the report as it reads with it
         import report
 
         here = repo / "experiments" / "robustness"
