@@ -121,9 +121,39 @@ def answer(rows: list[dict]) -> list[str]:
         lines.append(f"- **So**: where the data decide ({len(decided)} comparisons), RCN-32 keeps less, not more; "
                      "the data do not support a sturdier pattern generator.")
     else:
+        by = [f"{QUANTITY_WORDS[q]} {sum(r['verdict'] == 'holds' for r in decided if r['quantity'] == q)} more / "
+              f"{sum(r['verdict'] == 'fails' for r in decided if r['quantity'] == q)} less" for q in EVALUATIONS]
         lines.append(f"- **So**: mixed: RCN-32 keeps more in {more} decided comparisons and less in "
-                     f"{len(decided) - more}; no general advantage either way.")
+                     f"{len(decided) - more} (by quantity: {'; '.join(by)}); no general advantage either way.")
     return lines
+
+
+def varied_answer(found: dict) -> list[str]:
+    """What training on bodies that vary did, per architecture: the trained-body return and the mean return over
+    every other body evaluated, plain against varied."""
+    parts = []
+    for arch in ("rcn", "rnn", "mlp"):
+        plain, varied = (found.get(Cell("HalfCheetah-v4", arch, v).name) for v in (False, True))
+        if not (plain and varied):
+            continue
+        (p_off, p_nominal), (v_off, v_nominal) = (_off_body(e) for e in (plain, varied))
+        parts.append(f"{ARCH_NAMES[arch]} {p_nominal:.0f} -> {v_nominal:.0f} on the nominal body, {p_off:.0f} -> "
+                     f"{v_off:.0f} off it")
+    if not parts:
+        return []
+    return ["- **Training on bodies that vary** (HalfCheetah-v4, mean return over trials, plain -> varied): "
+            + "; ".join(parts) + "."]
+
+
+def _off_body(entry: dict) -> tuple[float, float]:
+    """(mean return over every evaluated value of every quantity, trained-body mean return) of a cell."""
+    values, nominal = [], None
+    for quantity in EVALUATIONS:
+        if quantity in entry:
+            at, base = returns(entry[quantity])
+            values.append(at.mean(axis=0))
+            nominal = float(base.mean())
+    return float(np.mean(np.concatenate(values))), nominal
 
 
 def _short(row: dict) -> str:
@@ -345,7 +375,7 @@ def main(argv: list[str]) -> int:
         "Written by `python experiments/robustness/report.py` from experiments/robustness/cells/ "
         f"({len(found)} of {len(CELLS)} cells evaluated" + (f"; not yet: {', '.join(missing)}" if missing else "")
         + "). Every figure below is computed from the cells' JSONs; nothing is typed in.", "",
-        "## The answer", "", *answer(rows), *_period_answer(periods), "",
+        "## The answer", "", *answer(rows), *varied_answer(found), *_period_answer(periods), "",
         "## How", "",
         "- Training (`make robustness`, `python experiments/robustness/study.py`): per cell one run of "
         f"`python -m rcnjax.train env=TASK arch=ARCH physics=c trials=5 seed=0 timesteps=T` (es=openai at its "
