@@ -1,4 +1,4 @@
-"""The robustness study's runner and report (experiments/robustness/)."""
+"""The robustness study's runner, statistics and report (experiments/robustness/)."""
 
 import importlib.util
 import json
@@ -11,6 +11,7 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "experiments" / "robustness"))
+import retained  # noqa: E402
 import study  # noqa: E402
 
 
@@ -86,10 +87,10 @@ def test_the_report_is_computed_from_the_cells(studied, tmp_path):
     row = next(line for line in text.splitlines() if line.startswith("| HalfCheetah-v4 | RCN-32 |"))
     assert row.split(" | ")[3].startswith(f"{np.mean(at.mean(axis=0) / nominal):.2f} [")
     # Every quantity compares RCN-32 with MLP-64 (RNN-32 is not in these cells), with a verdict from P.
-    rows = report.comparisons(report.load(cells))
+    rows = retained.comparisons(retained.load(cells))
     assert {(r["other"], r["quantity"]) for r in rows} == {("mlp", q) for q in study.EVALUATIONS}
     for r in rows:
-        assert r["verdict"] == report.verdict(r["probability"])
+        assert r["verdict"] == retained.verdict(r["probability"])
         assert f"| {r['probability']:.3f} | {r['verdict']} |" in text
 
 
@@ -102,8 +103,8 @@ def test_a_comparison_is_the_probability_over_resampled_trials():
     fragile = result([[10.0, 20.0]] * 5, [100.0] * 5)
     found = {"Swimmer-v4-rcn": {"body_mass": sturdy}, "Swimmer-v4-mlp": {"body_mass": fragile},
              "Swimmer-v4-rnn": {"body_mass": sturdy}}
-    rows = {r["other"]: r for r in report.comparisons(found)}
+    rows = {r["other"]: r for r in retained.comparisons(found)}
     assert rows["mlp"]["probability"] == 1.0 and rows["mlp"]["verdict"] == "holds"
     assert rows["rnn"]["probability"] == 0.0 and rows["rnn"]["verdict"] == "fails"  # equal draws: never more
-    assert report.retained(sturdy, "x")["off"] == pytest.approx(0.925)
+    assert retained.retained(sturdy, "x")["off"] == pytest.approx(0.925)
     assert report.answer(list(rows.values()))[0].startswith("- **RCN-32 against MLP-64**: RCN-32 keeps more")

@@ -11,85 +11,18 @@ P <= 0.05, and is undecided between."""
 
 from __future__ import annotations
 
-import json
 import pathlib
 import sys
-import zlib
 
 import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from plots import rhythm_overlay, rhythm_plot, robustness_figure, varied_figure  # noqa: E402
+from retained import (ARCH_NAMES, ARCHS, FAILS, HOLDS, QUANTITY_WORDS, RHYTHMIC_CYCLES, comparisons, load,  # noqa: E402
+                      draws, off_body, period_change, period_rows, retained, returns)
 from study import CELLS, EPISODES, EVALUATIONS, PUSH_SECONDS, PUSH_STEP, RHYTHM_MASSES, TASKS, VARIED, Cell  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
-ARCH_NAMES = {"mlp": "MLP-64", "scn": "SCN-16", "rnn": "RNN-32", "rcn": "RCN-32", "gru": "GRU-32", "lstm": "LSTM-32"}
-ARCHS = tuple(ARCH_NAMES)
-SAMPLES, HOLDS, FAILS = 2000, 0.95, 0.05
-QUANTITY_WORDS = {"body_mass": "mass", "friction": "friction", "actuator_gain": "actuator gain", "push": "push"}
-
-
-def load(root: pathlib.Path) -> dict[str, dict]:
-    """{cell name: {"cell": Cell, quantity: robustness JSON, ..., "rhythm": rhythm JSON or None}} of the cells
-    found with at least one evaluation."""
-    found = {}
-    for cell in CELLS:
-        folder = root / cell.name
-        results = {q: json.loads(p.read_text()) for q in EVALUATIONS
-                   if (p := folder / f"robustness-{q}-last.json").exists()}
-        if results:
-            rhythm = folder / "rhythm-body_mass.json"
-            found[cell.name] = {"cell": cell, **results,
-                                "rhythm": json.loads(rhythm.read_text()) if rhythm.exists() else None}
-    return found
-
-
-def returns(result: dict) -> tuple[np.ndarray, np.ndarray]:
-    """(trials x values mean returns, trials' mean returns on the trained body) of one robustness JSON."""
-    return (np.array([t["return_mean"] for t in result["trials"]]),
-            np.array([t["nominal_return"] for t in result["trials"]]))
-
-
-def draws(result: dict, name: str) -> np.ndarray:
-    """Resampled trials: (SAMPLES, trials) indices, the same for a cell and quantity at every run."""
-    rng = np.random.default_rng(zlib.crc32(f"{name}-{result['quantity']}".encode()))
-    n = len(result["trials"])
-    return rng.integers(0, n, size=(SAMPLES, n))
-
-
-def retained(result: dict, name: str) -> dict:
-    """Retained return at each value and over all of them (their mean: the off-body figure), each with its
-    resampled draws and 95% interval."""
-    at, nominal = returns(result)
-    index = draws(result, name)
-    point = at.mean(axis=0) / nominal.mean()
-    sampled = at[index].mean(axis=1) / nominal[index].mean(axis=1)[:, None]  # (SAMPLES, values)
-    off = sampled.mean(axis=1)
-    return {"values": point, "low": np.percentile(sampled, 2.5, axis=0), "high": np.percentile(sampled, 97.5, axis=0),
-            "off": float(point.mean()), "off_draws": off,
-            "off_interval": (float(np.percentile(off, 2.5)), float(np.percentile(off, 97.5))),
-            "nominal": float(nominal.mean())}
-
-
-def verdict(probability: float) -> str:
-    return "holds" if probability >= HOLDS else "fails" if probability <= FAILS else "undecided"
-
-
-def comparisons(found: dict) -> list[dict]:
-    """RCN-32 against MLP-64 and RNN-32 on each task and quantity (plain bodies): P(RCN retains more off-body)."""
-    rows = []
-    for task in TASKS:
-        for other in ("mlp", "rnn"):
-            a, b = found.get(f"{task}-rcn"), found.get(f"{task}-{other}")
-            for quantity in EVALUATIONS:
-                if not (a and b and quantity in a and quantity in b):
-                    continue
-                ra, rb = retained(a[quantity], f"{task}-rcn"), retained(b[quantity], f"{task}-{other}")
-                p = float(np.mean(ra["off_draws"] > rb["off_draws"]))
-                rows.append({"task": task, "other": other, "quantity": quantity, "rcn": ra, "them": rb,
-                             "probability": p, "verdict": verdict(p)})
-    return rows
-
-
 def _ci(value: float, interval) -> str:
     return f"{value:.2f} [{interval[0]:.2f}, {interval[1]:.2f}]"
 
@@ -136,24 +69,13 @@ def varied_answer(found: dict) -> list[str]:
         plain, varied = (found.get(Cell("HalfCheetah-v4", arch, v).name) for v in (False, True))
         if not (plain and varied):
             continue
-        (p_off, p_nominal), (v_off, v_nominal) = (_off_body(e) for e in (plain, varied))
+        (p_off, p_nominal), (v_off, v_nominal) = (off_body(e) for e in (plain, varied))
         parts.append(f"{ARCH_NAMES[arch]} {p_nominal:.0f} -> {v_nominal:.0f} on the nominal body, {p_off:.0f} -> "
                      f"{v_off:.0f} off it")
     if not parts:
         return []
     return ["- **Training on bodies that vary** (HalfCheetah-v4, mean return over trials, plain -> varied): "
             + "; ".join(parts) + "."]
-
-
-def _off_body(entry: dict) -> tuple[float, float]:
-    """(mean return over every evaluated value of every quantity, trained-body mean return) of a cell."""
-    values, nominal = [], None
-    for quantity in EVALUATIONS:
-        if quantity in entry:
-            at, base = returns(entry[quantity])
-            values.append(at.mean(axis=0))
-            nominal = float(base.mean())
-    return float(np.mean(np.concatenate(values))), nominal
 
 
 def _short(row: dict) -> str:
@@ -219,36 +141,6 @@ def varied_table(found: dict) -> list[str]:
     return lines
 
 
-RHYTHMIC_CYCLES = 10
-"""A trial keeps a rhythm at a mass where its period (the median of its actions' dominant periods) fits at least
-this many times into its episode (a longer "period" is the spectrum's lowest bins: the body stalled or flipped)."""
-
-
-def period_rows(found: dict) -> list[dict]:
-    """Per architecture (HalfCheetah-v4, plain): each trial's period at each mass (the median of its actions'
-    dominant periods; NaN where it keeps no rhythm: see RHYTHMIC_CYCLES) and its return."""
-    rows = []
-    for arch in ("rcn", "rnn", "mlp"):
-        entry = found.get(f"HalfCheetah-v4-{arch}")
-        if not entry or not entry["rhythm"]:
-            continue
-        trials = entry["rhythm"]["trials"]
-        dt = 0.05  # HalfCheetah-v4's control step
-        periods = np.array([[np.median([a["period_seconds"] or np.inf for a in e["actions"]]) for e in t]
-                            for t in trials])
-        steps = np.array([[e["steps"] for e in t] for t in trials])
-        periods[periods * RHYTHMIC_CYCLES > steps * dt] = np.nan
-        rows.append({"arch": arch, "masses": entry["rhythm"]["masses"], "periods": periods,
-                     "returns": np.array([[e["return"] for e in t] for t in trials])})
-    return rows
-
-
-def period_change(row: dict) -> np.ndarray:
-    """Each trial's |period / its trained-body period - 1| at each mass (NaN where either keeps no rhythm)."""
-    one = row["periods"][:, list(row["masses"]).index(1.0)]
-    return np.abs(row["periods"] / one[:, None] - 1)
-
-
 def period_table(rows: list[dict]) -> list[str]:
     masses = RHYTHM_MASSES
     lines = ["| architecture | " + " | ".join(f"mass x{m:g}" for m in masses) + " |", "|---" * (1 + len(masses)) + "|"]
@@ -269,93 +161,6 @@ def period_table(rows: list[dict]) -> list[str]:
     return lines
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-COLORS = {"mlp": "#1f77b4", "scn": "#17becf", "rnn": "#2ca02c", "rcn": "#d62728", "gru": "#9467bd", "lstm": "#8c564b"}
-
-
-def _factor_axis(ax, quantity: str) -> None:
-    """Pushes on a linear axis in body weights; factors on a log2 axis, ticked at the values evaluated."""
-    if quantity == "push":
-        ax.set_xlabel("push (body weights, +: forwards)")
-        return
-    ticks = sorted({*EVALUATIONS[quantity], 1.0})
-    ax.set_xscale("log", base=2)
-    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
-    ax.set_xlabel("factor (1: trained body)")
-
-
-def robustness_figure(found: dict, out: pathlib.Path) -> None:
-    plt = _pyplot()
-    fig, axes = plt.subplots(len(TASKS), len(EVALUATIONS), figsize=(4.2 * len(EVALUATIONS), 3.3 * len(TASKS)),
-                             squeeze=False)
-    for row, task in enumerate(TASKS):
-        for col, quantity in enumerate(EVALUATIONS):
-            ax = axes[row, col]
-            for arch in ARCHS:
-                entry = found.get(f"{task}-{arch}")
-                if not entry or quantity not in entry:
-                    continue
-                result = entry[quantity]
-                r = retained(result, f"{task}-{arch}")
-                x = result.get("weights", result["values"])
-                base = 0.0 if quantity == "push" else 1.0
-                order = np.argsort([*x, base])
-                xs = np.array([*x, base])[order]
-                ax.plot(xs, np.array([*r["values"], 1.0])[order], "o-", ms=3, color=COLORS[arch],
-                        label=ARCH_NAMES[arch])
-                ax.fill_between(xs, np.array([*r["low"], 1.0])[order], np.array([*r["high"], 1.0])[order],
-                                color=COLORS[arch], alpha=0.12)
-            ax.axhline(1.0, color="k", lw=0.6, alpha=0.4)
-            ax.set_title(f"{task}: {QUANTITY_WORDS[quantity]}", fontsize=10)
-            _factor_axis(ax, quantity)
-            if col == 0:
-                ax.set_ylabel("return retained")
-            ax.grid(alpha=0.3)
-            if row == 0 and col == 0:
-                ax.legend(fontsize=7)
-    fig.suptitle("Return retained (trials' mean return over their trained-body mean; band: 95% bootstrap interval "
-                 "over trials)", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-
-
-def varied_figure(found: dict, out: pathlib.Path) -> None:
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, len(EVALUATIONS), figsize=(4.2 * len(EVALUATIONS), 3.6), squeeze=False)
-    for col, quantity in enumerate(EVALUATIONS):
-        ax = axes[0, col]
-        for arch in ("rcn", "rnn", "mlp"):
-            for varied in (False, True):
-                entry = found.get(Cell("HalfCheetah-v4", arch, varied).name)
-                if not entry or quantity not in entry:
-                    continue
-                result = entry[quantity]
-                at, nominal = returns(result)
-                x = [*result.get("weights", result["values"]), 0.0 if quantity == "push" else 1.0]
-                order = np.argsort(x)
-                ax.plot(np.array(x)[order], np.array([*at.mean(axis=0), nominal.mean()])[order],
-                        "o-" if varied else "o--", ms=3, color=COLORS[arch],
-                        label=f"{ARCH_NAMES[arch]} {'varied' if varied else 'plain'}")
-        ax.set_title(f"HalfCheetah-v4: {QUANTITY_WORDS[quantity]}", fontsize=10)
-        _factor_axis(ax, quantity)
-        ax.set_ylabel("mean return over trials")
-        ax.grid(alpha=0.3)
-        if col == 0:
-            ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-
-
 def main(argv: list[str]) -> int:
     args = dict(a.split("=", 1) for a in argv)
     root = pathlib.Path(args.get("cells", HERE / "cells"))
@@ -366,8 +171,8 @@ def main(argv: list[str]) -> int:
     figures.mkdir(parents=True, exist_ok=True)
     robustness_figure(found, figures / "robustness.png")
     varied_figure(found, figures / "varied.png")
-    rhythm_png = _rhythm_plot(root, figures)
-    overlay_png = _rhythm_overlay(root, figures)
+    rhythm_png = rhythm_plot(root, figures)
+    overlay_png = rhythm_overlay(root, figures)
     periods = period_rows(found)
     missing = [c.name for c in CELLS if c.name not in found]
     text = [
@@ -426,50 +231,6 @@ def _period_answer(rows: list[dict]) -> list[str]:
                      if kept else f"{ARCH_NAMES[r['arch']]} keeps no rhythm")
     return ["- **The rhythm** (HalfCheetah-v4, heavier bodies x1.25 to x2): the median change of a trial's period "
             "from its trained-body period: " + "; ".join(parts) + "."]
-
-
-def _rhythm_plot(root: pathlib.Path, figures: pathlib.Path) -> pathlib.Path | None:
-    """`rcnjax.plot rhythm` of RCN-32 (HalfCheetah-v4, trial 0's last policy) on a body 1.5 times heavier."""
-    folder = root / "HalfCheetah-v4-rcn"
-    if not (folder / "checkpoints").is_dir():
-        return None
-    from rcnjax.plot import rhythm
-
-    out = figures / "rhythm-rcn-mass1.5.png"
-    rhythm(folder, "last", 0, out, 0, "body_mass:1.5")
-    return out
-
-
-OVERLAY_MASSES, OVERLAY_SECONDS = (1.0, 1.5, 2.0), 3.0
-
-
-def _rhythm_overlay(root: pathlib.Path, figures: pathlib.Path) -> pathlib.Path | None:
-    """Trial 0's first action over the first OVERLAY_SECONDS at each of OVERLAY_MASSES, a panel per architecture
-    (RCN-32, RNN-32, MLP-64 on HalfCheetah-v4, last policies): does the waveform keep its period?"""
-    from rcnjax.rhythm import record_all
-
-    archs = [a for a in ("rcn", "rnn", "mlp") if (root / f"HalfCheetah-v4-{a}" / "checkpoints").is_dir()]
-    if not archs:
-        return None
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, len(archs), figsize=(5.2 * len(archs), 3.4), squeeze=False, sharey=True)
-    for ax, arch in zip(axes[0], archs):
-        episodes = record_all(root / f"HalfCheetah-v4-{arch}", "last", 0, (0,), "body_mass", OVERLAY_MASSES)[0]
-        for episode, mass, shade in zip(episodes, OVERLAY_MASSES, ("#000000", "#d62728", "#1f77b4")):
-            steps = min(int(OVERLAY_SECONDS / episode.dt), len(episode.actions))
-            period = episode.periods[0]["period_seconds"]
-            ax.plot(np.arange(steps) * episode.dt, episode.actions[:steps, 0], color=shade, lw=1.1,
-                    label=f"mass x{mass:g}" + (f": period {period:.3f} s" if period else ""))
-        ax.set_title(f"HalfCheetah-v4 {ARCH_NAMES[arch]}, trial 0: action 0", fontsize=10)
-        ax.set_xlabel("time (s)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="lower right")
-    axes[0, 0].set_ylabel("action")
-    fig.tight_layout()
-    out = figures / "rhythm-by-mass.png"
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
 
 
 if __name__ == "__main__":
