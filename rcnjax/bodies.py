@@ -11,8 +11,8 @@ from rcnjax.options import OptionError, checked
 
 @dataclass(frozen=True)
 class RandomizeConfig:
-    """Bodies that vary in training (physics=c, Gymnasium's and brax's tasks): every episode each member's body anew, each
-    value of a quantity times its own factor, uniform in [1 - SCALE, 1 + SCALE]; 0 keeps the model's."""
+    """Bodies that vary in training (physics=c, Gymnasium's and brax's tasks): every episode each member's body
+    anew, each value of a quantity times its own factor, uniform in [1 - SCALE, 1 + SCALE]; 0 keeps the model's."""
 
     body_mass: float = checked(0.0, "scale", shape=True)
     """Scale of each body's mass (its inertia with it)."""

@@ -84,11 +84,12 @@ def record_all(run_dir: str | pathlib.Path, checkpoint: str, seed: int, trials: 
     import jax
     import jax.numpy as jnp
 
+    from rcnjax.model import make_model
     from rcnjax.rollout import make_trace
     from rcnjax.run_folder import RunFolder
 
     folder = RunFolder(run_dir)
-    model = folder.load_policy(checkpoint, trials[0])[0]
+    model = make_model(folder.config())
     config, env = model.config, model.env
     if quantity is not None:
         env = scaled_env(config, quantity)
