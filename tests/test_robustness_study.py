@@ -108,3 +108,7 @@ def test_a_comparison_is_the_probability_over_resampled_trials():
     assert rows["rnn"]["probability"] == 0.0 and rows["rnn"]["verdict"] == "fails"  # equal draws: never more
     assert retained.retained(sturdy, "x")["off"] == pytest.approx(0.925)
     assert report.answer(list(rows.values()))[0].startswith("- **RCN-32 against MLP-64**: RCN-32 keeps more")
+    # Equal retained returns are "sure" (every draw ties, so never more) but not material: the answer counts only
+    # the comparison that differs by at least MATERIAL.
+    so = report.answer(list(rows.values()))[-1]
+    assert so.startswith("- **So**: of the decided comparisons, 1 differ by at least 0.05") and "keeps more" in so

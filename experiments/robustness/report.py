@@ -23,6 +23,8 @@ from retained import (ARCH_NAMES, ARCHS, FAILS, HOLDS, QUANTITY_WORDS, RHYTHMIC_
 from study import CELLS, EPISODES, EVALUATIONS, PUSH_SECONDS, PUSH_STEP, RHYTHM_MASSES, TASKS, VARIED, Cell  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
+MATERIAL = 0.05
+"""A decided comparison counts towards the answer where the two retained returns differ by at least this much."""
 def _ci(value: float, interval) -> str:
     return f"{value:.2f} [{interval[0]:.2f}, {interval[1]:.2f}]"
 
@@ -44,20 +46,23 @@ def answer(rows: list[dict]) -> list[str]:
                                for word, verdict_ in (("more", "holds"), ("less", "fails")) if count[verdict_])
                      + ".")
     decided = [r for r in rows if r["verdict"] != "undecided"]
-    more = sum(r["verdict"] == "holds" for r in decided)
-    if not decided:
-        lines.append("- **So**: the data do not decide it; in no comparison is RCN-32's retained return surely above "
-                     "or below the other's, and the intervals overlap everywhere.")
-    elif more == len(decided):
-        lines.append(f"- **So**: where the data decide, RCN-32 keeps more ({more} comparisons); elsewhere undecided.")
-    elif more == 0:
-        lines.append(f"- **So**: where the data decide ({len(decided)} comparisons), RCN-32 keeps less, not more; "
-                     "the data do not support a sturdier pattern generator.")
+    material = [r for r in decided if abs(r["rcn"]["off"] - r["them"]["off"]) >= MATERIAL]
+    more = sum(r["verdict"] == "holds" for r in material)
+    so = (f"of the decided comparisons, {len(material)} differ by at least {MATERIAL} of the trained-body return "
+          f"(the rest are sure but small)")
+    if not material:
+        lines.append(f"- **So**: {so}: none, so the data give RCN-32 no material advantage or disadvantage.")
+    elif more in (0, len(material)):
+        word = "more" if more else "less"
+        lines.append(f"- **So**: {so}: in all {len(material)} RCN-32 keeps {word}: "
+                     + ", ".join(_short(r) for r in material) + ".")
     else:
-        by = [f"{QUANTITY_WORDS[q]} {sum(r['verdict'] == 'holds' for r in decided if r['quantity'] == q)} more / "
-              f"{sum(r['verdict'] == 'fails' for r in decided if r['quantity'] == q)} less" for q in EVALUATIONS]
-        lines.append(f"- **So**: mixed: RCN-32 keeps more in {more} decided comparisons and less in "
-                     f"{len(decided) - more} (by quantity: {'; '.join(by)}); no general advantage either way.")
+        lines.append(f"- **So**: {so}: RCN-32 keeps more in {more} ("
+                     + ", ".join(_short(r) for r in material if r["verdict"] == "holds") + f") and less in "
+                     f"{len(material) - more} ("
+                     + ", ".join(_short(r) for r in material if r["verdict"] == "fails")
+                     + "): no general advantage either way; which architecture keeps more depends on the quantity "
+                     "and the task.")
     return lines
 
 
@@ -81,7 +86,7 @@ def varied_answer(found: dict) -> list[str]:
 def _short(row: dict) -> str:
     """A decided comparison in a few words: where, both retained returns, P."""
     return (f"{row['task']} {QUANTITY_WORDS[row['quantity']]} ({row['rcn']['off']:.2f} against "
-            f"{row['them']['off']:.2f}, P = {row['probability']:.2f})")
+            f"{ARCH_NAMES[row['other']]}'s {row['them']['off']:.2f}, P = {row['probability']:.2f})")
 
 
 def robustness_table(found: dict) -> list[str]:
