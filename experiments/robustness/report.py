@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import pathlib
 import sys
+import zlib
 
 import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from plots import rhythm_overlay, rhythm_plot, robustness_figure, varied_figure  # noqa: E402
-from retained import (ARCH_NAMES, ARCHS, FAILS, HOLDS, QUANTITY_WORDS, RHYTHMIC_CYCLES, comparisons, load,  # noqa: E402
-                      draws, off_body, period_change, period_rows, retained, returns)
+from retained import (ARCH_NAMES, ARCHS, FAILS, HOLDS, SAMPLES, QUANTITY_WORDS, RHYTHMIC_CYCLES, comparisons, load,  # noqa: E402
+                      draws, off_body, period_change, period_rows, retained, returns, verdict)
 from study import CELLS, EPISODES, EVALUATIONS, PUSH_SECONDS, PUSH_STEP, RHYTHM_MASSES, TASKS, VARIED, Cell  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -66,6 +67,22 @@ def answer(rows: list[dict]) -> list[str]:
     return lines
 
 
+WALKS = 5.0
+"""A task's policies walk where some trial of one of its cells went at least this far (m) in training."""
+
+
+def caveats(found: dict) -> list[str]:
+    """Tasks whose policies do not walk: their comparisons are about standing (or falling), not a gait."""
+    lines = []
+    for task in TASKS:
+        distances = [d for name, e in found.items() if e["cell"].task == task for d in e["distances"]]
+        if distances and max(distances) < WALKS:
+            lines.append(f"- **{task} does not walk here**: its trials went at most {max(distances):.1f} m in their "
+                         "last training evaluation, so its comparisons are about a body that stands or falls, not a "
+                         "gait.")
+    return lines
+
+
 def varied_answer(found: dict) -> list[str]:
     """What training on bodies that vary did, per architecture: the trained-body return and the mean return over
     every other body evaluated, plain against varied."""
@@ -90,9 +107,9 @@ def _short(row: dict) -> str:
 
 
 def robustness_table(found: dict) -> list[str]:
-    lines = ["| task | architecture | trained-body return (mean of trials) | "
+    lines = ["| task | architecture | trained-body return (mean of trials) | distance in training (m, trials) | "
              + " | ".join(f"{QUANTITY_WORDS[q]}: retained off-body [95%]" for q in EVALUATIONS) + " |",
-             "|---" * (3 + len(EVALUATIONS)) + "|"]
+             "|---" * (4 + len(EVALUATIONS)) + "|"]
     for task in TASKS:
         for arch in ARCHS:
             entry = found.get(f"{task}-{arch}")
@@ -106,7 +123,9 @@ def robustness_table(found: dict) -> list[str]:
                     cells.append(_ci(r["off"], r["off_interval"]))
                 else:
                     cells.append("-")
-            lines.append(f"| {task} | {ARCH_NAMES[arch]} | {nominal:.0f} | " + " | ".join(cells) + " |")
+            d = entry["distances"]
+            lines.append(f"| {task} | {ARCH_NAMES[arch]} | {nominal:.0f} | {min(d):.1f} to {max(d):.1f} | "
+                         + " | ".join(cells) + " |")
     return lines
 
 
@@ -185,7 +204,7 @@ def main(argv: list[str]) -> int:
         "Written by `python experiments/robustness/report.py` from experiments/robustness/cells/ "
         f"({len(found)} of {len(CELLS)} cells evaluated" + (f"; not yet: {', '.join(missing)}" if missing else "")
         + "). Every figure below is computed from the cells' JSONs; nothing is typed in.", "",
-        "## The answer", "", *answer(rows), *varied_answer(found), *_period_answer(periods), "",
+        "## The answer", "", *answer(rows), *caveats(found), *varied_answer(found), *_period_answer(periods), "",
         "## How", "",
         "- Training (`make robustness`, `python experiments/robustness/study.py`): per cell one run of "
         f"`python -m rcnjax.train env=TASK arch=ARCH physics=c trials=5 seed=0 timesteps=T` (es=openai at its "
@@ -199,6 +218,8 @@ def main(argv: list[str]) -> int:
         f"{PUSH_STEP} for about {PUSH_SECONDS} s, sized in units of the body's weight (total mass x 9.81 N).",
         "- Statistics: " + __doc__.split("Statistics: ", 1)[1].replace("\n", " "), "",
         "## Return kept off the training body", "",
+        "Distance in training: the lowest and highest of the trials' forward distances at their last evaluation "
+        "in training (what the policies do on the trained body: Walker2d-v4 pays for standing). "
         "Off-body retained: the mean over a quantity's values (mass x0.5, 0.75, 1.25, 1.5, 2; friction x0.25, 0.5, "
         "2, 4; gain x0.5, 0.75, 1.25, 1.5; push -1, -0.5, 0.5, 1 body weights) of the return retained at each.", "",
         *robustness_table(found), "", "![return retained](figures/robustness.png)", "",
@@ -226,16 +247,33 @@ def main(argv: list[str]) -> int:
 def _period_answer(rows: list[dict]) -> list[str]:
     if not rows:
         return []
-    parts = []
+    parts, draws_by = [], {}
     for r in rows:
-        change = period_change(r)
-        heavy = [k for k, m in enumerate(r["masses"]) if m > 1.0]
-        moved = change[:, heavy]
-        kept = int((~np.isnan(r["periods"][:, heavy])).sum())
+        moved = _heavy_changes(r)
+        kept = int((~np.isnan(moved)).sum())
+        if kept:
+            draws_by[r["arch"]] = _resampled_medians(moved, r["arch"])
         parts.append(f"{ARCH_NAMES[r['arch']]} {np.nanmedian(moved):.0%} (rhythm kept in {kept} of {moved.size})"
                      if kept else f"{ARCH_NAMES[r['arch']]} keeps no rhythm")
-    return ["- **The rhythm** (HalfCheetah-v4, heavier bodies x1.25 to x2): the median change of a trial's period "
-            "from its trained-body period: " + "; ".join(parts) + "."]
+    text = ("- **The rhythm** (HalfCheetah-v4, heavier bodies x1.25 to x2): the median change of a trial's period "
+            "from its trained-body period: " + "; ".join(parts))
+    if "rcn" in draws_by:
+        text += "".join(f"; P(RCN-32's change is smaller than {ARCH_NAMES[a]}'s) = "
+                        f"{np.mean(draws_by['rcn'] < d):.2f} ({verdict(float(np.mean(draws_by['rcn'] < d)))})"
+                        for a, d in draws_by.items() if a != "rcn")
+    return [text + "."]
+
+
+def _heavy_changes(row: dict) -> np.ndarray:
+    """(trials, heavier masses) changes of a trial's period from its own on the trained body."""
+    return period_change(row)[:, [k for k, m in enumerate(row["masses"]) if m > 1.0]]
+
+
+def _resampled_medians(changes: np.ndarray, arch: str) -> np.ndarray:
+    """The median change over resampled trials (SAMPLES draws, seeded by the architecture's name)."""
+    rng = np.random.default_rng(zlib.crc32(f"rhythm-{arch}".encode()))
+    index = rng.integers(0, len(changes), size=(SAMPLES, len(changes)))
+    return np.array([np.nanmedian(changes[i]) if not np.all(np.isnan(changes[i])) else np.nan for i in index])
 
 
 if __name__ == "__main__":

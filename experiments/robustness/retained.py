@@ -14,6 +14,8 @@ import numpy as np
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from study import CELLS, EVALUATIONS, TASKS  # noqa: E402
 
+from rcnjax.run_folder import RunFolder  # noqa: E402
+
 ARCH_NAMES = {"mlp": "MLP-64", "scn": "SCN-16", "rnn": "RNN-32", "rcn": "RCN-32", "gru": "GRU-32", "lstm": "LSTM-32"}
 ARCHS = tuple(ARCH_NAMES)
 SAMPLES, HOLDS, FAILS = 2000, 0.95, 0.05
@@ -21,8 +23,8 @@ QUANTITY_WORDS = {"body_mass": "mass", "friction": "friction", "actuator_gain": 
 
 
 def load(root: pathlib.Path) -> dict[str, dict]:
-    """{cell name: {"cell": Cell, quantity: robustness JSON, ..., "rhythm": rhythm JSON or None}} of the cells
-    found with at least one evaluation."""
+    """{cell name: {"cell": Cell, quantity: robustness JSON, ..., "rhythm": rhythm JSON or None, "distances": each
+    trial's forward distance at its last training evaluation}} of the cells found with at least one evaluation."""
     found = {}
     for cell in CELLS:
         folder = root / cell.name
@@ -30,9 +32,18 @@ def load(root: pathlib.Path) -> dict[str, dict]:
                    if (p := folder / f"robustness-{q}-last.json").exists()}
         if results:
             rhythm = folder / "rhythm-body_mass.json"
-            found[cell.name] = {"cell": cell, **results,
+            found[cell.name] = {"cell": cell, **results, "distances": last_distances(folder),
                                 "rhythm": json.loads(rhythm.read_text()) if rhythm.exists() else None}
     return found
+
+
+def last_distances(folder: pathlib.Path) -> list[float]:
+    """Each trial's eval_distance at its last evaluation in training (the cell's metrics)."""
+    last = {}
+    for row in RunFolder(folder).raw_rows():
+        if row.get("eval_distance") not in (None, ""):
+            last[int(row["trial"])] = float(row["eval_distance"])
+    return [last[t] for t in sorted(last)]
 
 
 def returns(result: dict) -> tuple[np.ndarray, np.ndarray]:
