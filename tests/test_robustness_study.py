@@ -85,7 +85,9 @@ def test_the_report_is_computed_from_the_cells(studied, tmp_path):
     at = np.array([t["return_mean"] for t in result["trials"]])
     nominal = np.mean([t["nominal_return"] for t in result["trials"]])
     row = next(line for line in text.splitlines() if line.startswith("| HalfCheetah-v4 | RCN-32 |"))
-    assert row.split(" | ")[3].startswith(f"{np.mean(at.mean(axis=0) / nominal):.2f} [")
+    assert row.split(" | ")[4].startswith(f"{np.mean(at.mean(axis=0) / nominal):.2f} [")
+    distances = retained.last_distances(cells / "HalfCheetah-v4-rcn")
+    assert len(distances) == 5 and row.split(" | ")[3] == f"{min(distances):.1f} to {max(distances):.1f}"
     # Every quantity compares RCN-32 with MLP-64 (RNN-32 is not in these cells), with a verdict from P.
     rows = retained.comparisons(retained.load(cells))
     assert {(r["other"], r["quantity"]) for r in rows} == {("mlp", q) for q in study.EVALUATIONS}

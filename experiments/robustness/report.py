@@ -19,9 +19,10 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from plots import rhythm_overlay, rhythm_plot, robustness_figure, varied_figure  # noqa: E402
-from retained import (ARCH_NAMES, ARCHS, FAILS, HOLDS, SAMPLES, QUANTITY_WORDS, RHYTHMIC_CYCLES, comparisons, load,  # noqa: E402
-                      draws, off_body, period_change, period_rows, retained, returns, verdict)
-from study import CELLS, EPISODES, EVALUATIONS, PUSH_SECONDS, PUSH_STEP, RHYTHM_MASSES, TASKS, VARIED, Cell  # noqa: E402
+from retained import (ARCH_NAMES, ARCHS, FAILS, HOLDS, QUANTITY_WORDS, RHYTHMIC_CYCLES, SAMPLES,  # noqa: E402
+                      comparisons, draws, load, off_body, period_change, period_rows, retained, returns, verdict)
+from study import (CELLS, EPISODES, EVALUATIONS, PUSH_SECONDS, PUSH_STEP, RHYTHM_MASSES, TASKS, VARIED,  # noqa: E402
+                   Cell)
 
 HERE = pathlib.Path(__file__).resolve().parent
 MATERIAL = 0.05
@@ -41,8 +42,8 @@ def answer(rows: list[dict]) -> list[str]:
             continue
         count = {v: [r for r in mine if r["verdict"] == v] for v in ("holds", "fails", "undecided")}
         lines.append(f"- **RCN-32 against {ARCH_NAMES[other]}**: RCN-32 keeps more of its return off its training "
-                     f"body in {len(count['holds'])} of {len(mine)} task x quantity comparisons (P >= {HOLDS}), less in "
-                     f"{len(count['fails'])} (P <= {FAILS}), undecided in {len(count['undecided'])}"
+                     f"body in {len(count['holds'])} of {len(mine)} task x quantity comparisons (P >= {HOLDS}), "
+                     f"less in {len(count['fails'])} (P <= {FAILS}), undecided in {len(count['undecided'])}"
                      + "".join(f"; {word}: " + ", ".join(_short(r) for r in count[verdict_])
                                for word, verdict_ in (("more", "holds"), ("less", "fails")) if count[verdict_])
                      + ".")
@@ -133,8 +134,9 @@ def comparison_table(rows: list[dict]) -> list[str]:
     lines = ["| task | quantity | RCN-32 retained | other | other's retained | P(RCN-32 retains more) | verdict |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['task']} | {QUANTITY_WORDS[r['quantity']]} | {_ci(r['rcn']['off'], r['rcn']['off_interval'])}"
-                     f" | {ARCH_NAMES[r['other']]} | {_ci(r['them']['off'], r['them']['off_interval'])} | "
+        lines.append(f"| {r['task']} | {QUANTITY_WORDS[r['quantity']]} | "
+                     f"{_ci(r['rcn']['off'], r['rcn']['off_interval'])} | {ARCH_NAMES[r['other']]} | "
+                     f"{_ci(r['them']['off'], r['them']['off_interval'])} | "
                      f"{r['probability']:.3f} | {r['verdict']} |")
     return lines
 
@@ -212,8 +214,8 @@ def main(argv: list[str]) -> int:
         "Swimmer-v4, 2M on Walker2d-v4; the varied cells add `" + " ".join(VARIED) + "`. Each cell's command is "
         "in its config.json; its policies (best/, checkpoints/) are kept beside it.",
         f"- Evaluation (`rcnjax.robustness`, as `python -m rcnjax.eval run=CELL robustness=QUANTITY:V1,...`): each "
-        f"trial's last policy (the ES mean at the end), {EPISODES} deterministic episodes per value, the same resets at "
-        "every value; mass (every body's mass and inertia), friction (every geom's sliding friction; not on "
+        f"trial's last policy (the ES mean at the end), {EPISODES} deterministic episodes per value, the same resets "
+        "at every value; mass (every body's mass and inertia), friction (every geom's sliding friction; not on "
         "Swimmer-v4, which touches nothing), actuator gain, and a push of the torso along x at control step "
         f"{PUSH_STEP} for about {PUSH_SECONDS} s, sized in units of the body's weight (total mass x 9.81 N).",
         "- Statistics: " + __doc__.split("Statistics: ", 1)[1].replace("\n", " "), "",
