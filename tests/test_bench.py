@@ -57,7 +57,9 @@ def test_c_split_times_a_generation_against_the_bound_on_its_own_trajectories(tm
     median = json.loads(out.with_suffix(".json").read_text())["results"]["Swimmer-v4"]["median"]
     assert set(median) == {"generation_ms", "rollout_same_actions_ms", "jax_side_ms", "rollout_random_controls_ms"}
     assert all(value > 0 for value in median.values())
-    assert median["jax_side_ms"] < median["generation_ms"]  # the C steps are part of the generation
+    # No order between the times here: at population 4 and 20 steps each is a single timing of well under a
+    # millisecond per step, and the machine's noise decides it (a clean clone's CI once read 0.74 ms for the JAX
+    # side against 0.15 ms for the whole generation); make bench-c-split measures them at size.
     assert "| Swimmer-v4 |" in out.with_suffix(".md").read_text()
 
 
