@@ -79,12 +79,11 @@ def record_all(run_dir: str | pathlib.Path, checkpoint: str, seed: int, trials: 
                quantity: str | None = None, factors: tuple[float, ...] = (1.0,)) -> list[list[Episode]]:
     """`record` of each trial at each factor of `quantity` (None: the trained body), in one compiled program: the
     factor is an argument, as in `rcnjax.robustness`."""
-    import copy
-
     import jax
     import jax.numpy as jnp
 
     from rcnjax.model import make_model
+    from rcnjax.robustness import at_value
     from rcnjax.rollout import make_trace
     from rcnjax.run_folder import RunFolder
 
@@ -95,10 +94,7 @@ def record_all(run_dir: str | pathlib.Path, checkpoint: str, seed: int, trials: 
         env = scaled_env(config, quantity)
 
     def trace(params, obs_stats, factor):
-        varied = env
-        if quantity is not None:
-            varied = copy.copy(env)
-            varied.scale = {quantity: factor}
+        varied = env if quantity is None else at_value(env, quantity, factor)
         return make_trace(varied, model.policy, config.episode_length, config.input_clip)(
             params, obs_stats, jax.random.PRNGKey(seed))
 
@@ -144,9 +140,9 @@ def scaled_env(config, quantity: str):
     is not Gymnasium's."""
     from rcnjax.names import GYM_NAMES
     from rcnjax.options import OptionError
-    from rcnjax.tasks.registry import make_env
+    from rcnjax.robustness import varying_env
 
     if config.env not in GYM_NAMES:
         raise OptionError(f"body=: bodies are scaled on Gymnasium's tasks (physics=c); this run trained on "
                           f"env={config.env}")
-    return make_env(config.env, physics="c", terminate=config.terminate, scale={quantity: 1.0})
+    return varying_env(config, quantity)

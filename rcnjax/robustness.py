@@ -49,7 +49,6 @@ def evaluate_robustness(run_dir: str | pathlib.Path, quantity: str, values: tupl
 
     from rcnjax.eval import deterministic_episodes
     from rcnjax.rollout import make_rollout
-    from rcnjax.tasks.registry import make_env
 
     folder = RunFolder(run_dir)
     config = folder.config()
@@ -57,16 +56,11 @@ def evaluate_robustness(run_dir: str | pathlib.Path, quantity: str, values: tupl
         raise ValueError(f"robustness= varies Gymnasium's tasks on physics=c; this run trained on env={config.env} "
                          f"(brax's)")
     pushing = quantity == "push"
-    env = make_env(config.env, physics="c", terminate=config.terminate,
-                   **({"push": (0.0, push_step, push_steps)} if pushing else {"scale": {quantity: 1.0}}))
+    env = varying_env(config, quantity, push_step, push_steps)
     factors = (*values, 0.0 if pushing else 1.0)  # the trained body last: what each value's return is retained from
 
     def at(params, obs_stats, factor, policy):
-        varied = copy.copy(env)
-        if pushing:
-            varied.push = (factor, push_step, push_steps)
-        else:
-            varied.scale = {quantity: factor}
+        varied = at_value(env, quantity, factor, push_step, push_steps)
         rollout = make_rollout(varied, policy, config.episode_length, config.chunk_length, config.input_clip)
         result = deterministic_episodes(rollout, params, obs_stats, episodes, seed)
         return result.returns, result.distances
@@ -89,3 +83,23 @@ def evaluate_robustness(run_dir: str | pathlib.Path, quantity: str, values: tupl
             "physics": "c", "trials": trials,
             "return_mean": np.mean([t["return_mean"] for t in trials], axis=0).tolist(),
             "retained_mean": retained.mean(axis=0).tolist() if len(retained) else None}
+
+
+def varying_env(config, quantity: str, push_step: int = 100, push_steps: int = 10):
+    """The run's task on physics=c built to take `quantity`'s value as data (`at_value`): a body's factor, or a push."""
+    from rcnjax.tasks.registry import make_env
+
+    pushing = quantity == "push"
+    return make_env(config.env, physics="c", terminate=config.terminate,
+                    **({"push": (0.0, push_step, push_steps)} if pushing else {"scale": {quantity: 1.0}}))
+
+
+def at_value(env, quantity: str, value, push_step: int = 100, push_steps: int = 10):
+    """A copy of `varying_env`'s task at `value` (a factor of the body's quantity, or a push's force; a traced
+    value inside jit, so one program serves every value)."""
+    varied = copy.copy(env)
+    if quantity == "push":
+        varied.push = (value, push_step, push_steps)
+    else:
+        varied.scale = {quantity: value}
+    return varied
