@@ -152,18 +152,17 @@ def varied_table(found: dict) -> list[str]:
             entry = found.get(Cell("HalfCheetah-v4", arch, varied).name)
             if not entry:
                 continue
-            cells, nominal = [], None
+            name, cells, base = Cell("HalfCheetah-v4", arch, varied).name, [], None
             for quantity in EVALUATIONS:
                 if quantity not in entry:
                     cells.append("-")
                     continue
-                at, base = returns(entry[quantity])
-                index = draws(entry[quantity], Cell("HalfCheetah-v4", arch, varied).name)
-                off = at[index].mean(axis=(1, 2))
-                nominal = (base.mean(), np.percentile(base[index].mean(axis=1), [2.5, 97.5]))
+                at, base = returns(entry[quantity])  # base: the trained body's returns, the same in every JSON
+                off = at[draws(len(at), f"{name}-{quantity}")].mean(axis=(1, 2))
                 cells.append(f"{at.mean():.0f} [{np.percentile(off, 2.5):.0f}, {np.percentile(off, 97.5):.0f}]")
-            lines.append(f"| {ARCH_NAMES[arch]} | {'varied' if varied else 'plain'} | {nominal[0]:.0f} "
-                         f"[{nominal[1][0]:.0f}, {nominal[1][1]:.0f}] | " + " | ".join(cells) + " |")
+            low, high = np.percentile(base[draws(len(base), f"{name}-trained body")].mean(axis=1), [2.5, 97.5])
+            lines.append(f"| {ARCH_NAMES[arch]} | {'varied' if varied else 'plain'} | {base.mean():.0f} "
+                         f"[{low:.0f}, {high:.0f}] | " + " | ".join(cells) + " |")
     return lines
 
 

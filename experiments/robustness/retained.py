@@ -52,10 +52,9 @@ def returns(result: dict) -> tuple[np.ndarray, np.ndarray]:
             np.array([t["nominal_return"] for t in result["trials"]]))
 
 
-def draws(result: dict, name: str) -> np.ndarray:
-    """Resampled trials: (SAMPLES, trials) indices, the same for a cell and quantity at every run."""
-    rng = np.random.default_rng(zlib.crc32(f"{name}-{result['quantity']}".encode()))
-    n = len(result["trials"])
+def draws(n: int, label: str) -> np.ndarray:
+    """Resampled trials: (SAMPLES, n) indices, the same for a label (a cell and what is resampled) at every run."""
+    rng = np.random.default_rng(zlib.crc32(label.encode()))
     return rng.integers(0, n, size=(SAMPLES, n))
 
 
@@ -63,7 +62,7 @@ def retained(result: dict, name: str) -> dict:
     """Retained return at each value and over all of them (their mean: the off-body figure), each with its
     resampled draws and 95% interval."""
     at, nominal = returns(result)
-    index = draws(result, name)
+    index = draws(len(result["trials"]), f"{name}-{result['quantity']}")
     point = at.mean(axis=0) / nominal.mean()
     sampled = at[index].mean(axis=1) / nominal[index].mean(axis=1)[:, None]  # (SAMPLES, values)
     off = sampled.mean(axis=1)
@@ -118,11 +117,11 @@ def period_rows(found: dict) -> list[dict]:
         if not entry or not entry["rhythm"]:
             continue
         trials = entry["rhythm"]["trials"]
-        dt = 0.05  # HalfCheetah-v4's control step
-        periods = np.array([[np.median([a["period_seconds"] or np.inf for a in e["actions"]]) for e in t]
-                            for t in trials])
-        steps = np.array([[e["steps"] for e in t] for t in trials])
-        periods[periods * RHYTHMIC_CYCLES > steps * dt] = np.nan
+        def median(key: str) -> np.ndarray:  # trials x masses: the median over actions of their periods
+            return np.array([[np.median([a[key] or np.inf for a in e["actions"]]) for e in t] for t in trials])
+
+        periods, steps = median("period_seconds"), np.array([[e["steps"] for e in t] for t in trials])
+        periods[median("period_steps") * RHYTHMIC_CYCLES > steps] = np.nan
         rows.append({"arch": arch, "masses": entry["rhythm"]["masses"], "periods": periods,
                      "returns": np.array([[e["return"] for e in t] for t in trials])})
     return rows
