@@ -73,8 +73,10 @@ class Checkpoints:
     def save_best(self, policy: dict[str, Any], meta: dict[str, Any]) -> None:
         """Keeps the best policies so far: `policy` holds every trial's parameters and observation statistics
         (leading trial axis), each trial's from its own best evaluation; `meta` lists their eval_return and
-        generation."""
-        self.best.save(max(meta["generation"]),
+        generation. Saved under the newest of those generations, or past the saved one where that is not newer
+        (trials count their own generations: after an extended budget a trial behind the others may improve)."""
+        newest = self.best.latest_step()
+        self.best.save(max(*meta["generation"], -1 if newest is None else newest + 1),
                        args=ocp.args.Composite(policy=ocp.args.StandardSave(policy), meta=ocp.args.JsonSave(meta)),
                        force=True)
         self.best.wait_until_finished()

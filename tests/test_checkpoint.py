@@ -72,6 +72,18 @@ def assert_resume_is_exact(config, tmp_path, launch=None):
     return straight_metrics
 
 
+def test_the_best_policies_save_again_when_a_trial_behind_the_others_improves(tmp_path):
+    """Trials count their own generations: after a resume with a larger budget, a trial that finished at generation
+    100 can improve at 101 while another's best stands at 140 (this raised orbax's StepAlreadyExistsError)."""
+    checkpoints = Checkpoints(tmp_path)
+    policy = lambda value: {"params": {"w": np.full((2, 3), value, np.float32)}}
+    checkpoints.save_best(policy(1.0), {"eval_return": [5.0, 3.0], "generation": [140, 100]})
+    checkpoints.save_best(policy(2.0), {"eval_return": [5.0, 4.0], "generation": [140, 101]})
+    assert checkpoints.best_meta()["generation"] == [140, 101]
+    np.testing.assert_array_equal(checkpoints.restore_best(policy(0.0))["params"]["w"], policy(2.0)["params"]["w"])
+    checkpoints.close()
+
+
 def test_resume_is_exact(tmp_path):
     assert_resume_is_exact(from_words([*SMALL, "timesteps=100000"])[0], tmp_path)
 
