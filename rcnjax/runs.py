@@ -203,9 +203,11 @@ class _Run:
 
     def open_writers(self, rows: list[dict], first_generation: int, resume: bool):
         """config.json and policy.json; metrics.csv rewritten whole (atomically) with the rows the checkpoint
-        covers, then appended row by row; TensorBoard events past the checkpoint purged."""
+        covers, then appended row by row; TensorBoard events past the checkpoint purged; a finished run's
+        summary.csv removed (it trains on to a larger budget: until it reaches that, it is not finished)."""
         from tensorboardX import SummaryWriter
 
+        self.folder.summary_file.unlink(missing_ok=True)
         self.folder.write_config(self.config)
         self.folder.write_policy_arguments(policy_arguments(self.config, self.setup.model.env))
         self.metrics = self.folder.open_metrics(self.columns, rows)

@@ -144,6 +144,23 @@ def test_sigint_and_sigterm_save_a_checkpoint_and_exit_130(tmp_path, stop):
     checkpoints.close()
 
 
+def test_an_extension_stopped_before_its_budget_resumes_instead_of_reading_finished(tmp_path, capsys):
+    """A finished run resumed with a larger budget and stopped before reaching it is not finished: its old
+    summary.csv goes, so the next resume=DIR trains on (it used to answer "finished at its budget")."""
+    run_dir = tmp_path / "run"
+    assert main([*SMALL, "timesteps=500", f"run_dir={run_dir}"]) == 0
+    finished_rows = len(rows_of(run_dir))
+    assert (run_dir / "summary.csv").exists()
+    process = cli([f"resume={run_dir}", "timesteps=1000000"])
+    wait_for_rows(run_dir, finished_rows + 2, process)
+    process.send_signal(signal.SIGINT)
+    assert process.communicate(timeout=120)[0] and process.returncode == 130
+    assert not (run_dir / "summary.csv").exists()
+    capsys.readouterr()
+    assert main([f"resume={run_dir}", "timesteps=2000"]) == 0  # already past 2000: ends at once, finished
+    assert "finished at its budget" not in capsys.readouterr().out and (run_dir / "summary.csv").exists()
+
+
 def test_incompatible_or_missing_resume_is_refused(tmp_path, capsys):
     run_dir = tmp_path / "run"
     assert main([*SMALL, "timesteps=500", f"run_dir={run_dir}"]) == 0
