@@ -73,14 +73,19 @@ WALKS = 5.0
 
 
 def caveats(found: dict) -> list[str]:
-    """Tasks whose policies do not walk: their comparisons are about standing (or falling), not a gait."""
+    """Tasks whose compared policies (RCN-32, MLP-64, RNN-32 on the trained body) do not walk: their comparisons
+    are about standing (or falling), not a gait."""
     lines = []
     for task in TASKS:
-        distances = [d for name, e in found.items() if e["cell"].task == task for d in e["distances"]]
-        if distances and max(distances) < WALKS:
-            lines.append(f"- **{task} does not walk here**: its trials went at most {max(distances):.1f} m in their "
-                         "last training evaluation, so its comparisons are about a body that stands or falls, not a "
-                         "gait.")
+        cells = [e for e in found.values() if e["cell"].task == task and not e["cell"].varied]
+        compared = [d for e in cells if e["cell"].arch in ("rcn", "mlp", "rnn") for d in e["distances"]]
+        if compared and max(compared) < WALKS:
+            walking = [f"{ARCH_NAMES[e['cell'].arch]} {max(e['distances']):.1f} m" for e in cells
+                       if max(e["distances"]) >= WALKS]
+            lines.append(f"- **{task}: the compared policies do not walk**: RCN-32's, MLP-64's and RNN-32's trials "
+                         f"went at most {max(compared):.1f} m in their last training evaluation, so their comparisons "
+                         "are about a body that stands or falls, not a gait"
+                         + (f" (the best trial elsewhere: {', '.join(walking)})." if walking else "."))
     return lines
 
 
