@@ -43,10 +43,11 @@ def robustness_figure(found: dict, out: pathlib.Path) -> None:
     for row, task in enumerate(TASKS):
         for col, quantity in enumerate(EVALUATIONS):
             ax = axes[row, col]
-            for arch in ARCHS:
-                entry = found.get(f"{task}-{arch}")
-                if not entry or quantity not in entry:
-                    continue
+            drawn = [arch for arch in ARCHS if quantity in found.get(f"{task}-{arch}", {})]
+            if not drawn:
+                ax.text(0.5, 0.5, "not evaluated", ha="center", va="center", transform=ax.transAxes, alpha=0.6)
+            for arch in drawn:
+                entry = found[f"{task}-{arch}"]
                 result = entry[quantity]
                 r = retained(result, f"{task}-{arch}")
                 x = result.get("weights", result["values"])
