@@ -108,6 +108,12 @@ RHYTHMIC_CYCLES = 10
 this many times into its episode (a longer "period" is the spectrum's lowest bins: the body stalled or flipped)."""
 
 
+def _median_period(trials: list, unit: str) -> np.ndarray:
+    """Trials x masses: the median over a recorded episode's actions of their dominant periods (in `unit`: seconds
+    or steps; inf where an action has none)."""
+    return np.array([[np.median([a[f"period_{unit}"] or np.inf for a in e["actions"]]) for e in t] for t in trials])
+
+
 def period_rows(found: dict) -> list[dict]:
     """Per architecture (HalfCheetah-v4, plain): each trial's period at each mass (the median of its actions'
     dominant periods; NaN where it keeps no rhythm: see RHYTHMIC_CYCLES) and its return."""
@@ -117,11 +123,8 @@ def period_rows(found: dict) -> list[dict]:
         if not entry or not entry["rhythm"]:
             continue
         trials = entry["rhythm"]["trials"]
-        def median(key: str) -> np.ndarray:  # trials x masses: the median over actions of their periods
-            return np.array([[np.median([a[key] or np.inf for a in e["actions"]]) for e in t] for t in trials])
-
-        periods, steps = median("period_seconds"), np.array([[e["steps"] for e in t] for t in trials])
-        periods[median("period_steps") * RHYTHMIC_CYCLES > steps] = np.nan
+        periods, steps = _median_period(trials, "seconds"), np.array([[e["steps"] for e in t] for t in trials])
+        periods[_median_period(trials, "steps") * RHYTHMIC_CYCLES > steps] = np.nan
         rows.append({"arch": arch, "masses": entry["rhythm"]["masses"], "periods": periods,
                      "returns": np.array([[e["return"] for e in t] for t in trials])})
     return rows
