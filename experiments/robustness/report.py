@@ -13,13 +13,12 @@ from __future__ import annotations
 
 import pathlib
 import sys
-import zlib
 
 import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from plots import rhythm_overlay, rhythm_plot, robustness_figure, varied_figure  # noqa: E402
-from retained import (ARCH_NAMES, ARCHS, FAILS, HOLDS, QUANTITY_WORDS, RHYTHMIC_CYCLES, SAMPLES,  # noqa: E402
+from retained import (ARCH_NAMES, ARCHS, FAILS, HOLDS, QUANTITY_WORDS, RHYTHMIC_CYCLES,  # noqa: E402
                       comparisons, draws, load, off_body, period_change, period_rows, retained, returns, verdict)
 from study import (CELLS, EPISODES, EVALUATIONS, PUSH_SECONDS, PUSH_STEP, RHYTHM_MASSES, TASKS, VARIED,  # noqa: E402
                    Cell)
@@ -276,9 +275,8 @@ def _heavy_changes(row: dict) -> np.ndarray:
 
 
 def _resampled_medians(changes: np.ndarray, arch: str) -> np.ndarray:
-    """The median change over resampled trials (SAMPLES draws, seeded by the architecture's name)."""
-    rng = np.random.default_rng(zlib.crc32(f"rhythm-{arch}".encode()))
-    index = rng.integers(0, len(changes), size=(SAMPLES, len(changes)))
+    """The median change over resampled trials (`draws`, seeded by the architecture's name)."""
+    index = draws(len(changes), f"rhythm-{arch}")
     return np.array([np.nanmedian(changes[i]) if not np.all(np.isnan(changes[i])) else np.nan for i in index])
 
 
