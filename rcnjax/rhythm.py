@@ -83,7 +83,7 @@ def record_all(run_dir: str | pathlib.Path, checkpoint: str, seed: int, trials: 
     import jax.numpy as jnp
 
     from rcnjax.model import make_model
-    from rcnjax.robustness import at_value
+    from rcnjax.robustness import at_value, varying_env
     from rcnjax.rollout import make_trace
     from rcnjax.run_folder import RunFolder
 
@@ -91,7 +91,7 @@ def record_all(run_dir: str | pathlib.Path, checkpoint: str, seed: int, trials: 
     model = make_model(folder.config())
     config, env = model.config, model.env
     if quantity is not None:
-        env = scaled_env(config, quantity)
+        env = varying_env(config, quantity, key="body")
 
     def trace(params, obs_stats, factor):
         varied = env if quantity is None else at_value(env, quantity, factor)
@@ -133,16 +133,3 @@ def parse_body(body: str) -> tuple[str, float]:
     if quantity == "push" or len(values) != 1:
         raise OptionError(f"body={body!r}: give one quantity of a body and one factor, for example body=body_mass:1.5")
     return quantity, values[0]
-
-
-def scaled_env(config, quantity: str):
-    """The run's task on physics=c with `quantity` scalable (`env.scale`); OptionError (one line) where the task
-    is not Gymnasium's."""
-    from rcnjax.names import GYM_NAMES
-    from rcnjax.options import OptionError
-    from rcnjax.robustness import varying_env
-
-    if config.env not in GYM_NAMES:
-        raise OptionError(f"body=: bodies are scaled on Gymnasium's tasks (physics=c); this run trained on "
-                          f"env={config.env}")
-    return varying_env(config, quantity)

@@ -52,9 +52,6 @@ def evaluate_robustness(run_dir: str | pathlib.Path, quantity: str, values: tupl
 
     folder = RunFolder(run_dir)
     config = folder.config()
-    if config.env not in GYM_NAMES:
-        raise ValueError(f"robustness= varies Gymnasium's tasks on physics=c; this run trained on env={config.env} "
-                         f"(brax's)")
     pushing = quantity == "push"
     env = varying_env(config, quantity, push_step, push_steps)
     factors = (*values, 0.0 if pushing else 1.0)  # the trained body last: what each value's return is retained from
@@ -85,9 +82,15 @@ def evaluate_robustness(run_dir: str | pathlib.Path, quantity: str, values: tupl
             "retained_mean": retained.mean(axis=0).tolist() if len(retained) else None}
 
 
-def varying_env(config, quantity: str, push_step: int = 100, push_steps: int = 10):
-    """The run's task on physics=c built to take `quantity`'s value as data (`at_value`): a body's factor, or a push."""
+def varying_env(config, quantity: str, push_step: int = 100, push_steps: int = 10, key: str = "robustness"):
+    """The run's task on physics=c built to take `quantity`'s value as data (`at_value`): a body's factor, or a push.
+    OptionError (one line, naming option `key`) where the run's task is not Gymnasium's."""
+    from rcnjax.options import OptionError
     from rcnjax.tasks.registry import make_env
+
+    if config.env not in GYM_NAMES:
+        raise OptionError(f"{key}=: bodies are varied on Gymnasium's tasks (physics=c); this run trained on "
+                          f"env={config.env} (brax's)")
 
     pushing = quantity == "push"
     return make_env(config.env, physics="c", terminate=config.terminate,

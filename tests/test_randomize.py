@@ -252,3 +252,19 @@ def test_bad_rhythm_bodies_end_in_one_line(swimmer_run, body, expected, capsys):
     assert plot_main(["rhythm", f"run={swimmer_run}", f"body={body}"]) == 2
     err = capsys.readouterr().err
     assert expected in err and err.count("\n") == 1
+
+
+def test_bodies_are_varied_on_gymnasiums_tasks_only_and_a_brax_run_is_refused_in_one_line(tmp_path, capsys):
+    from rcnjax.eval import main as eval_main
+    from rcnjax.plot import main as plot_main
+
+    run_dir = tmp_path / "brax"
+    assert main(["env=hopper", "physics=c", "trials=1", "population=4", "episode_length=10", "timesteps=40",
+                 f"run_dir={run_dir}"]) == 0
+    capsys.readouterr()
+    for command, option in ((lambda: eval_main([f"run={run_dir}", "robustness=body_mass:2"]), "robustness"),
+                            (lambda: plot_main(["rhythm", f"run={run_dir}", "body=body_mass:2"]), "body")):
+        assert command() == 2
+        err = capsys.readouterr().err
+        assert f"{option}=: bodies are varied on Gymnasium's tasks" in err and "env=hopper" in err
+        assert err.count("\n") == 1
