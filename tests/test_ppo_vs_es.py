@@ -51,11 +51,21 @@ def test_kept_rows_give_the_run_folders_figures(tmp_path):
     assert ppo_vs_es.cell_rows(tmp_path / "elsewhere", tmp_path / "out", "Hopper-v4-mlp-20000") is None
 
 
+def quick_reproduction(tmp_path, monkeypatch) -> pathlib.Path:
+    """A reproduction of one quick Hopper-v4 MLP cell (to 1.2M timesteps) in the place of the repository's, whose
+    cells grow as the campaign runs."""
+    cells = tmp_path / "reproduce-cells"
+    (cells / "quick").mkdir(parents=True)
+    fake_run(cells / "quick" / "Hopper-v4-mlp", steps=100_000)
+    monkeypatch.setattr(ppo_vs_es, "ES_CELLS", cells)
+    return cells / "quick" / "Hopper-v4-mlp"
+
+
 def test_es_comes_from_the_reproduction_where_it_reaches_the_budget_else_from_its_own_cell(tmp_path, monkeypatch):
-    monkeypatch.chdir(ROOT)  # the reproduction's cells are read from the repository
+    quick = quick_reproduction(tmp_path, monkeypatch)
     out = tmp_path / "out"
     source, _ = ppo_vs_es.es_source("Hopper-v4", "mlp", 1_000_000, tmp_path, out)
-    assert source == "experiments/reproduce/cells/quick/Hopper-v4-mlp"
+    assert source == str(quick)
     assert ppo_vs_es.es_source("Hopper-v4", "mlp", 3_000_000, tmp_path, out) is None  # the quick cell ends at 1M
     run = fake_run(tmp_path / "es-Hopper-v4-mlp-3000000", steps=300_000)
     ppo_vs_es.keep_cell(run, out / "cells" / run.path.name)
@@ -65,7 +75,7 @@ def test_es_comes_from_the_reproduction_where_it_reaches_the_budget_else_from_it
 
 
 def test_a_finished_es_cell_of_this_machine_is_kept(tmp_path, monkeypatch):
-    monkeypatch.chdir(ROOT)
+    quick_reproduction(tmp_path, monkeypatch)
     runs, out = tmp_path / "runs", tmp_path / "out"
     runs.mkdir()
     fake_run(runs / "es-Hopper-v4-mlp-3000000", steps=300_000)
