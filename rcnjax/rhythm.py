@@ -88,10 +88,10 @@ def record_all(run_dir: str | pathlib.Path, checkpoint: str, seed: int, trials: 
     from rcnjax.run_folder import RunFolder
 
     folder = RunFolder(run_dir)
-    model = make_model(folder.config())
-    config, env = model.config, model.env
-    if quantity is not None:
-        env = varying_env(config, quantity, key="body")
+    config = folder.config()
+    body_env = None if quantity is None else varying_env(config, quantity, key="body")  # refuses before building
+    model = make_model(config)
+    env = model.env if body_env is None else body_env
 
     def trace(params, obs_stats, factor):
         varied = env if quantity is None else at_value(env, quantity, factor)
