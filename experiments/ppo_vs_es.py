@@ -4,9 +4,9 @@ MLP-64, RCN-32 and GRU-32, 3 seeds (trials=3 in one program), at 1M and 3M times
 `python experiments/ppo_vs_es.py [cells=TASK/ARCH/STEPS,...] [runs=DIR] [out=DIR] [train=false]` trains each PPO cell
 (`python -m rcnjax.train algo=ppo ...` at its defaults) into runs/ppo-vs-es/<task>-<arch>-<steps>, reusing a
 finished one and resuming a stopped one, then writes OUT/compare.{json,md,png} from every finished cell beside
-ES's: the reproduction's cells (es=paper; experiments/reproduce/cells/: HalfCheetah-v4's full cells, 10 trials x
-10M, read at 1M and 3M; Hopper-v4's quick cells, 5 trials x 1M) or, where none reaches the budget (Hopper-v4 at
-3M), an es=paper cell of 3 trials this script trains into runs/ppo-vs-es/es-<task>-<arch>-<steps>: each trial's
+ES's: the reproduction's cell (es=paper; experiments/reproduce/cells/: the full cell, 10 trials x 10M, read at 1M
+and 3M, where the task has one; else the quick cell, 5 trials x 1M) or, where neither reaches the budget, an
+es=paper cell of 3 trials this script trains into runs/ppo-vs-es/es-<task>-<arch>-<steps>: each trial's
 evaluation return and forward distance at the evaluation nearest to the budget, as the mean of the median trials
 with a bootstrap 95% interval, and the wall seconds per trial (the program's wall time over its trials: trials
 share the program's physics calls, so this is a per-seed cost on this machine, shared and noisy); and ES's return
@@ -243,12 +243,13 @@ def main(argv: list[str]) -> None:
     carried = [f"{r['task']}/{r['arch']}/{r['timesteps']}" for r in results if r["ppo"] and r["ppo"].get("carried")]
     text = (f"`make ppo-vs-es` (cells trained apart; this file last written by `python experiments/ppo_vs_es.py "
             f"{' '.join(argv)}`): PPO at its defaults (CleanRL's), {TRIALS} trials "
-            "per cell, against es=paper's reproduction cells (10 trials x 10M on HalfCheetah-v4, read at the budget; "
-            "5 trials x 1M on Hopper-v4; at 3M there, where the reproduction has no cell yet, an es=paper cell of "
-            f"{TRIALS} trials of its own); evaluation return of the deterministic policy at the evaluation nearest to "
-            "the budget (mean of the median trials, bootstrap 95% interval), PPO's train return (its envs' last "
-            "finished exploring episodes, what CleanRL reports), forward distance of the evaluation episodes, wall "
-            "seconds per trial on this 2-core machine, shared. CleanRL's published PPO: "
+            "per cell, against es=paper's reproduction cells (its full cell, 10 trials x 10M, read at the budget; "
+            f"else its quick cell, 5 trials x 1M; where neither reaches the budget, an es=paper cell of {TRIALS} "
+            "trials of its own: the ES column's trial count says which); evaluation return of the deterministic "
+            "policy at the evaluation nearest to the budget (mean of the median trials, bootstrap 95% interval), "
+            "PPO's train return (its envs' last finished exploring episodes, what CleanRL reports), forward distance "
+            "of the evaluation episodes, wall seconds per trial on this 2-core machine, shared. CleanRL's published "
+            "PPO: "
             + "; ".join(f"{k} {v}" for k, v in CLEANRL.items()) + "\n\n" + table(results) + "\n"
             + (f"\nCarried from the previous compare.json (their run folders were on an earlier machine and their rows "
                f"were not kept; no curves): {', '.join(carried)}.\n" if carried else ""))
