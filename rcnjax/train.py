@@ -213,8 +213,10 @@ def _launch_processes(args: list[str], config: config_lib.Config, launch: config
 def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool) -> int:
     """The run, with Ctrl-C and SIGTERM as a clean stop and the progress line on the terminal."""
     import jax
+    import numpy as np
 
     from rcnjax import runs
+    from rcnjax.mesh import to_host
 
     stop = {"requested": False}
 
@@ -227,7 +229,6 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
     stopping = two_signal_stop(lambda: stop.update(requested=True), abort, "\ninterrupt: finishing this "
                                "generation, then saving a checkpoint (Ctrl-C again to abort)", signums)
     printing, eta = {"tty": False}, Eta(config.timesteps * config.trial_count)
-    trial_steps = {}  # trial -> its timesteps, up to the budget (trials that finish apart report apart)
     distance = config.env not in STATIONARY_NAMES
 
     def on_start(setup, compile_seconds, cached):
@@ -237,9 +238,11 @@ def _train(config: config_lib.Config, launch: config_lib.Launch, resuming: bool)
 
     def on_generation(rows, state):
         if jax.process_index() == 0:
-            trial_steps.update({r["trial"]: min(r["timesteps"], config.timesteps) for r in rows})
+            # Every trial's timesteps up to the budget, from the state: rows come only from the trials still
+            # training, so a resumed run's finished trials are in no row.
+            done = int(np.minimum(to_host(state.timesteps), config.timesteps).sum())
             row = _overview(config.algorithm, rows)
-            left = eta.update(sum(trial_steps.values()), row["wall_seconds"])
+            left = eta.update(done, row["wall_seconds"])
             _print_progress(config.algorithm, row, config.timesteps, left, printing["tty"], distance)
 
     with stopping:

@@ -259,6 +259,31 @@ def test_the_eta_of_a_recorded_run_never_swings(recorded):
     assert ends[-1] == pytest.approx(end, rel=0.02)
 
 
+def test_a_resumed_run_counts_its_finished_trials_in_the_eta(tmp_path, monkeypatch, capsys):
+    """A resumed run's rows come only from the trials still training; its ETA still counts the finished ones."""
+    import rcnjax
+
+    words = ["env=Hopper-v4", "physics=c", "population=4", "eval_episodes=1", "episode_length=40",
+             "chunk_length=20", "trials=2", "timesteps=3000"]
+    generations = []
+    # Stopped once one trial has finished and the other has not.
+    stopped = rcnjax.run(from_words(words)[0], tmp_path / "run",
+                         on_generation=lambda rows, state: generations.append(rows),
+                         should_stop=lambda: bool(generations) and len(generations[-1]) == 1)
+    assert stopped.stopped and len(generations[-1]) == 1
+    counted = []
+    monkeypatch.setattr(Eta, "update", lambda self, timesteps, wall: counted.append(timesteps) or 0.0)
+    assert main([f"resume={tmp_path / 'run'}"]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
+    first = len(generations) + 1  # the resumed run's first generation
+    reached = {}
+    for r in rows:
+        if int(r["generation"]) <= first:
+            reached[r["trial"]] = min(int(r["timesteps"]), 3000)
+    assert len(reached) == 2 and counted[0] == sum(reached.values())
+    assert counted[-1] == 6000
+
+
 @pytest.mark.parametrize("command", [["rcnjax.train", "--help"], ["rcnjax.eval", "--help"], ["rcnjax.plot", "--help"],
                                      ["rcnjax.plot", "rhythm", "--help"], ["rcnjax.plot", "sweep", "-h"]])
 def test_every_entry_point_answers_help_fast_without_jax(command):
