@@ -431,6 +431,78 @@ def test_a_kept_cell_is_compressed_and_reads_the_same(tmp_path):
     assert (again / "metrics.csv.gz").read_bytes() == kept.compressed_metrics_file.read_bytes()
 
 
+def test_a_cell_with_a_file_over_the_limit_is_left_uncommitted(tmp_path, capsys, monkeypatch):
+    import run
+
+    for who in ("AUTHOR", "COMMITTER"):  # a machine without a git identity commits too
+        monkeypatch.setenv(f"GIT_{who}_NAME", "test")
+        monkeypatch.setenv(f"GIT_{who}_EMAIL", "test@example.com")
+    repo = tmp_path / "repo"
+    subprocess.run(["git", "init", "-q", str(repo)], check=True)
+    subprocess.run(["git", "-C", str(repo), "commit", "-q", "--allow-empty", "-m", "start"], check=True)
+    small, big = manifest.Cell("Swimmer-v4", "mlp", "full"), manifest.Cell("Swimmer-v4", "rnn", "full")
+    for cell, size in ((small, 100), (big, run.COMMIT_LIMIT + 1)):
+        folder = run.result_dir(cell, repo)
+        folder.mkdir(parents=True)
+        (folder / "summary.csv").write_text("generation\n1\n")
+        (folder / "metrics.csv.gz").write_bytes(b"x" * size)
+    assert not run.commit(big, repo)
+    assert "Swimmer-v4-rnn (full): not committed: experiments/reproduce/cells/full/Swimmer-v4-rnn/metrics.csv.gz is" \
+        in capsys.readouterr().out
+    assert run.commit(small, repo)
+    committed = subprocess.run(["git", "-C", str(repo), "ls-files"], capture_output=True, text=True).stdout.split()
+    assert sorted(committed) == ["experiments/reproduce/cells/full/Swimmer-v4-mlp/metrics.csv.gz",
+                                 "experiments/reproduce/cells/full/Swimmer-v4-mlp/summary.csv"]
+
+
+def test_a_kept_cell_of_many_generations_is_coarsened_with_its_final_values_exact(tmp_path):
+    import kept
+
+    rng, run_dir = np.random.default_rng(0), tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "config.json").write_text(json.dumps({"env": "Walker2d-v4", "population": 20, "eval_episodes": 1,
+                                                     "physics": "c", "timesteps": 10_000}))
+    (run_dir / "summary.csv").write_text("generation\n1\n")
+    columns = ["generation", "trial", "timesteps", "fitness_mean", "fitness_max", "eval_return", "generation_timesteps",
+               "eval_distance"]
+    with open(run_dir / "metrics.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns)
+        writer.writeheader()
+        for trial, generations in enumerate((3000, 2600, 900)):  # the third needs no merging
+            steps = np.diff(np.linspace(0, 10_000, generations + 1).astype(int))  # each trial ends at the budget
+            for g in range(generations):
+                writer.writerow({"generation": g + 1, "trial": trial, "timesteps": int(steps[:g + 1].sum()),
+                                 "fitness_mean": f"{rng.normal(g / 100, 1):.5f}", "fitness_max": f"{g / 10:.5f}",
+                                 "eval_return": f"{rng.normal(g / 50, 1):.5f}", "generation_timesteps": int(steps[g]),
+                                 "eval_distance": f"{g / 1000:.3f}"})
+    raw, coarse = tmp_path / "raw" / "Walker2d-v4-mlp", tmp_path / "full" / "Walker2d-v4-mlp"
+    RunFolder(run_dir).export(raw)
+    RunFolder(run_dir).export(coarse)
+    assert kept.coarsen_kept(coarse) and not kept.coarsen_kept(coarse)  # once: then it is within the limit
+    assert not kept.coarsen_kept(raw.parent / "none")  # no rows
+    rows, every = RunFolder(coarse).raw_rows(), RunFolder(raw).raw_rows()
+    per_trial = lambda rs, t: [r for r in rs if r["trial"] == str(t)]
+    assert [len(per_trial(rows, t)) for t in range(3)] == [1600, 1400, 900]  # 2800 and 2400 merged in twos
+    for t in range(3):
+        ours, theirs = per_trial(rows, t), per_trial(every, t)
+        assert [{k: v for k, v in r.items() if k != "generations"} for r in ours[-kept.RAW_TAIL:]] == \
+            theirs[-kept.RAW_TAIL:]
+        assert sum(int(r["generations"]) for r in ours) == len(theirs)
+        assert sum(int(r["generation_timesteps"]) for r in ours) == sum(int(r["generation_timesteps"]) for r in theirs)
+        assert max(float(r["fitness_max"]) for r in ours) == max(float(r["fitness_max"]) for r in theirs)
+    a, b = load.read_cell(raw), load.read_cell(coarse)
+    for quantity in ("train", "eval"):
+        assert load.final(a, quantity) == load.final(b, quantity)
+    assert a["distance"] == b["distance"] and load.original_final(a) == load.original_final(b)
+    # Mid-run, the train quantity is the moving average over the same window of episodes to within a block's cut
+    # (a block counted as one generation would average twice the window: up to 0.6 off here).
+    exact = dict(a["train"][0])
+    assert max(abs(x - exact[t]) for t, x in b["train"][0]) < 0.05
+    assert (coarse / "metrics.csv.gz").stat().st_size < (raw / "metrics.csv.gz").stat().st_size
+    said = report.merged_text({"full": {("Walker2d-v4", "mlp"): b}}) + report.merged_text({"full": {"raw": a}})
+    assert said[0].startswith("**Rows merged**: Walker2d-v4-mlp (full) ran more than 2,000") and len(said) == 2
+
+
 def test_the_report_names_the_cells_that_keep_policies(tmp_path):
     _fixture_cell(tmp_path, "Swimmer-v4", "mlp", [350, 340])
     _fixture_cell(tmp_path, "Swimmer-v4", "rcn", [360, 330])

@@ -70,15 +70,18 @@ def read_cell(folder: pathlib.Path) -> dict:
         distances = [float(r["eval_distance"]) for r in evaluated if r.get("eval_distance")]
         if distances:
             distance_by_trial[trial] = distances[-1]
-        blocks = [(population, float(r["fitness_mean"]), evals if r["eval_return"] not in ("", None) else 0,
-                   float(r["eval_return"] or 0.0)) for r in trial_rows]
+        # A row holds `generations` generations where kept.py merged them (each evaluated: eval_every=1).
+        weight = lambda r: int(r.get("generations") or 1)
+        blocks = [(population * weight(r), float(r["fitness_mean"]),
+                   evals * weight(r) if r["eval_return"] not in ("", None) else 0, float(r["eval_return"] or 0.0))
+                  for r in trial_rows]
         fitness_by_trial[trial] = [(int(r["timesteps"]), float(r["fitness_mean"])) for r in trial_rows]
         averaged = moving_average(blocks, window)
         train_by_trial[trial] = [(int(r["timesteps"]), m) for r, m in zip(trial_rows, averaged)]
     return {"config": config, "eval": evals_by_trial, "train": train_by_trial, "fitness": fitness_by_trial,
             "window": window, "distance": distance_by_trial,
             "protocol": folder.parent.name, "name": folder.name, "rate": median_rate(rows),
-            "policies": run.has_policies()}
+            "policies": run.has_policies(), "merged": any(r.get("generations") not in (None, "", "1") for r in rows)}
 
 
 def median_rate(rows: list[dict]) -> float | None:

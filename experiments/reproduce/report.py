@@ -21,6 +21,7 @@ from claims import (CLAIMS, CHECKS, FAILS, HOLDS, PAPER, READING_ERROR, TOLERANC
 from figures import FIGURES, draw_all  # noqa: E402
 from load import (SELECTION_EPISODES, episodes_at, final, load_cells, members_at, original_final,  # noqa: E402
                   original_trials, parked_progress, truncated)
+import kept  # noqa: E402
 from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, FUTURE_WORK, PROTOCOLS, TASKS, WALK  # noqa: E402
 from selection import STATISTICS, probability_text, reach_probabilities, statistics  # noqa: E402
 
@@ -180,15 +181,24 @@ def method_lines(by_protocol: dict[str, dict]) -> list[str]:
             "highest of the trials: it tells a gait from a stand, since Walker2d-v4, Hopper-v4 and Humanoid-v4 pay "
             "a bonus for every step the body stays up (a 1000-step Walker2d-v4 or Hopper-v4 episode that goes "
             "nowhere earns about 1000). A quick cell (1M timesteps) is not comparable with the paper's 10M "
-            "readings: it has no ratio.", "", policies_text(by_protocol), ""]
+            "readings: it has no ratio.", "", policies_text(by_protocol), "", *merged_text(by_protocol)]
+
+
+def merged_text(by_protocol: dict[str, dict]) -> list[str]:
+    """Which cells keep their early generations merged in blocks (kept.py), if any."""
+    merged = [f"{c['name']} ({p})" for p, cells in by_protocol.items() for c in cells.values() if c.get("merged")]
+    return [f"**Rows merged**: {', '.join(merged)} ran more than {kept.ROWS_PER_TRIAL:,} generations a trial; "
+            f"each trial's rows but its last {kept.RAW_TAIL} are kept merged in blocks of consecutive generations "
+            "(kept.py), so every final value is exact and a curve's earlier points are block means.", ""] \
+        if merged else []
 
 
 def policies_text(by_protocol: dict[str, dict]) -> str:
     """Which cells keep their trials' policies (best/ and the last checkpoint, copied when a cell finishes)."""
-    kept = [f"{c['name']} ({p})" for p, cells in by_protocol.items() for c in cells.values() if c["policies"]]
+    keeping = [f"{c['name']} ({p})" for p, cells in by_protocol.items() for c in cells.values() if c["policies"]]
     return ("**Policies**: the cells that keep each trial's best and last policy, to evaluate, plot or perturb "
             "(`python -m rcnjax.eval run=experiments/reproduce/cells/PROTOCOL/CELL trial=N`, `python -m rcnjax.plot "
-            f"rhythm run=...`): {', '.join(kept) or 'none yet'}. The cells finished before policies were kept "
+            f"rhythm run=...`): {', '.join(keeping) or 'none yet'}. The cells finished before policies were kept "
             "(2026-12-23) have none: their run folders were on machines that are gone.")
 
 

@@ -9,8 +9,9 @@ give 1.5x the throughput).
 Ctrl-C or SIGTERM stops the runner and every cell it is training (each finishes its generation and saves a
 checkpoint; a second one kills them); run it again to resume them.
 
-Each finished cell's config.json, summary.csv, metrics.csv (gzip-compressed) and its trials' policies (best/ and the
-newest checkpoint: `RunFolder.export`) are copied to experiments/reproduce/cells/PROTOCOL/CELL/ of `repo` (this checkout unless given; committed there with commit=true, so nothing computed is lost if the machine stops); run folders stay in
+Each finished cell's config.json, summary.csv, metrics.csv (gzip-compressed; at most 2,000 rows a trial, longer
+trials' early generations merged in blocks: kept.py) and its trials' policies (best/ and the newest checkpoint:
+`RunFolder.export`) are copied to experiments/reproduce/cells/PROTOCOL/CELL/ of `repo` (this checkout unless given; committed there with commit=true, so nothing computed is lost if the machine stops); run folders stay in
 runs/reproduce/ (not committed).
 
 A full cell takes hours of a core, longer than a session on a machine that is not kept. `park=true` (after the
@@ -31,6 +32,7 @@ import threading
 from typing import Optional
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import kept  # noqa: E402
 from manifest import ABLATION_TASKS, ABLATIONS, CONFIGS, FUTURE_WORK, PROTOCOLS, TASKS, WALK, cells  # noqa: E402
 
 from rcnjax import campaign, options as options_lib, procs  # noqa: E402
@@ -87,17 +89,33 @@ def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = ()
     status = campaign.train(words, run_dir, core, quiet=False, reuse=False).status
     if status == 0:
         RunFolder(run_dir).export(result_dir(cell, repo))
+        kept.coarsen_kept(result_dir(cell, repo))
     return status
 
 
-def commit(cell, repo: pathlib.Path, message: str | None = None) -> None:
+COMMIT_LIMIT = 2_000_000
+"""The largest file (bytes) `commit` puts in the repository. A finished cell's rows are kept within it (kept.py);
+a parked archive keeps its run's rows whole, for an exact resume, and a cell of very short episodes runs many:
+Walker2d-v4-rcn-alive-shift's trials learn to fall within 6 steps, 20,000 generations a trial by its third of
+the budget, 9 MB of archive; such an archive stays in the work tree, uncommitted (the run folder resumes)."""
+
+
+def commit(cell, repo: pathlib.Path, message: str | None = None) -> bool:
     """Commits one cell's results, or its parked run folder, alone (other changes in the work tree stay as they
-    are), with the deletion of a finished cell's parked folder."""
+    are), with the deletion of a finished cell's parked folder; nothing, with a line saying why, where a file is
+    larger than `COMMIT_LIMIT`. Whether it committed."""
     archive = str(parked(cell, repo).relative_to(repo))
     tracked = subprocess.run(["git", "-C", str(repo), "ls-files", archive], capture_output=True, text=True).stdout
     paths = [str(result_dir(cell, repo).relative_to(repo))] if result_dir(cell, repo).exists() else []
     paths += [archive] if (repo / archive).exists() or tracked.strip() else []
-    campaign.commit_paths(repo, paths, message or f"reproduce: {cell.name} at protocol={cell.protocol}")
+    files = [f for p in paths for f in ([repo / p] if (repo / p).is_file() else (repo / p).rglob("*"))]
+    large = [f for f in files if f.is_file() and f.stat().st_size > COMMIT_LIMIT]
+    if large:
+        print(f"[reproduce] {cell.name} ({cell.protocol}): not committed: {large[0].relative_to(repo)} is "
+              f"{large[0].stat().st_size / 1e6:.1f} MB, more than the {COMMIT_LIMIT / 1e6:.0f} MB a committed file "
+              f"may be; left in {repo} uncommitted", flush=True)
+        return False
+    return campaign.commit_paths(repo, paths, message or f"reproduce: {cell.name} at protocol={cell.protocol}")
 
 
 @dataclasses.dataclass(frozen=True)

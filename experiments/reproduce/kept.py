@@ -1,0 +1,99 @@
+"""A finished cell's rows as the repository keeps them: at most `ROWS_PER_TRIAL` rows a trial.
+
+A cell of short episodes runs many generations: Humanoid-v4's and the alive-shift pair's trials run 10,000 to
+80,000 generations of 10M timesteps (126 env steps a generation where Walker2d-v4-rcn-alive-shift falls within 6
+steps), some 6 to 20 MB of metrics.csv.gz a cell. Such a trial's rows, but for its last `RAW_TAIL` generations
+(which hold every final value the report reads: the last evaluation and distance, and the train quantity's last
+window of episodes), are merged into blocks of consecutive generations, each row saying how many it holds
+(`generations`): the block's last generation, timesteps, wall time and epsilon; its summed env steps; the mean of
+its generations' fitness, episode lengths and rates and of its evaluations; the highest and lowest fitness.
+`load.read_cell` weighs a block's episodes by its generations, so the train quantity's moving average is exact
+where its window spans whole blocks and takes a block's mean where the window cuts it.
+"""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import io
+import math
+import pathlib
+
+from rcnjax.run_folder import RunFolder
+
+ROWS_PER_TRIAL = 2000
+"""The rows a trial keeps (a cell of 10 trials: about 1.3 MB of metrics.csv.gz)."""
+RAW_TAIL = 200
+"""A trial's last generations kept as they are (the train window is at most 2000 / 20 = 100 generations)."""
+
+SUMMED = ("generation_timesteps", "steps_run")
+MEANS = ("fitness_mean", "episode_length_mean", "steps_per_second")
+EVALUATION = ("eval_return", "eval_length", "eval_distance")
+
+
+def merge(rows: list[dict[str, str]]) -> dict[str, str]:
+    """One row for consecutive generations `rows` of one trial (see the module's docstring)."""
+    out = dict(rows[-1])  # the last generation's values, for every column not merged otherwise
+    evaluated = [r for r in rows if r.get("eval_return") not in ("", None)]
+    for name in out:
+        if name in SUMMED:
+            out[name] = str(sum(int(r[name]) for r in rows))
+        elif name in MEANS:
+            out[name] = _float(sum(float(r[name]) for r in rows) / len(rows))
+        elif name in EVALUATION:
+            values = [float(r[name]) for r in evaluated if r.get(name) not in ("", None)]
+            out[name] = _float(sum(values) / len(values)) if values else ""
+        elif name in ("fitness_max", "fitness_min"):
+            out[name] = _float((max if name == "fitness_max" else min)(float(r[name]) for r in rows))
+    out["generations"] = str(len(rows))
+    return out
+
+
+def coarsen(rows: list[dict[str, str]], limit: int = ROWS_PER_TRIAL, tail: int = RAW_TAIL) -> list[dict[str, str]]:
+    """`rows` (one generation's row per trial, as metrics.csv has them) with each trial at most `limit` rows:
+    a longer trial's rows but its last `tail` merged into blocks of equal length (the first block the shortest).
+    Rows that need no merging come back as they are."""
+    trials: dict[str, list[dict[str, str]]] = {}
+    for row in rows:
+        trials.setdefault(row["trial"], []).append(row)
+    if all(len(t) <= limit for t in trials.values()):
+        return rows
+    out = []
+    for trial_rows in trials.values():
+        trial_rows.sort(key=lambda r: int(r["generation"]))
+        if len(trial_rows) <= limit:
+            out += [{**r, "generations": "1"} for r in trial_rows]
+            continue
+        head, raw = trial_rows[:-tail], trial_rows[-tail:]
+        size = math.ceil(len(head) / (limit - tail))
+        first = len(head) - size * (math.ceil(len(head) / size) - 1)  # blocks end at the raw tail
+        blocks = [head[:first]] + [head[i:i + size] for i in range(first, len(head), size)]
+        out += [merge(b) for b in blocks] + [{**r, "generations": "1"} for r in raw]
+    out.sort(key=lambda r: (int(r["generation"]), int(r["trial"])))
+    return out
+
+
+def coarsen_kept(folder: pathlib.Path) -> bool:
+    """Rewrites the kept cell `folder`'s metrics.csv.gz coarsened (gzip without a time or name, so the same rows
+    give the same bytes); False where its rows needed no merging."""
+    run = RunFolder(folder)
+    rows = run.raw_rows()
+    coarse = coarsen(rows)
+    if coarse is rows:
+        return False
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=[*rows[0], "generations"])
+    writer.writeheader()
+    writer.writerows(coarse)
+    target = run.compressed_metrics_file
+    tmp = target.with_name(target.name + ".tmp")
+    with open(tmp, "wb") as raw, gzip.GzipFile(filename="", mode="wb", fileobj=raw, compresslevel=9, mtime=0) as f:
+        f.write(text.getvalue().encode())
+    tmp.replace(target)
+    return True
+
+
+def _float(value: float) -> str:
+    """A float as metrics.csv writes one: 7 significant digits, with a point (so a reader types it a float)."""
+    text = format(value, ".7g")
+    return text if any(c in text for c in ".enai") else text + ".0"
