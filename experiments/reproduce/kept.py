@@ -1,8 +1,8 @@
 """A finished cell's rows as the repository keeps them: at most `ROWS_PER_TRIAL` rows a trial.
 
-A cell of short episodes runs many generations: Humanoid-v4's and the alive-shift pair's trials run 10,000 to
-80,000 generations of 10M timesteps (126 env steps a generation where Walker2d-v4-rcn-alive-shift falls within 6
-steps), some 6 to 20 MB of metrics.csv.gz a cell. Such a trial's rows, but for its last `RAW_TAIL` generations
+A cell of short episodes runs many generations: Walker2d-v4-rcn-alive-shift's trials fall within 6 steps, 126 env
+steps a generation, some 80,000 generations a trial in 10M timesteps (6.6 MB of metrics.csv.gz at 28% of its
+budget); Humanoid-v4's quick trials ran 1,400 to 1,500 generations in 1M timesteps. Such a trial's rows, but for its last `RAW_TAIL` generations
 (which hold every final value the report reads: the last evaluation and distance, and the train quantity's last
 window of episodes), are merged into blocks of consecutive generations, each row saying how many it holds
 (`generations`): the block's last generation, timesteps, wall time and epsilon; its summed env steps; the mean of
