@@ -233,6 +233,18 @@ def test_the_table_gives_the_range_of_the_trials_last_forward_distances(tmp_path
     assert "| 900 [900, 910] | 900 [900, 910] | - | 905 | 930 |" in text
 
 
+def test_a_cell_that_shifts_its_fitness_is_read_as_raw_returns(tmp_path):
+    folder = tmp_path / "full" / "Walker2d-v4-rcn-alive-shift"
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps({"env": "Walker2d-v4", "population": 20, "eval_episodes": 1,
+                                                    "es": {"name": "paper", "alive_shift": 1.0}}))
+    (folder / "summary.csv").write_text("generation\n1\n")
+    (folder / "metrics.csv").write_text("generation,trial,timesteps,fitness_mean,episode_length_mean,eval_return\n"
+                                        "1,0,126,-8.5,6.0,-2.5\n")  # members' raw return: -8.5 + 6 steps x 1
+    cell = load.read_cell(folder)
+    assert cell["train"][0] == [(126, (20 * -2.5 + 1 * -2.5) / 21)] and cell["fitness"][0] == [(126, -2.5)]
+
+
 def test_claims_compare_cells_at_one_protocol_only():
     def result(value):
         return {"value": value, "low": value - 5, "high": value + 5, "last": [value] * 3}

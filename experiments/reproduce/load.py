@@ -4,9 +4,10 @@ quantities against timesteps, and a cell's final reward.
 Two quantities per trial, both against timesteps:
 - eval: the unperturbed policy's evaluation return (metrics.csv's eval_return);
 - train: what the original code plotted, a moving average of training-episode returns over a window of episodes
-  (`WINDOWS`). metrics.csv keeps each generation's mean perturbed return (fitness_mean; es=paper has no alive
-  shift, so these are raw returns) and its evaluation return, so each generation contributes its population
-  episodes at fitness_mean and its evaluation episodes at eval_return; a window boundary inside a generation
+  (`WINDOWS`). metrics.csv keeps each generation's mean perturbed fitness (fitness_mean: the raw return under
+  es=paper; where a cell subtracts its alive bonus, `es.alive_shift` per step, the shift is added back,
+  fitness_mean + alive_shift x episode_length_mean, the members' mean raw return) and its evaluation return, so
+  each generation contributes its population episodes at that mean and its evaluation episodes at eval_return; a window boundary inside a generation
   takes that generation's share at its mean (exact when the window is a whole number of generations).
 """
 
@@ -59,6 +60,8 @@ def read_cell(folder: pathlib.Path) -> dict:
     config, rows = run.config_dict(), run.raw_rows()
     population, evals = int(config["population"]), int(config["eval_episodes"])
     window = WINDOWS[config["env"]]
+    shift = float(config["es"].get("alive_shift", 0.0)) if isinstance(config.get("es"), dict) else 0.0
+    raw_return = lambda r: float(r["fitness_mean"]) + (shift * float(r["episode_length_mean"]) if shift else 0.0)
     per_trial: dict[int, list[dict]] = {}
     for row in rows:
         per_trial.setdefault(int(row["trial"]), []).append(row)
@@ -72,10 +75,10 @@ def read_cell(folder: pathlib.Path) -> dict:
             distance_by_trial[trial] = distances[-1]
         # A row holds `generations` generations where kept.py merged them (each evaluated: eval_every=1).
         weight = lambda r: int(r.get("generations") or 1)
-        blocks = [(population * weight(r), float(r["fitness_mean"]),
+        blocks = [(population * weight(r), raw_return(r),
                    evals * weight(r) if r["eval_return"] not in ("", None) else 0, float(r["eval_return"] or 0.0))
                   for r in trial_rows]
-        fitness_by_trial[trial] = [(int(r["timesteps"]), float(r["fitness_mean"])) for r in trial_rows]
+        fitness_by_trial[trial] = [(int(r["timesteps"]), raw_return(r)) for r in trial_rows]
         averaged = moving_average(blocks, window)
         train_by_trial[trial] = [(int(r["timesteps"]), m) for r, m in zip(trial_rows, averaged)]
     return {"config": config, "eval": evals_by_trial, "train": train_by_trial, "fitness": fitness_by_trial,
