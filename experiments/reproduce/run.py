@@ -96,8 +96,8 @@ def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = ()
 COMMIT_LIMIT = 2_000_000
 """The largest file (bytes) `commit` puts in the repository. A finished cell's rows are kept within it (kept.py);
 a parked archive keeps its run's rows whole, for an exact resume, and a cell of very short episodes runs many:
-Walker2d-v4-rcn-alive-shift's trials learn to fall within 6 steps, 20,000 generations a trial by its third of
-the budget, 9 MB of archive; such an archive stays in the work tree, uncommitted (the run folder resumes)."""
+Walker2d-v4-rcn-alive-shift's trials learn to fall within 6 steps, 33,000 generations a trial by half its
+budget, 11 MB of archive; such an archive stays in the work tree, uncommitted (the run folder resumes)."""
 
 
 def commit(cell, repo: pathlib.Path, message: str | None = None) -> bool:
