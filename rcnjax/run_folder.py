@@ -147,18 +147,23 @@ class RunFolder:
         out.mkdir(parents=True, exist_ok=True)
         for name in (self.config_file, self.summary_file, *[self.policy_file] * self.policy_file.is_file()):
             shutil.copy2(name, out / name.name)
-        target = RunFolder(out).compressed_metrics_file
-        tmp = target.with_name(target.name + ".tmp")
-        with open(self.metrics_file, "rb") as source, open(tmp, "wb") as raw, \
-                gzip.GzipFile(filename="", mode="wb", fileobj=raw, compresslevel=9, mtime=0) as f:
-            shutil.copyfileobj(source, f)
-        tmp.replace(target)
+        with open(self.metrics_file, "rb") as source:
+            RunFolder(out).write_compressed_metrics(source)
         (out / "metrics.csv").unlink(missing_ok=True)
         for folder in ("best", "checkpoints"):
             newest = _newest_step(self.path / folder)
             if newest is not None:
                 shutil.rmtree(out / folder, ignore_errors=True)
                 shutil.copytree(newest, out / folder / newest.name)
+
+    def write_compressed_metrics(self, source: IO[bytes]) -> None:
+        """metrics.csv.gz from the bytes of `source`, atomically (the gzip holds no time or name, so the same rows
+        give the same file)."""
+        target = self.compressed_metrics_file
+        tmp = target.with_name(target.name + ".tmp")
+        with open(tmp, "wb") as raw, gzip.GzipFile(filename="", mode="wb", fileobj=raw, compresslevel=9, mtime=0) as f:
+            shutil.copyfileobj(source, f)
+        tmp.replace(target)
 
     def has_policies(self) -> bool:
         """Whether the folder holds a policy to evaluate (a best policy or a checkpoint)."""

@@ -14,7 +14,6 @@ where its window spans whole blocks and takes a block's mean where the window cu
 from __future__ import annotations
 
 import csv
-import gzip
 import io
 import math
 import pathlib
@@ -74,8 +73,7 @@ def coarsen(rows: list[dict[str, str]], limit: int = ROWS_PER_TRIAL, tail: int =
 
 
 def coarsen_kept(folder: pathlib.Path) -> bool:
-    """Rewrites the kept cell `folder`'s metrics.csv.gz coarsened (gzip without a time or name, so the same rows
-    give the same bytes); False where its rows needed no merging."""
+    """Rewrites the kept cell `folder`'s metrics.csv.gz coarsened; False where its rows needed no merging."""
     run = RunFolder(folder)
     rows = run.raw_rows()
     coarse = coarsen(rows)
@@ -85,11 +83,7 @@ def coarsen_kept(folder: pathlib.Path) -> bool:
     writer = csv.DictWriter(text, fieldnames=[*rows[0], "generations"])
     writer.writeheader()
     writer.writerows(coarse)
-    target = run.compressed_metrics_file
-    tmp = target.with_name(target.name + ".tmp")
-    with open(tmp, "wb") as raw, gzip.GzipFile(filename="", mode="wb", fileobj=raw, compresslevel=9, mtime=0) as f:
-        f.write(text.getvalue().encode())
-    tmp.replace(target)
+    run.write_compressed_metrics(io.BytesIO(text.getvalue().encode()))
     return True
 
 
