@@ -26,6 +26,12 @@ from rcnjax.config import from_dict, to_dict
 from rcnjax.files import write_atomic
 
 
+MERGED = "generations"
+"""The column of a row that holds several consecutive generations of a trial, merged (how many; empty: one). The
+reproduction keeps a long trial's early rows so (experiments/reproduce/kept.py); a run resumed from such rows keeps
+the column."""
+
+
 class RunError(ValueError):
     """A run folder that cannot be used as asked (missing, already used, or saved with other shapes)."""
 
@@ -124,14 +130,20 @@ class RunFolder:
 
     def kept_rows(self, generations, columns: tuple[str, ...]) -> list[dict]:
         """Complete rows up to each trial's checkpointed generation (`generations[trial]`), in `columns` (a column
-        added since the run started is left empty): what a resumed run keeps."""
-        complete = [r for r in self.raw_rows() if r.get("generation", "").isdigit() and r.get("trial", "").isdigit()
+        added since the run started is left empty) and `MERGED` where the rows have it: what a resumed run keeps."""
+        rows = self.raw_rows()
+        complete = [r for r in rows if r.get("generation", "").isdigit() and r.get("trial", "").isdigit()
                     and int(r["trial"]) < len(generations)]
+        if rows and MERGED in rows[0]:
+            columns = (*columns, MERGED)
         return [{k: r.get(k, "") for k in columns} for r in complete
                 if int(r["generation"]) <= generations[int(r["trial"])]]
 
     def open_metrics(self, columns: tuple[str, ...], kept: list[dict]) -> "MetricsWriter":
-        """metrics.csv rewritten whole (atomically) with the `kept` rows, then open for appending row by row."""
+        """metrics.csv rewritten whole (atomically) with the `kept` rows, then open for appending row by row (with
+        `MERGED` left empty where the kept rows have it)."""
+        if kept and MERGED in kept[0]:
+            columns = (*columns, MERGED)
         text = io.StringIO()
         writer = csv.DictWriter(text, fieldnames=columns, lineterminator="\r\n")
         writer.writeheader()
@@ -295,7 +307,7 @@ class MetricsWriter:
 
     def write(self, rows: list[dict]) -> None:
         for r in rows:
-            self.writer.writerow({k: ("" if r[k] is None else r[k]) for k in self.columns})
+            self.writer.writerow({k: ("" if r.get(k) is None else r[k]) for k in self.columns})
         self.file.flush()
 
     def close(self) -> None:

@@ -515,6 +515,76 @@ def test_a_kept_cell_of_many_generations_is_coarsened_with_its_final_values_exac
     assert said[0].startswith("**Rows merged**: Walker2d-v4-mlp (full) ran more than 2,000") and len(said) == 2
 
 
+def test_a_kept_cell_keeps_a_subset_of_its_summary_rows_with_the_last(tmp_path):
+    import kept
+
+    _fixture_cell(tmp_path, "Walker2d-v4", "mlp", [1.0])
+    folder = tmp_path / "full" / "Walker2d-v4-mlp"
+    rows = [{"generation": str(g), "trials": "1", "eval_return_mean": str(g / 7)} for g in range(1, 2501)]
+    RunFolder(folder).write_summary(rows, tuple(rows[0]))
+    assert kept.coarsen_kept(folder)
+    thinned = RunFolder(folder).summary()
+    assert len(thinned) == kept.ROWS_PER_TRIAL and thinned[0] == rows[0] and thinned[-1] == rows[-1]
+    assert all(r in rows for r in thinned)
+    assert not kept.coarsen_kept(folder)
+
+
+def _generation_rows(trial, generations, first=1, seed=0):
+    rng = np.random.default_rng(seed)
+    return [{"generation": str(g), "trial": str(trial), "timesteps": str(10 * g), "fitness_mean": f"{rng.normal():.5f}",
+             "fitness_max": "1.0", "eval_return": f"{rng.normal():.5f}", "generation_timesteps": "10"}
+            for g in range(first, first + generations)]
+
+
+def test_merged_rows_merge_again_by_the_generations_they_hold():
+    import kept
+
+    every = _generation_rows(0, 6000)
+    once = kept.coarsen(every[:3000])  # a parked run's rows, then 3,000 more generations after its resume
+    twice = kept.coarsen(once + [{**r, "generations": ""} for r in every[3000:]])
+    assert len(twice) <= kept.ROWS_PER_TRIAL and twice[-kept.RAW_TAIL:] == [{**r, "generations": "1"}
+                                                                               for r in every[-kept.RAW_TAIL:]]
+    assert sum(int(r["generations"]) for r in twice) == 6000
+    for name in ("fitness_mean", "eval_return"):  # a block's mean over its generations, however it was merged
+        weighed = sum(float(r[name]) * int(r["generations"]) for r in twice)
+        assert weighed == pytest.approx(sum(float(r[name]) for r in every), abs=0.05)
+    finished = kept.coarsen(_generation_rows(1, 3000))  # a trial that finished before the park keeps its rows
+    mixed = kept.coarsen(finished + once + every[3000:])
+    assert [r for r in mixed if r["trial"] == "1"] == finished
+
+
+def test_a_parked_run_of_many_generations_keeps_them_merged_and_resumes_with_them(tmp_path):
+    import run
+
+    cell = manifest.Cell("Walker2d-v4", "mlp", "quick")
+    run_dir = tmp_path / "runs" / "quick" / cell.name
+    (run_dir / "checkpoints" / "3000").mkdir(parents=True)
+    (run_dir / "checkpoints" / "3000" / "state").write_text("saved")
+    (run_dir / "config.json").write_text(json.dumps({"env": "Walker2d-v4"}))
+    every = _generation_rows(0, 3000)
+    with open(run_dir / "metrics.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(every[0]))
+        writer.writeheader()
+        writer.writerows(every)
+    assert run.park(cell, tmp_path / "runs", tmp_path)
+    assert run.parked(cell, tmp_path).stat().st_size < 100_000  # 3,000 rows merged to 2,000
+    shutil.rmtree(tmp_path / "runs")
+    run.unpark(cell, tmp_path / "runs", tmp_path)
+    folder = RunFolder(run_dir)
+    assert (run_dir / "checkpoints" / "3000" / "state").read_text() == "saved"
+    rows = folder.raw_rows()
+    assert len(rows) == 1600 and sum(int(r["generations"]) for r in rows) == 3000  # 2,800 merged in twos
+    # The resumed run keeps the merged rows with their counts and appends its own, one generation each.
+    columns = tuple(every[0])
+    kept_rows = folder.kept_rows([3000], columns)
+    assert kept_rows == [{k: r[k] for k in (*columns, "generations")} for r in rows]
+    writer = folder.open_metrics(columns, kept_rows)
+    writer.write(_generation_rows(0, 1, first=3001))
+    writer.close()
+    again = folder.raw_rows()
+    assert again[:-1] == rows and again[-1]["generation"] == "3001" and again[-1]["generations"] == ""
+
+
 def test_the_report_names_the_cells_that_keep_policies(tmp_path):
     _fixture_cell(tmp_path, "Swimmer-v4", "mlp", [350, 340])
     _fixture_cell(tmp_path, "Swimmer-v4", "rcn", [360, 330])

@@ -8,7 +8,9 @@ window of episodes), are merged into blocks of consecutive generations, each row
 (`generations`): the block's last generation, timesteps, wall time and epsilon; its summed env steps; the mean of
 its generations' fitness, episode lengths and rates and of its evaluations; the highest and lowest fitness.
 `load.read_cell` weighs a block's episodes by its generations, so the train quantity's moving average is exact
-where its window spans whole blocks and takes a block's mean where the window cuts it.
+where its window spans whole blocks and takes a block's mean where the window cuts it. Rows merged before (a parked
+run's, see `coarse_metrics`) merge again by their counts. summary.csv (a row per generation, statistics across
+trials) keeps `ROWS_PER_TRIAL` of its rows, evenly spaced, its last included: a subset, each row as it was.
 """
 
 from __future__ import annotations
@@ -18,7 +20,9 @@ import io
 import math
 import pathlib
 
-from rcnjax.run_folder import RunFolder
+import numpy as np
+
+from rcnjax.run_folder import MERGED, RunFolder
 
 ROWS_PER_TRIAL = 2000
 """The rows a trial keeps (a cell of 10 trials: about 1.3 MB of metrics.csv.gz)."""
@@ -38,13 +42,12 @@ def merge(rows: list[dict[str, str]]) -> dict[str, str]:
         if name in SUMMED:
             out[name] = str(sum(int(r[name]) for r in rows))
         elif name in MEANS:
-            out[name] = _float(sum(float(r[name]) for r in rows) / len(rows))
+            out[name] = _mean(rows, name)
         elif name in EVALUATION:
-            values = [float(r[name]) for r in evaluated if r.get(name) not in ("", None)]
-            out[name] = _float(sum(values) / len(values)) if values else ""
+            out[name] = _mean([r for r in evaluated if r.get(name) not in ("", None)], name)
         elif name in ("fitness_max", "fitness_min"):
             out[name] = _float((max if name == "fitness_max" else min)(float(r[name]) for r in rows))
-    out["generations"] = str(len(rows))
+    out[MERGED] = str(sum(_generations(r) for r in rows))
     return out
 
 
@@ -61,30 +64,51 @@ def coarsen(rows: list[dict[str, str]], limit: int = ROWS_PER_TRIAL, tail: int =
     for trial_rows in trials.values():
         trial_rows.sort(key=lambda r: int(r["generation"]))
         if len(trial_rows) <= limit:
-            out += [{**r, "generations": "1"} for r in trial_rows]
+            out += [{**r, MERGED: str(_generations(r))} for r in trial_rows]
             continue
         head, raw = trial_rows[:-tail], trial_rows[-tail:]
         size = math.ceil(len(head) / (limit - tail))
         first = len(head) - size * (math.ceil(len(head) / size) - 1)  # blocks end at the raw tail
         blocks = [head[:first]] + [head[i:i + size] for i in range(first, len(head), size)]
-        out += [merge(b) for b in blocks] + [{**r, "generations": "1"} for r in raw]
+        out += [merge(b) for b in blocks] + [{**r, MERGED: str(_generations(r))} for r in raw]
     out.sort(key=lambda r: (int(r["generation"]), int(r["trial"])))
     return out
 
 
-def coarsen_kept(folder: pathlib.Path) -> bool:
-    """Rewrites the kept cell `folder`'s metrics.csv.gz coarsened; False where its rows needed no merging."""
-    run = RunFolder(folder)
-    rows = run.raw_rows()
+def coarse_metrics(rows: list[dict[str, str]]) -> bytes | None:
+    """metrics.csv's bytes of `rows` coarsened, or None where they need no merging."""
     coarse = coarsen(rows)
     if coarse is rows:
-        return False
+        return None
     text = io.StringIO()
-    writer = csv.DictWriter(text, fieldnames=[*rows[0], "generations"])
+    writer = csv.DictWriter(text, fieldnames=list(rows[0]) if MERGED in rows[0] else [*rows[0], MERGED])
     writer.writeheader()
     writer.writerows(coarse)
-    run.write_compressed_metrics(io.BytesIO(text.getvalue().encode()))
-    return True
+    return text.getvalue().encode()
+
+
+def coarsen_kept(folder: pathlib.Path) -> bool:
+    """Rewrites the kept cell `folder`'s metrics.csv.gz coarsened and its summary.csv thinned (see the module's
+    docstring); False where neither needed it."""
+    run = RunFolder(folder)
+    metrics, summary = coarse_metrics(run.raw_rows()), run.summary() or []
+    if metrics is not None:
+        run.write_compressed_metrics(io.BytesIO(metrics))
+    if len(summary) > ROWS_PER_TRIAL:
+        keep = np.unique(np.linspace(0, len(summary) - 1, ROWS_PER_TRIAL).round().astype(int))
+        run.write_summary([summary[i] for i in keep], tuple(summary[0]))
+    return metrics is not None or len(summary) > ROWS_PER_TRIAL
+
+
+def _generations(row: dict[str, str]) -> int:
+    """How many generations a row holds (a row as training wrote it: one)."""
+    return int(row.get(MERGED) or 1)
+
+
+def _mean(rows: list[dict[str, str]], name: str) -> str:
+    """The mean of column `name` over `rows`, each weighed by its generations (empty where there are none)."""
+    total = sum(_generations(r) for r in rows)
+    return _float(sum(float(r[name]) * _generations(r) for r in rows) / total) if total else ""
 
 
 def _float(value: float) -> str:

@@ -20,7 +20,7 @@ import tarfile
 import numpy as np
 
 from manifest import TASKS
-from rcnjax.run_folder import RunFolder, raw_metrics
+from rcnjax.run_folder import MERGED, RunFolder, raw_metrics
 from rcnjax.trials import bootstrap_interval, median_trials_mean
 
 ORIGINAL_ROWS = pathlib.Path(__file__).resolve().parent / "original" / "trials.csv.gz"
@@ -74,7 +74,7 @@ def read_cell(folder: pathlib.Path) -> dict:
         if distances:
             distance_by_trial[trial] = distances[-1]
         # A row holds `generations` generations where kept.py merged them (each evaluated: eval_every=1).
-        weight = lambda r: int(r.get("generations") or 1)
+        weight = lambda r: int(r.get(MERGED) or 1)
         blocks = [(population * weight(r), raw_return(r),
                    evals * weight(r) if r["eval_return"] not in ("", None) else 0, float(r["eval_return"] or 0.0))
                   for r in trial_rows]
@@ -84,7 +84,7 @@ def read_cell(folder: pathlib.Path) -> dict:
     return {"config": config, "eval": evals_by_trial, "train": train_by_trial, "fitness": fitness_by_trial,
             "window": window, "distance": distance_by_trial,
             "protocol": folder.parent.name, "name": folder.name, "rate": median_rate(rows),
-            "policies": run.has_policies(), "merged": any(r.get("generations") not in (None, "", "1") for r in rows)}
+            "policies": run.has_policies(), "merged": any(r.get(MERGED) not in (None, "", "1") for r in rows)}
 
 
 def median_rate(rows: list[dict]) -> float | None:

@@ -16,14 +16,15 @@ runs/reproduce/ (not committed).
 
 A full cell takes hours of a core, longer than a session on a machine that is not kept. `park=true` (after the
 runner was stopped) archives each listed cell's unfinished run folder (its newest checkpoint, best policies,
-metrics, config; about 0.5 MB) as experiments/reproduce/parked/PROTOCOL/CELL.tar.gz of `repo` (committed with
-commit=true); a later run on a fresh machine unpacks it and resumes the cell exactly where it stopped, and the
-archive is deleted when the cell finishes.
+metrics, config; about 0.5 MB; a long trial's early rows merged as kept.py merges a finished cell's) as
+experiments/reproduce/parked/PROTOCOL/CELL.tar.gz of `repo` (committed with commit=true); a later run on a fresh
+machine unpacks it and resumes the cell exactly where it stopped, and the archive is deleted when the cell finishes.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import io
 import pathlib
 import subprocess
 import sys
@@ -51,7 +52,8 @@ def parked(cell, repo: pathlib.Path) -> pathlib.Path:
 
 def park(cell, runs: pathlib.Path, repo: pathlib.Path) -> bool:
     """Archives the unfinished run folder of `cell` into `repo` (its newest checkpoint, best policies, metrics and
-    config); False where there is none."""
+    config; a trial's rows past `kept.ROWS_PER_TRIAL` merged as a finished cell's are, which a resume keeps as they
+    are and the finished cell merges again); False where there is none."""
     run_dir = runs / cell.protocol / cell.name
     newest = RunFolder(run_dir).newest_checkpoint()
     if RunFolder(run_dir).finished or newest is None:
@@ -59,9 +61,14 @@ def park(cell, runs: pathlib.Path, repo: pathlib.Path) -> bool:
     target = parked(cell, repo)
     target.parent.mkdir(parents=True, exist_ok=True)
     partial = target.with_suffix(".partial")
+    coarse = kept.coarse_metrics(RunFolder(run_dir).raw_rows())
     with tarfile.open(partial, "w:gz") as archive:
         for name in ("config.json", "metrics.csv", "compile.json", "best"):
-            if (run_dir / name).exists():
+            if name == "metrics.csv" and coarse is not None:
+                info = tarfile.TarInfo(name)
+                info.size, info.mtime = len(coarse), int((run_dir / name).stat().st_mtime)
+                archive.addfile(info, io.BytesIO(coarse))
+            elif (run_dir / name).exists():
                 archive.add(run_dir / name, arcname=name)
         archive.add(newest, arcname=f"checkpoints/{newest.name}")
     partial.replace(target)  # a kill mid-write leaves the previous archive whole
@@ -94,10 +101,10 @@ def run_cell(cell, runs: pathlib.Path, repo: pathlib.Path, extra: list[str] = ()
 
 
 COMMIT_LIMIT = 2_000_000
-"""The largest file (bytes) `commit` puts in the repository. A finished cell's rows are kept within it (kept.py);
-a parked archive keeps its run's rows whole, for an exact resume, and a cell of very short episodes runs many:
-Walker2d-v4-rcn-alive-shift's trials learn to fall within 6 steps, 33,000 generations a trial by half its
-budget, 11 MB of archive; such an archive stays in the work tree, uncommitted (the run folder resumes)."""
+"""The largest file (bytes) `commit` puts in the repository. A finished cell's rows, and a parked one's, are kept
+within it (kept.py: Walker2d-v4-rcn-alive-shift's trials learn to fall within 6 steps, 33,000 generations a trial
+by half its budget, 11 MB of archive with every row); a file over it
+stays in the work tree, uncommitted (the run folder resumes)."""
 
 
 def commit(cell, repo: pathlib.Path, message: str | None = None) -> bool:
