@@ -245,6 +245,26 @@ def test_a_cell_that_shifts_its_fitness_is_read_as_raw_returns(tmp_path):
     assert cell["train"][0] == [(126, (20 * -2.5 + 1 * -2.5) / 21)] and cell["fitness"][0] == [(126, -2.5)]
 
 
+def test_the_alive_shift_answer_stands_beside_the_es_paper_cell_of_its_architecture(tmp_path):
+    _fixture_cell(tmp_path, "Walker2d-v4", "rcn", [900, 1000, 1100], distances=[0.4, 1.5, 4.0])
+    _fixture_cell(tmp_path, "Walker2d-v4", "rcn-alive-shift", [-2, -1, 1], distances=[-0.07, -0.06, 0.2])
+    folder = tmp_path / "full" / "Walker2d-v4-rcn-alive-shift"
+    rows = RunFolder(folder).raw_rows()
+    with open(folder / "metrics.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=[*rows[0], "eval_length"])
+        writer.writeheader()
+        writer.writerows({**r, "eval_length": str(6 + 3 * int(r["trial"]))} for r in rows)
+    text = report.report({"full": load.load_cells(tmp_path)})
+    top = text[:text.index("## Method")]
+    assert ("- **Can the paper's ES walk once standing no longer pays?** (`es.alive_shift=1`, beside the protocol, "
+            "section \"Can the paper's ES walk?\"): Walker2d-v4-rcn-alive-shift eval -2 [-2, 1], its trials' last "
+            "evaluations -0.1 to 0.2 m forward in 6 to 12 steps, 0 of 3 past 1 m (es=paper's Walker2d-v4-rcn: 0.4 "
+            "to 4.0 m, 2 of 3 past 1 m).") in top
+    assert ("| Walker2d-v4-rcn-alive-shift | full | -2 [-2, 1] | -2 [-2, 1] | -0.1 to 0.2 | 6 to 12 | 0 of 3 | "
+            "950 [900, 1100] | 0.4 to 4.0 | - |") in text
+    assert "| Walker2d-v4-mlp-alive-shift | not yet run |" in text
+
+
 def test_claims_compare_cells_at_one_protocol_only():
     def result(value):
         return {"value": value, "low": value - 5, "high": value + 5, "last": [value] * 3}

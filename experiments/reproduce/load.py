@@ -55,7 +55,8 @@ def moving_average(generations: list[tuple[int, float, int, float]], window: int
 
 def read_cell(folder: pathlib.Path) -> dict:
     """A finished cell: its config and, per trial, (timesteps, eval_return), (timesteps, moving average) and the
-    forward distance of its last evaluation (where metrics.csv has eval_distance)."""
+    forward distance and length (env steps) of its last evaluation (where metrics.csv has eval_distance and
+    eval_length)."""
     run = RunFolder(folder)
     config, rows = run.config_dict(), run.raw_rows()
     population, evals = int(config["population"]), int(config["eval_episodes"])
@@ -65,7 +66,7 @@ def read_cell(folder: pathlib.Path) -> dict:
     per_trial: dict[int, list[dict]] = {}
     for row in rows:
         per_trial.setdefault(int(row["trial"]), []).append(row)
-    evals_by_trial, train_by_trial, distance_by_trial, fitness_by_trial = {}, {}, {}, {}
+    evals_by_trial, train_by_trial, distance_by_trial, fitness_by_trial, length_by_trial = {}, {}, {}, {}, {}
     for trial, trial_rows in sorted(per_trial.items()):
         trial_rows.sort(key=lambda r: int(r["generation"]))
         evaluated = [r for r in trial_rows if r["eval_return"] not in ("", None)]
@@ -73,6 +74,9 @@ def read_cell(folder: pathlib.Path) -> dict:
         distances = [float(r["eval_distance"]) for r in evaluated if r.get("eval_distance")]
         if distances:
             distance_by_trial[trial] = distances[-1]
+        lengths = [float(r["eval_length"]) for r in evaluated if r.get("eval_length")]
+        if lengths:
+            length_by_trial[trial] = lengths[-1]
         # A row holds `generations` generations where kept.py merged them (each evaluated: eval_every=1).
         weight = lambda r: int(r.get(MERGED) or 1)
         blocks = [(population * weight(r), raw_return(r),
@@ -82,7 +86,7 @@ def read_cell(folder: pathlib.Path) -> dict:
         averaged = moving_average(blocks, window)
         train_by_trial[trial] = [(int(r["timesteps"]), m) for r, m in zip(trial_rows, averaged)]
     return {"config": config, "eval": evals_by_trial, "train": train_by_trial, "fitness": fitness_by_trial,
-            "window": window, "distance": distance_by_trial,
+            "window": window, "distance": distance_by_trial, "length": length_by_trial,
             "protocol": folder.parent.name, "name": folder.name, "rate": median_rate(rows),
             "policies": run.has_policies(), "merged": any(r.get(MERGED) not in (None, "", "1") for r in rows)}
 

@@ -40,6 +40,20 @@ RESTORES = {
     "lstm-paper-code": "es=paper-code, with the original's LSTM biases",
 }
 """What each ablation restores of the original code (the options are documented where they are defined)."""
+GAIT_METRES = 1.0
+"""The forward distance of an evaluation episode (at most 1000 steps, 8 s of Walker2d-v4) past which the alive-shift
+section counts a trial as going somewhere: 0.125 m/s over a whole episode, a slow shuffle, not yet a walk."""
+
+
+def _lengths(cell: dict) -> str:
+    """The fewest and most env steps of the trials' last evaluations, or "-" where none was written."""
+    lengths = cell["length"].values()
+    return f"{min(lengths):.0f} to {max(lengths):.0f}" if lengths else "-"
+
+
+def _going(cell: dict) -> str:
+    """How many of the trials' last evaluations went past `GAIT_METRES` forward."""
+    return f"{sum(d > GAIT_METRES for d in cell['distance'].values())} of {len(cell['distance'])}"
 
 
 def _distances(cell: dict) -> str:
@@ -78,7 +92,7 @@ def conclusions(by_protocol: dict[str, dict], finals: dict[str, dict], original:
         per_task = ", ".join(f"{task} {outcome} (P = {p:.2f})" for task, outcome, p, _ in v["tasks"])
         lines.append(f"  - {v['claim']}: {v['status']}; {per_task}.")
     lines += _ablation_conclusions(full)
-    lines += _selection_conclusions(full) + _original_conclusion(full, original or {})
+    lines += _selection_conclusions(full) + _original_conclusion(full, original or {}) + _walk_conclusion(full)
     lines += [f"- **Open**: {_open_text(by_protocol, verdicts)}", ""]
     return lines
 
@@ -110,6 +124,27 @@ def _ablation_conclusions(full: dict) -> list[str]:
                    f"behaviours, alone or together ({', '.join(rcn)}), brings it near: the highest, {best}, "
                    f"reaches {with_interval(rcn[best])}, {ratio_text(row)} of the paper ({row['verdict']}).")
     return out
+
+
+def _walk_conclusion(full: dict) -> list[str]:
+    """Item 7's answer: each finished alive-shift cell beside the es=paper cell of its architecture."""
+    parts = []
+    for name, (overrides, tasks) in WALK.items():
+        for task in tasks:
+            cell, base = full.get((task, name)), full.get((task, overrides["arch"]))
+            if cell is None:
+                continue
+            steps = f" in {_lengths(cell)} steps" if cell["length"] else ""
+            text = (f"{task}-{name} eval {with_interval(final(cell, 'eval'))}, its trials' last evaluations "
+                    f"{_distances(cell)} m forward{steps}, {_going(cell)} past {GAIT_METRES:.0f} m")
+            if base is not None:
+                text += (f" (es=paper's {task}-{overrides['arch']}: {_distances(base)} m, {_going(base)} past "
+                         f"{GAIT_METRES:.0f} m)")
+            parts.append(text)
+    if not parts:
+        return []
+    return ["- **Can the paper's ES walk once standing no longer pays?** (`es.alive_shift=1`, beside the protocol, "
+            "section \"Can the paper's ES walk?\"): " + "; ".join(parts) + "."]
 
 
 def _selection_conclusions(full: dict) -> list[str]:
@@ -462,21 +497,27 @@ def walk_lines(by_protocol: dict[str, dict]) -> list[str]:
     lines = ["## Can the paper's ES walk? (es=paper with es.alive_shift=1, beside the protocol)", "",
              "Under es=paper the alive-bonus tasks mostly stand (Walker2d-v4 and Hopper-v4 pay 1 per step the body "
              "stays up). These cells subtract that bonus from the fitness (`es.alive_shift=1`, as ARS does), "
-             "leaving es=paper otherwise as it is; they are not the paper's and are not judged against it.", "",
-             "| cell | protocol | train [95%] | eval [95%] | eval distance (m) | es=paper cell: eval [95%] | "
-             "its eval distance (m) |", "|---|---|---|---|---|---|---|"]
+             "leaving es=paper otherwise as it is; they are not the paper's and are not judged against it. Eval "
+             "distance and steps: the lowest and highest forward distance and length of the trials' last evaluation "
+             f"episodes (1000 steps: the body stayed up to the end); past {GAIT_METRES:.0f} m: the trials whose last "
+             f"evaluation went further forward ({GAIT_METRES:.0f} m in Walker2d-v4's 8 s episode is a slow shuffle, "
+             "not yet a walk).", "",
+             "| cell | protocol | train [95%] | eval [95%] | eval distance (m) | eval steps | "
+             f"past {GAIT_METRES:.0f} m | es=paper cell: eval [95%] | its eval distance (m) | its eval steps |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, (overrides, tasks) in WALK.items():
         base_config = overrides["arch"]
         for task in tasks:
             ran = [p for p in PROTOCOLS if (task, name) in by_protocol.get(p, {})]
             if not ran:
-                lines.append(f"| {task}-{name} | not yet run | | | | | |")
+                lines.append(f"| {task}-{name} | not yet run | | | | | | | | |")
             for protocol in ran:
                 cell, base = by_protocol[protocol][(task, name)], by_protocol[protocol].get((task, base_config))
-                base_text = (f"{with_interval(final(base, 'eval'))} | {_distances(base)}" if base else
-                             "not yet run | ")
+                base_text = (f"{with_interval(final(base, 'eval'))} | {_distances(base)} | {_lengths(base)}" if base
+                             else "not yet run | | ")
                 lines.append(f"| {task}-{name} | {protocol} | {with_interval(final(cell, 'train'))} | "
-                             f"{with_interval(final(cell, 'eval'))} | {_distances(cell)} | {base_text} |")
+                             f"{with_interval(final(cell, 'eval'))} | {_distances(cell)} | {_lengths(cell)} | "
+                             f"{_going(cell)} | {base_text} |")
     return lines + [""]
 
 
