@@ -242,7 +242,7 @@ def test_a_cell_that_shifts_its_fitness_is_read_as_raw_returns(tmp_path):
     (folder / "metrics.csv").write_text("generation,trial,timesteps,fitness_mean,episode_length_mean,eval_return\n"
                                         "1,0,126,-8.5,6.0,-2.5\n")  # members' raw return: -8.5 + 6 steps x 1
     cell = load.read_cell(folder)
-    assert cell["train"][0] == [(126, (20 * -2.5 + 1 * -2.5) / 21)] and cell["fitness"][0] == [(126, -2.5)]
+    assert cell["train"][0] == [(126, (20 * -2.5 + 1 * -2.5) / 21)] and cell["fitness"][0] == [(126, -2.5, 1)]
 
 
 def test_the_alive_shift_answer_stands_beside_the_es_paper_cell_of_its_architecture(tmp_path):
@@ -530,6 +530,12 @@ def test_a_kept_cell_of_many_generations_is_coarsened_with_its_final_values_exac
     # (a block counted as one generation would average twice the window: up to 0.6 off here).
     exact = dict(a["train"][0])
     assert max(abs(x - exact[t]) for t, x in b["train"][0]) < 0.05
+    # The run-selection window (the last 10 generations' members here) spans 5 blocks of 2 where a block ends at
+    # the mark: the same mean (10 blocks, 20 generations, if a block counted as one).
+    mark = int(per_trial(rows, 0)[500]["timesteps"])
+    assert int(per_trial(rows, 0)[500]["generations"]) == 2
+    ours, theirs = load.members_at(b, mark), load.members_at(a, mark)
+    assert ours[0] == pytest.approx(theirs[0], abs=1e-5) and ours[2] == theirs[2]
     assert (coarse / "metrics.csv.gz").stat().st_size < (raw / "metrics.csv.gz").stat().st_size
     said = report.merged_text({"full": {("Walker2d-v4", "mlp"): b}}) + report.merged_text({"full": {"raw": a}})
     assert said[0].startswith("**Rows merged**: Walker2d-v4-mlp (full) ran more than 2,000") and len(said) == 2
@@ -628,7 +634,7 @@ def test_the_authors_code_is_read_at_each_mark_over_its_last_episodes(tmp_path):
     # at 1M: the episodes ending at 801k to 1M, returns 801..1000 (trial 0), mean 900.5
     assert load.episodes_at(original["shared"], 1_000_000) == [900.5, 901.5]
     assert load.episodes_at(original["shared"], 3_000_000) == []  # no trial reached it
-    cell = {"config": {"population": 20}, "fitness": {0: [(t * 20_000, float(t)) for t in range(1, 101)]}}
+    cell = {"config": {"population": 20}, "fitness": {0: [(t * 20_000, float(t), 1) for t in range(1, 101)]}}
     assert load.members_at(cell, 1_000_000) == [45.5]  # generations 41..50: the last 10 before 1M (200 episodes)
     lines = report.original_lines({("HalfCheetah-v4", "rcn"): cell}, original)
     table = [line for line in lines if line.startswith("| authors' code, shared noise | 1M | 2 |")]

@@ -82,7 +82,7 @@ def read_cell(folder: pathlib.Path) -> dict:
         blocks = [(population * weight(r), raw_return(r),
                    evals * weight(r) if r["eval_return"] not in ("", None) else 0, float(r["eval_return"] or 0.0))
                   for r in trial_rows]
-        fitness_by_trial[trial] = [(int(r["timesteps"]), raw_return(r)) for r in trial_rows]
+        fitness_by_trial[trial] = [(int(r["timesteps"]), raw_return(r), weight(r)) for r in trial_rows]
         averaged = moving_average(blocks, window)
         train_by_trial[trial] = [(int(r["timesteps"]), m) for r, m in zip(trial_rows, averaged)]
     return {"config": config, "eval": evals_by_trial, "train": train_by_trial, "fitness": fitness_by_trial,
@@ -161,10 +161,21 @@ def truncated(cell: dict, timesteps: int) -> dict:
 
 def members_at(cell: dict, mark: int, episodes: int = SELECTION_EPISODES) -> list[float]:
     """Per trial that reached `mark` timesteps, the mean return of its members over its last `episodes`
-    population episodes at or before it (the mean of its last episodes / population generations' fitness_mean)."""
-    generations = max(1, episodes // int(cell["config"]["population"]))
-    return [float(np.mean([x for t, x in series if t <= mark][-generations:]))
-            for series in cell["fitness"].values() if series and series[-1][0] >= mark]
+    population episodes at or before it (the mean of its last episodes / population generations' fitness_mean; a
+    merged row counts as its generations, the window's oldest at its share)."""
+    wanted = max(1, episodes // int(cell["config"]["population"]))
+    out = []
+    for series in cell["fitness"].values():
+        if not series or series[-1][0] < mark:
+            continue
+        total = taken = 0
+        for _, value, generations in reversed([p for p in series if p[0] <= mark]):
+            share = min(generations, wanted - taken)
+            total, taken = total + share * value, taken + share
+            if taken == wanted:
+                break
+        out.append(total / taken)
+    return out
 
 
 def original_trials(path: pathlib.Path = ORIGINAL_ROWS) -> dict[str, dict[int, list[tuple[int, float]]]]:
