@@ -7,6 +7,7 @@ The CLI parses the words, turns Ctrl-C and SIGTERM into a clean stop and prints 
 
 from __future__ import annotations
 
+import math
 import os
 import shlex
 import shutil
@@ -73,22 +74,33 @@ def _duration(seconds: float) -> str:
 
 
 class Eta:
-    """Seconds left in a run, from its rate of timesteps smoothed exponentially over generations (each new
-    generation's rate weighs `alpha`: about the last ten). A run's rate climbs as its episodes lengthen, dips while
-    the machine is busy and drops to nothing while the process is stopped; the median of the last ten generations'
-    rates swung the ETA of a 20-minute hopper run from 50m to 1h12m to 24m (tests/test_cli.py replays recorded
-    runs). `timesteps` counts every trial's, each up to its budget."""
+    """Seconds left in a run, from its rate of timesteps over about the last `window` seconds of wall time: the
+    timesteps over the seconds of its generations, each weighed by how long ago it ran (decaying exponentially), so a
+    generation's checkpoint or an evaluation counts for the time it took. A run's rate climbs as its episodes
+    lengthen, dips while the machine is busy and drops to nothing while the process is stopped; a generation that
+    takes more than `pause` times what the rate expects counts as `pause` times (a stopped process does not set the
+    ETA of the hours after it). Smoothing over generations instead misled two ways: the median of the last ten
+    generations' rates swung the ETA of a 20-minute hopper run from 50m to 1h12m to 24m (tests/test_cli.py replays
+    recorded runs), and the mean of their rates, over a Walker2d-v4 run of 0.2 s generations each tenth of which
+    saved a checkpoint, printed 2h07m and two minutes later 1h22m, where its rate over those two minutes left 1h49m
+    (the mean of rates overweighs the fast generations: 6,258 steps/s over its last 2,000, against 5,666 over their
+    time). `timesteps` counts every trial's, each up to its budget."""
 
-    def __init__(self, total: int, alpha: float = 0.1):
-        self.total, self.alpha, self.rate, self.last = total, alpha, None, None
+    def __init__(self, total: int, window: float = 120.0, pause: float = 3.0):
+        self.total, self.window, self.pause = total, window, pause
+        self.steps = self.seconds = 0.0
+        self.last = None
 
     def update(self, timesteps: int, wall_seconds: float) -> float:
         if self.last is not None and wall_seconds > self.last[1]:
-            rate = (timesteps - self.last[0]) / (wall_seconds - self.last[1])
-            self.rate = rate if self.rate is None else self.rate + self.alpha * (rate - self.rate)
+            steps, seconds = timesteps - self.last[0], wall_seconds - self.last[1]
+            if self.steps:
+                seconds = min(seconds, self.pause * steps * self.seconds / self.steps)
+            decay = math.exp(-seconds / self.window)
+            self.steps, self.seconds = self.steps * decay + steps, self.seconds * decay + seconds
         self.last = (timesteps, wall_seconds)
         # Before two generations (or at a resumed run's first), the run's average rate.
-        rate = self.rate if self.rate else timesteps / max(wall_seconds, 1e-9)
+        rate = self.steps / self.seconds if self.steps else timesteps / max(wall_seconds, 1e-9)
         return max(self.total - timesteps, 0) / max(rate, 1e-9)
 
 

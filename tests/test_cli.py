@@ -8,6 +8,7 @@ import shlex
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from rcnjax import config as config_lib
@@ -240,6 +241,21 @@ def test_eta_follows_recent_generations_not_a_pause_long_ago():
     for step in range(4, 8):  # then 100 steps per 10 s again
         left = eta.update(100 * step, 1000.0 + 10.0 * (step - 3))
     assert 30.0 < left < 45.0  # 300 steps left at 10 steps/s (30 s); the average rate would say 430 s
+
+
+def test_the_eta_counts_each_generation_for_the_time_it_took():
+    """A run of short generations (0.2 s, each tenth 0.45 s: it saved a checkpoint), as Walker2d-v4's alive-shift
+    cells run: the ETA is the time left at the rate over those generations' time, to within 3% of the end, where the
+    mean of their rates smoothed over ten generations put it up to 21% off."""
+    rng = np.random.default_rng(0)
+    seconds = 0.2 * rng.lognormal(0.0, 0.2, 30_000) + 0.25 * (np.arange(30_000) % 10 == 0)
+    walls, total = np.cumsum(seconds), 126 * 30_000
+    eta, ends = Eta(total), []
+    for g, wall in enumerate(walls):
+        predicted = wall + eta.update(126 * (g + 1), wall)
+        if g > 1500:
+            ends.append(predicted)
+    assert max(abs(e / walls[-1] - 1) for e in ends) < 0.03
 
 
 @pytest.mark.parametrize("recorded", ["hopper_10m_shift0", "hopper_10m_shift1"])
