@@ -258,10 +258,10 @@ def test_the_alive_shift_answer_stands_beside_the_es_paper_cell_of_its_architect
     top = text[:text.index("## Method")]
     assert ("- **Can the paper's ES walk once standing no longer pays?** (`es.alive_shift=1`, beside the protocol, "
             "section \"Can the paper's ES walk?\"): Walker2d-v4-rcn-alive-shift eval -2 [-2, 1], its trials' last "
-            "evaluations -0.1 to 0.2 m forward in 6 to 12 steps, 0 of 3 past 1 m (es=paper's Walker2d-v4-rcn: 0.4 "
-            "to 4.0 m, 2 of 3 past 1 m).") in top
-    assert ("| Walker2d-v4-rcn-alive-shift | full | -2 [-2, 1] | -2 [-2, 1] | -0.1 to 0.2 | 6 to 12 | 0 of 3 | "
-            "950 [900, 1100] | 0.4 to 4.0 | - |") in text
+            "evaluations -0.07 to 0.20 m forward in 6 to 12 steps, 0 of 3 past 1 m (es=paper's Walker2d-v4-rcn: "
+            "0.40 to 4.00 m, 2 of 3 past 1 m).") in top
+    assert ("| Walker2d-v4-rcn-alive-shift | full | -2 [-2, 1] | -2 [-2, 1] | -0.07 to 0.20 | 6 to 12 | 0 of 3 | "
+            "950 [900, 1100] | 0.40 to 4.00 | - |") in text
     assert "| Walker2d-v4-mlp-alive-shift | not yet run |" in text
 
 

@@ -56,10 +56,11 @@ def _going(cell: dict) -> str:
     return f"{sum(d > GAIT_METRES for d in cell['distance'].values())} of {len(cell['distance'])}"
 
 
-def _distances(cell: dict) -> str:
+def _distances(cell: dict, digits: int = 1) -> str:
     """The lowest and highest forward distance of the trials' last evaluations, or "-" where none was written."""
     distances = cell["distance"].values()
-    return f"{round(min(distances), 1) + 0.0:.1f} to {round(max(distances), 1) + 0.0:.1f}" if distances else "-"
+    text = lambda d: f"{round(d, digits) + 0.0:.{digits}f}"
+    return f"{text(min(distances))} to {text(max(distances))}" if distances else "-"
 
 
 def _listing(rows: list[dict]) -> str:
@@ -136,9 +137,9 @@ def _walk_conclusion(full: dict) -> list[str]:
                 continue
             steps = f" in {_lengths(cell)} steps" if cell["length"] else ""
             text = (f"{task}-{name} eval {with_interval(final(cell, 'eval'))}, its trials' last evaluations "
-                    f"{_distances(cell)} m forward{steps}, {_going(cell)} past {GAIT_METRES:.0f} m")
+                    f"{_distances(cell, 2)} m forward{steps}, {_going(cell)} past {GAIT_METRES:.0f} m")
             if base is not None:
-                text += (f" (es=paper's {task}-{overrides['arch']}: {_distances(base)} m, {_going(base)} past "
+                text += (f" (es=paper's {task}-{overrides['arch']}: {_distances(base, 2)} m, {_going(base)} past "
                          f"{GAIT_METRES:.0f} m)")
             parts.append(text)
     if not parts:
@@ -513,10 +514,10 @@ def walk_lines(by_protocol: dict[str, dict]) -> list[str]:
                 lines.append(f"| {task}-{name} | not yet run | | | | | | | | |")
             for protocol in ran:
                 cell, base = by_protocol[protocol][(task, name)], by_protocol[protocol].get((task, base_config))
-                base_text = (f"{with_interval(final(base, 'eval'))} | {_distances(base)} | {_lengths(base)}" if base
+                base_text = (f"{with_interval(final(base, 'eval'))} | {_distances(base, 2)} | {_lengths(base)}" if base
                              else "not yet run | | ")
                 lines.append(f"| {task}-{name} | {protocol} | {with_interval(final(cell, 'train'))} | "
-                             f"{with_interval(final(cell, 'eval'))} | {_distances(cell)} | {_lengths(cell)} | "
+                             f"{with_interval(final(cell, 'eval'))} | {_distances(cell, 2)} | {_lengths(cell)} | "
                              f"{_going(cell)} | {base_text} |")
     return lines + [""]
 
