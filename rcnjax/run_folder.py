@@ -140,10 +140,9 @@ class RunFolder:
                 if int(r["generation"]) <= generations[int(r["trial"])]]
 
     def open_metrics(self, columns: tuple[str, ...], kept: list[dict]) -> "MetricsWriter":
-        """metrics.csv rewritten whole (atomically) with the `kept` rows, then open for appending row by row (with
-        `MERGED` left empty where the kept rows have it)."""
-        if kept and MERGED in kept[0]:
-            columns = (*columns, MERGED)
+        """metrics.csv rewritten whole (atomically) with the `kept` rows, then open for appending row by row; a column
+        the kept rows carry beyond `columns` (`MERGED`, from `kept_rows`) stays, left empty in new rows."""
+        columns = (*columns, *(k for k in (kept[0] if kept else ()) if k not in columns))
         text = io.StringIO()
         writer = csv.DictWriter(text, fieldnames=columns, lineterminator="\r\n")
         writer.writeheader()

@@ -92,12 +92,13 @@ def coarsen_kept(folder: pathlib.Path) -> bool:
     docstring); False where neither needed it."""
     run = RunFolder(folder)
     metrics, summary = coarse_metrics(run.raw_rows()), run.summary() or []
+    thin = len(summary) > ROWS_PER_TRIAL
     if metrics is not None:
         run.write_compressed_metrics(io.BytesIO(metrics))
-    if len(summary) > ROWS_PER_TRIAL:
+    if thin:
         keep = np.unique(np.linspace(0, len(summary) - 1, ROWS_PER_TRIAL).round().astype(int))
         run.write_summary([summary[i] for i in keep], tuple(summary[0]))
-    return metrics is not None or len(summary) > ROWS_PER_TRIAL
+    return metrics is not None or thin
 
 
 def _generations(row: dict[str, str]) -> int:
